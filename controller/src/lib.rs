@@ -1,1 +1,9 @@
+//! Whole-body control of a humanoid after Sentis & Khatib, "Synthesis of whole-body
+//! behaviors through hierarchical control of behavioral primitives".
+//!
+//! [`model`]: the robot model and its rigid-body dynamics (Model/Data split).
+
+// Numerical loops index several parallel arrays with one index; iterator chains read worse.
+#![allow(clippy::needless_range_loop)]
+
 pub mod model;

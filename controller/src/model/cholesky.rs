@@ -4,7 +4,9 @@
 //!
 //! A[i, j] ≠ 0 only when one of i, j is an ancestor of the other, and ancestors have smaller
 //! indices; A = U Uᵀ with U upper triangular keeps that sparsity (no fill-in), so the
-//! factorisation costs Σ depth² instead of nv³/3. Column k of U holds k's ancestors.
+//! factorisation costs Σ depth² instead of nv³/3. Column k of U holds k's ancestors; since
+//! the ancestors of an ancestor are a tail of k's own list, every loop runs over slices of
+//! [`Model::ancestors`].
 
 use super::{Data, Model};
 use nalgebra::DMatrix;
@@ -15,29 +17,28 @@ pub fn decompose(model: &Model, data: &mut Data) {
     let a = data.mass_matrix.as_slice();
     let u = data.chol_u.as_mut_slice();
     for k in 0..n {
-        let mut i = Some(k);
-        while let Some(r) = i {
+        u[k * n + k] = a[k * n + k];
+        for &r in model.ancestors(k) {
             u[k * n + r] = a[k * n + r];
-            i = model.dof_parent[r];
         }
     }
     for k in (0..n).rev() {
-        let ukk = u[k * n + k].sqrt();
-        u[k * n + k] = ukk;
-        let mut i = model.dof_parent[k];
-        while let Some(r) = i {
-            u[k * n + r] /= ukk;
-            i = model.dof_parent[r];
+        let anc = model.ancestors(k);
+        let (col_k, _) = u.split_at_mut(k * n + n);
+        let (lower, col_k) = col_k.split_at_mut(k * n);
+        let ukk = col_k[k].sqrt();
+        col_k[k] = ukk;
+        let inv = 1.0 / ukk;
+        for &r in anc {
+            col_k[r] *= inv;
         }
-        let mut i = model.dof_parent[k];
-        while let Some(r) = i {
-            let uik = u[k * n + r];
-            let mut j = Some(r);
-            while let Some(c) = j {
-                u[r * n + c] -= uik * u[k * n + c];
-                j = model.dof_parent[c];
+        for (p, &r) in anc.iter().enumerate() {
+            let urk = col_k[r];
+            let col_r = &mut lower[r * n..r * n + n];
+            col_r[r] -= urk * urk;
+            for &c in &anc[p + 1..] {
+                col_r[c] -= urk * col_k[c];
             }
-            i = model.dof_parent[r];
         }
     }
 }
@@ -47,12 +48,11 @@ pub fn solve_u(model: &Model, chol_u: &DMatrix<f64>, x: &mut [f64]) {
     let n = model.nv;
     let u = chol_u.as_slice();
     for k in (0..n).rev() {
-        let xk = x[k] / u[k * n + k];
+        let col = &u[k * n..k * n + n];
+        let xk = x[k] / col[k];
         x[k] = xk;
-        let mut i = model.dof_parent[k];
-        while let Some(r) = i {
-            x[r] -= u[k * n + r] * xk;
-            i = model.dof_parent[r];
+        for &r in model.ancestors(k) {
+            x[r] -= col[r] * xk;
         }
     }
 }
@@ -62,13 +62,12 @@ pub fn solve_ut(model: &Model, chol_u: &DMatrix<f64>, x: &mut [f64]) {
     let n = model.nv;
     let u = chol_u.as_slice();
     for k in 0..n {
+        let col = &u[k * n..k * n + n];
         let mut s = x[k];
-        let mut i = model.dof_parent[k];
-        while let Some(r) = i {
-            s -= u[k * n + r] * x[r];
-            i = model.dof_parent[r];
+        for &r in model.ancestors(k) {
+            s -= col[r] * x[r];
         }
-        x[k] = s / u[k * n + k];
+        x[k] = s / col[k];
     }
 }
 

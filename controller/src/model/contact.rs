@@ -87,7 +87,7 @@ pub fn constrained_forward_dynamics(
         }
     }
     let nv = model.nv;
-    dynamics::compute_all_terms(model, data, q, v);
+    dynamics::inertia_and_bias(model, data, q, v);
     for d in 0..nv {
         cd.free[d] = tau[d] - data.nle[d];
     }

@@ -76,29 +76,39 @@ fn composite_mass_matrix(model: &Model, data: &mut Data) {
             data.ycrb[p] += yi;
         }
     }
-    let m = &mut data.mass_matrix;
-    for d in 0..model.nv {
+    let n = model.nv;
+    let m = data.mass_matrix.as_mut_slice();
+    for d in 0..n {
         let f: Force = data.ycrb[model.dof_body[d]].mul(&data.axes[d]);
-        let mut e = Some(d);
-        while let Some(k) = e {
+        m[d * n + d] = data.axes[d].dot(&f);
+        for &k in model.ancestors(d) {
             let x = data.axes[k].dot(&f);
-            m[(k, d)] = x;
-            m[(d, k)] = x;
-            e = model.dof_parent[k];
+            m[d * n + k] = x;
+            m[k * n + d] = x;
         }
     }
 }
 
 /// A(q) by the composite-rigid-body algorithm, full symmetric, into `data.mass_matrix`.
-/// Entries between velocities on different branches are zero.
+/// Entries between velocities on different branches are structurally zero: they are set
+/// by [`Data::new`] and never written, so leave them alone.
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::DMatrix<f64> {
     joint_jacobians(model, data, q);
     for i in 0..model.bodies.len() {
         data.oinertia[i] = WorldInertia::from_body(&model.bodies[i].inertia, &data.omi[i]);
     }
-    data.mass_matrix.fill(0.0);
     composite_mass_matrix(model, data);
     &data.mass_matrix
+}
+
+/// h, A and its factor from one forward and one backward pass (what forward dynamics needs).
+pub(crate) fn inertia_and_bias(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
+    forward_pass(model, data, q, Some(v), None);
+    body_forces(model, data);
+    backward_torques(model, data);
+    data.nle.copy_from(&data.tau);
+    composite_mass_matrix(model, data);
+    cholesky::decompose(model, data);
 }
 
 /// Everything the controller's model update needs, from one forward and one backward pass:
@@ -106,18 +116,12 @@ pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d nalgebra::D
 /// g in `data.gravity`, A in `data.mass_matrix` and its tree-sparse factor in `data.chol_u`,
 /// and the COM with its velocity, drift and Jacobian.
 pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
-    forward_pass(model, data, q, Some(v), None);
-    body_forces(model, data);
-    backward_torques(model, data);
-    data.nle.copy_from(&data.tau);
-    data.mass_matrix.fill(0.0);
-    composite_mass_matrix(model, data);
+    inertia_and_bias(model, data, q, v);
     // g_d = S_dᵀ Ic_i (−a_g): gravity alone, from the composite inertias.
     let ag = gravity_accel(model);
     for d in 0..model.nv {
         data.gravity[d] = data.axes[d].dot(&data.ycrb[model.dof_body[d]].mul(&ag));
     }
-    cholesky::decompose(model, data);
     super::com::com_terms(model, data);
 }
 
@@ -129,7 +133,7 @@ pub fn forward_dynamics<'d>(
     v: &[f64],
     tau: &[f64],
 ) -> &'d [f64] {
-    compute_all_terms(model, data, q, v);
+    inertia_and_bias(model, data, q, v);
     for d in 0..model.nv {
         data.ddq[d] = tau[d] - data.nle[d];
     }

@@ -147,8 +147,10 @@ pub fn point_jacobian(
 ) {
     out.fill(0.0);
     let angular = out.nrows() >= 6;
-    let mut d = last_dof(model, body);
-    while let Some(k) = d {
+    let Some(top) = last_dof(model, body) else {
+        return;
+    };
+    for &k in std::iter::once(&top).chain(model.ancestors(top)) {
         let s = &data.axes[k];
         let lin = s.at_point(p);
         out[(0, k)] = lin.x;
@@ -159,7 +161,6 @@ pub fn point_jacobian(
             out[(4, k)] = s.ang.y;
             out[(5, k)] = s.ang.z;
         }
-        d = model.dof_parent[k];
     }
 }
 

@@ -114,6 +114,9 @@ pub struct Model {
     /// For each velocity index, the nearest velocity index up the tree (`None` at the top).
     /// Ancestors always have smaller indices, which the tree-sparse Cholesky relies on.
     pub dof_parent: Vec<Option<usize>>,
+    /// Every velocity's ancestors, nearest first, flattened: see [`Model::ancestors`].
+    pub(crate) ancestors: Vec<usize>,
+    pub(crate) ancestors_start: Vec<usize>,
     pub total_mass: f64,
     /// Gravity in the world frame.
     pub gravity: Vector3<f64>,
@@ -199,6 +202,13 @@ impl Model {
     /// Index of a frame by name.
     pub fn frame_id(&self, name: &str) -> Option<FrameId> {
         self.frames.iter().position(|f| f.name == name)
+    }
+
+    /// The velocity indices above `d` in the tree, nearest first (the tail of this list from
+    /// any position is that ancestor's own list).
+    #[inline]
+    pub fn ancestors(&self, d: usize) -> &[usize] {
+        &self.ancestors[self.ancestors_start[d]..self.ancestors_start[d + 1]]
     }
 
     /// Index in `joint_names`/`limits` of a joint by name.

@@ -99,6 +99,16 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
             dof_parent.push(up);
         }
     }
+    let mut ancestors = Vec::new();
+    let mut ancestors_start = vec![0];
+    for d in 0..b.nv {
+        let mut up = dof_parent[d];
+        while let Some(a) = up {
+            ancestors.push(a);
+            up = dof_parent[a];
+        }
+        ancestors_start.push(ancestors.len());
+    }
     let total_mass = b.bodies.iter().map(|x| x.inertia.mass).sum();
     Ok(Model {
         name: robot.name.clone(),
@@ -110,6 +120,8 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
         frames: b.frames,
         dof_body,
         dof_parent,
+        ancestors,
+        ancestors_start,
         total_mass,
         gravity: Vector3::new(0.0, 0.0, -GRAVITY),
     })
@@ -152,10 +164,8 @@ fn prescan(xml: &str) -> Result<HashSet<String>, ModelError> {
                     });
                 }
             }
-            "link" => {
-                if node.children().any(|c| c.has_tag_name("inertial")) {
-                    with_inertial.insert(name);
-                }
+            "link" if node.children().any(|c| c.has_tag_name("inertial")) => {
+                with_inertial.insert(name);
             }
             _ => {}
         }
