@@ -2,6 +2,8 @@
 //! on the built-in humanoid (fixed and floating base), the arm, Unitree G1 and Talos.
 //! Joints are matched by name: Pinocchio orders sibling joints by name, we keep URDF order.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::{fixture, max_abs};
@@ -122,9 +124,8 @@ fn run(tag: &str) {
         dynamics::crba(model, &mut data, &q);
         let m_ref = c.ours_cols(&matf(&sample["mass_matrix"]));
         let mut m_ours = vec![vec![0.0; nv]; nv];
-        for (i, &pi) in c.perm_v.iter().enumerate() {
+        for &pi in &c.perm_v {
             m_ours[pi] = (0..nv).map(|j| data.mass_matrix[(pi, j)]).collect();
-            let _ = i;
         }
         let mut m_ref_ours = vec![vec![0.0; nv]; nv];
         for (i, &pi) in c.perm_v.iter().enumerate() {
