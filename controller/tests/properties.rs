@@ -13,7 +13,7 @@ use controller::model::contact::{self, ContactData, ContactError};
 use controller::model::{
     builtin, cholesky, com, dynamics, kinematics, BaseKind, Data, Force, Model, Se3,
 };
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Rotation3, Vector3};
 
 /// Random configurations drawn per model and property.
 const SAMPLES: usize = 4;
@@ -23,7 +23,8 @@ const FD_STEP: f64 = 1e-6;
 /// Relative tolerance of the finite-difference checks: truncation error of central
 /// differences is O(h²)·|f'''| ≈ 1e-12 for h = 1e-6 and bounded third derivatives, rounding
 /// error is O(eps·|f|/h) ≈ 1e-10 for quantities of a few metres (or m/s); 1e-6 leaves a wide
-/// margin for the larger models (measured worst case: about 2e-9).
+/// margin (measured worst case over all models: 3.0e-10 for the Jacobians, 5.8e-10 for
+/// the drifts).
 const FD_TOL: f64 = 1e-6;
 
 /// |got − want|∞ ≤ tol · max(1, |want|∞).
@@ -364,48 +365,40 @@ fn energy_momentum(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> (f64
     (e, [h.lin.x, h.lin.y, h.lin.z, h.ang.x, h.ang.y, h.ang.z])
 }
 
-/// Measured over 10 s (10 000 RK4 steps of 1 ms) from the seed below: relative kinetic
-/// energy drift max |E(t) − E(0)| / E(0) ≈ 1.6e-10 and relative momentum drift
-/// max |h(t) − h(0)|∞ / |h(0)|∞ ≈ 2.4e-12 (each rounded up by an order of magnitude here).
-const ENERGY_DRIFT_TOL: f64 = 2e-9;
-const MOMENTUM_DRIFT_TOL: f64 = 3e-11;
-
-#[test]
-fn free_floating_motion_conserves_energy_and_momentum() {
-    let mut model = builtin::humanoid(BaseKind::Floating);
-    model.gravity = Vector3::zeros();
+/// Integrate free flight (τ = 0) from the seeded state for `steps` RK4 steps of `dt`;
+/// the largest relative drifts of kinetic energy and world momentum (sampled every 10 ms).
+fn free_flight_drift(model: &Model, dt: f64, steps: usize) -> (f64, f64) {
     let n = model.nv;
     let tau = vec![0.0; n];
-    let mut data = Data::new(&model);
+    let mut data = Data::new(model);
+    let mut ke = Data::new(model);
     let mut rng = Rng::new(66);
-    let mut q = configuration::random_configuration(&model, || rng.uniform());
-    // About 1 rad/s (or m/s) per coordinate.
+    let mut q = configuration::random_configuration(model, || rng.uniform());
+    // Standard normal: about 1 rad/s (or m/s) per coordinate.
     let mut v: Vec<f64> = rng.normals(n);
 
-    let dt = 1e-3;
-    let steps = 10_000;
-    let (e0, h0) = energy_momentum(&model, &mut data, &q, &v);
+    let (e0, h0) = energy_momentum(model, &mut ke, &q, &v);
     let h0_scale = max_abs(&h0);
     assert!(e0 > 1.0 && h0_scale > 1.0, "E0 = {e0}, |h0| = {h0_scale}");
     let (mut e_drift, mut h_drift): (f64, f64) = (0.0, 0.0);
 
     let mut fd = |q: &[f64], v: &[f64]| -> Vec<f64> {
-        dynamics::forward_dynamics(&model, &mut data, q, v, &tau).to_vec()
+        dynamics::forward_dynamics(model, &mut data, q, v, &tau).to_vec()
     };
     let axpy = |x: &[f64], s: f64, y: &[f64]| -> Vec<f64> {
         x.iter().zip(y).map(|(a, b)| a + s * b).collect()
     };
-    let mut ke = Data::new(&model);
+    let sample_every = ((0.01 / dt).round() as usize).max(1);
     for step in 1..=steps {
         // RK4 in the tangent space at q: stage positions are q ⊕ (c_i dt) v_i.
         let (v1, a1) = (v.clone(), fd(&q, &v));
-        let q2 = integrated(&model, &q, &v1, 0.5 * dt);
+        let q2 = integrated(model, &q, &v1, 0.5 * dt);
         let v2 = axpy(&v, 0.5 * dt, &a1);
         let a2 = fd(&q2, &v2);
-        let q3 = integrated(&model, &q, &v2, 0.5 * dt);
+        let q3 = integrated(model, &q, &v2, 0.5 * dt);
         let v3 = axpy(&v, 0.5 * dt, &a2);
         let a3 = fd(&q3, &v3);
-        let q4 = integrated(&model, &q, &v3, dt);
+        let q4 = integrated(model, &q, &v3, dt);
         let v4 = axpy(&v, dt, &a3);
         let a4 = fd(&q4, &v4);
         let vbar: Vec<f64> = (0..n)
@@ -414,22 +407,74 @@ fn free_floating_motion_conserves_energy_and_momentum() {
         let abar: Vec<f64> = (0..n)
             .map(|i| (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) / 6.0)
             .collect();
-        q = integrated(&model, &q, &vbar, dt);
+        q = integrated(model, &q, &vbar, dt);
         v = axpy(&v, dt, &abar);
-        if step % 10 == 0 {
-            let (e, h) = energy_momentum(&model, &mut ke, &q, &v);
+        if step % sample_every == 0 {
+            let (e, h) = energy_momentum(model, &mut ke, &q, &v);
             e_drift = e_drift.max((e - e0).abs() / e0);
             h_drift = h_drift.max(max_diff(&h, &h0) / h0_scale);
         }
     }
+    (e_drift, h_drift)
+}
+
+/// Measured over 10 s (10 000 RK4 steps of 1 ms, seed 66, E0 ≈ 322 J, |h0|∞ ≈ 210):
+/// relative kinetic-energy drift max |E(t) − E(0)| / E(0) = 3.2e-10.
+const ENERGY_DRIFT_TOL: f64 = 1e-9;
+/// Measured in the same run: relative world-momentum drift max |h(t) − h(0)|∞ / |h(0)|∞
+/// = 2.2e-5. It is much larger than the energy drift because the stage scheme adds the
+/// base's stage twists as if they lived in the tangent space at q (no dexp⁻¹ correction):
+/// that is a second-order error in the base placement, to which the world momentum is
+/// sensitive and the kinetic energy (independent of the base placement) is not. The
+/// 2 ms run below confirms the order (the drift grows about 4×, not 16×).
+const MOMENTUM_DRIFT_TOL: f64 = 1e-4;
+
+#[test]
+fn free_floating_motion_conserves_energy_and_momentum() {
+    let mut model = builtin::humanoid(BaseKind::Floating);
+    model.gravity = Vector3::zeros();
+
+    // The dynamics conserve both exactly: dE/dt = vᵀτ = 0 and dh/dt = 0 at any state.
+    // Central differences along (q ⊕ εv, v + εa), a = FD(q, v, 0), error O(ε²).
+    let mut rng = Rng::new(67);
+    let mut data = Data::new(&model);
+    let mut ke = Data::new(&model);
+    let tau = vec![0.0; model.nv];
+    for s in 0..SAMPLES {
+        let (q, v, _) = random_state(&model, &mut rng);
+        let a = dynamics::forward_dynamics(&model, &mut data, &q, &v, &tau).to_vec();
+        let eps = 1e-5;
+        let at = |t: f64| -> (Vec<f64>, Vec<f64>) {
+            let qt = integrated(&model, &q, &v, t);
+            let vt = v.iter().zip(&a).map(|(x, y)| x + t * y).collect();
+            (qt, vt)
+        };
+        let (qp, vp) = at(eps);
+        let (qm, vm) = at(-eps);
+        let (ep, hp) = energy_momentum(&model, &mut ke, &qp, &vp);
+        let (em, hm) = energy_momentum(&model, &mut ke, &qm, &vm);
+        let (e0, h0) = energy_momentum(&model, &mut ke, &q, &v);
+        let de = (ep - em) / (2.0 * eps) / e0;
+        let dh: Vec<f64> = (0..6).map(|k| (hp[k] - hm[k]) / (2.0 * eps)).collect();
+        assert!(de.abs() < 1e-7, "#{s}: dE/dt / E = {de:.3e}");
+        assert!(max_abs(&dh) < 1e-7 * max_abs(&h0), "#{s}: dh/dt = {dh:?}");
+    }
+
+    let (e_drift, h_drift) = free_flight_drift(&model, 1e-3, 10_000);
+    let (e_drift2, h_drift2) = free_flight_drift(&model, 2e-3, 5_000);
     eprintln!(
-        "free flight 10 s: E0 = {e0:.4} J, |h0| = {h0_scale:.4}, \
-         energy drift {e_drift:.3e}, momentum drift {h_drift:.3e}"
+        "free flight 10 s: dt 1 ms: energy drift {e_drift:.3e}, momentum drift {h_drift:.3e}; \
+         dt 2 ms: energy drift {e_drift2:.3e}, momentum drift {h_drift2:.3e}"
     );
     assert!(e_drift <= ENERGY_DRIFT_TOL, "energy drift {e_drift:.3e}");
     assert!(
         h_drift <= MOMENTUM_DRIFT_TOL,
         "momentum drift {h_drift:.3e}"
+    );
+    let ratio = h_drift2 / h_drift;
+    assert!(
+        (2.5..6.0).contains(&ratio),
+        "momentum drift should be second order in dt: ratio {ratio:.2} for 2× dt"
     );
 }
 
@@ -541,10 +586,9 @@ fn free_flyer_integration_is_the_se3_exponential() {
             &q1[7..],
             1e-12,
         );
-        // Zero step is the identity; the unit quaternion sign is kept.
+        // A zero step is the identity.
         let q0 = integrated(&model, &q, &v, 0.0);
         check_rel(&format!("#{s} zero step"), &q0, &q, 1e-15);
-        let _ = UnitQuaternion::<f64>::identity();
     }
 }
 
@@ -622,11 +666,19 @@ fn contact_dynamics_satisfies_constraints_and_equations_of_motion() {
             capacity: 2
         })
     );
-    let same = [feet[0], feet[0]];
-    let r = contact::constrained_forward_dynamics(
-        &model, &mut data, &mut cd, &q, &v, &tau, &same, None,
-    );
-    assert_eq!(r, Err(ContactError::Singular));
+    // Redundant contacts: J_c A⁻¹ J_cᵀ is singular in exact arithmetic; rounding must not
+    // let it through as a tiny positive pivot, on any state.
+    for s in 0..200 {
+        let (q, v, tau) = random_state(&model, &mut rng);
+        // Also two 6-D contacts on one rigid body: rank 6 of 12, not bit-identical rows.
+        let fl = model.frame_id("l_sole_fl").unwrap();
+        for same in [[feet[0], feet[0]], [feet[1], feet[1]], [feet[0], fl]] {
+            let r = contact::constrained_forward_dynamics(
+                &model, &mut data, &mut cd, &q, &v, &tau, &same, None,
+            );
+            assert_eq!(r, Err(ContactError::Singular), "#{s}");
+        }
+    }
     let r = contact::constrained_forward_dynamics(
         &model,
         &mut data,

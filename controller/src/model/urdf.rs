@@ -209,7 +209,8 @@ impl<'a> Builder<'a> {
         });
         self.nq += joint.nq();
         self.nv += joint.nv();
-        self.attach_link(link, idx, Se3::identity(), true)?;
+        // A fixed base's root is welded to the world: a massless root is fine there.
+        self.attach_link(link, idx, Se3::identity(), joint != JointKind::Fixed)?;
         Ok(idx)
     }
 

@@ -1,0 +1,281 @@
+//! Every model algorithm runs without touching the heap once `Data` (and `ContactData`)
+//! exist: a counting global allocator records every allocation made by this thread while
+//! a window is open.
+
+mod common;
+
+use common::{test_models, Rng};
+use controller::model::contact::{self, ContactData};
+use controller::model::{cholesky, com, configuration, dynamics, kinematics, Data, Model};
+use nalgebra::DMatrix;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// System allocator that counts the allocations (and reallocations) of threads whose
+/// counting flag is set. The flag is thread-local so the test harness's other threads
+/// do not disturb the count.
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note() {
+    // `try_with`: the thread-local may already be gone while a thread shuts down.
+    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        System.alloc(layout)
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        System.alloc_zeroed(layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        System.realloc(ptr, layout, new_size)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Number of heap allocations this thread makes while running `f`.
+fn allocations<R>(f: impl FnOnce() -> R) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    black_box(f());
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+/// Tests run in parallel; the counter is global, so each window must only see its own
+/// thread's allocations. Serialise the windows to keep the difference exact.
+static WINDOW: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn count<R>(f: impl FnOnce() -> R) -> usize {
+    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
+    allocations(f)
+}
+
+#[test]
+fn the_counter_counts() {
+    assert_eq!(count(|| 1 + 1), 0);
+    assert!(
+        count(|| vec![1.0f64; 16]) >= 1,
+        "a Vec allocation was not seen"
+    );
+    assert!(
+        count(|| DMatrix::<f64>::zeros(6, 6)) >= 1,
+        "a DMatrix allocation was not seen"
+    );
+    let mut v: Vec<f64> = Vec::with_capacity(1);
+    v.push(0.0);
+    assert!(
+        count(|| {
+            v.extend_from_slice(&[1.0; 64]);
+            v.len()
+        }) >= 1
+    );
+}
+
+fn run(name: &str, model: &Model) {
+    let nv = model.nv;
+    let mut rng = Rng::new(7);
+    let q = configuration::random_configuration(model, || rng.uniform());
+    let v = rng.normals(nv);
+    let a = rng.normals(nv);
+    let tau = rng.normals(nv);
+    let feet: Vec<usize> = ["l_sole", "r_sole", "left_sole_link", "right_sole_link"]
+        .iter()
+        .filter_map(|n| model.frame_id(n))
+        .collect();
+    assert_eq!(feet.len(), 2, "{name}: sole frames");
+    let frame = feet[0];
+
+    let mut data = Data::new(model);
+    let mut cd = ContactData::new(model, 2);
+    let mut jac = DMatrix::zeros(6, nv);
+    let mut x = vec![0.0; nv];
+    let mut q_out = vec![0.0; model.nq];
+    // Warm up every path once (lazy statics, first-use initialisation) outside the windows.
+    dynamics::compute_all_terms(model, &mut data, &q, &v);
+
+    let mut checks: Vec<(&str, usize)> = Vec::new();
+    let mut c = |what: &'static str, n: usize| checks.push((what, n));
+
+    c(
+        "forward_kinematics",
+        count(|| kinematics::forward_kinematics(model, &mut data, &q)),
+    );
+    c(
+        "joint_jacobians",
+        count(|| kinematics::joint_jacobians(model, &mut data, &q)),
+    );
+    c(
+        "kinematics",
+        count(|| kinematics::kinematics(model, &mut data, &q, &v)),
+    );
+    c(
+        "frame_jacobian",
+        count(|| kinematics::frame_jacobian(model, &data, frame, jac.view_mut((0, 0), (6, nv)))),
+    );
+    c(
+        "frame_jacobian (3 rows)",
+        count(|| kinematics::frame_jacobian(model, &data, frame, jac.view_mut((0, 0), (3, nv)))),
+    );
+    c(
+        "frame_drift",
+        count(|| kinematics::frame_drift(model, &data, frame)),
+    );
+    c(
+        "frame_velocity",
+        count(|| kinematics::frame_velocity(model, &data, frame)),
+    );
+    c(
+        "frame_placement",
+        count(|| kinematics::frame_placement(model, &data, frame)),
+    );
+    c(
+        "rnea",
+        count(|| dynamics::rnea(model, &mut data, &q, &v, &a).len()),
+    );
+    c(
+        "nonlinear_effects",
+        count(|| dynamics::nonlinear_effects(model, &mut data, &q, &v).len()),
+    );
+    c(
+        "gravity",
+        count(|| dynamics::gravity(model, &mut data, &q).len()),
+    );
+    c(
+        "crba",
+        count(|| dynamics::crba(model, &mut data, &q).nrows()),
+    );
+    c(
+        "cholesky::decompose",
+        count(|| cholesky::decompose(model, &mut data)),
+    );
+    x.copy_from_slice(&tau);
+    c(
+        "cholesky::solve",
+        count(|| cholesky::solve(model, &data.chol_u, &mut x)),
+    );
+    c(
+        "cholesky::solve_u",
+        count(|| cholesky::solve_u(model, &data.chol_u, &mut x)),
+    );
+    c(
+        "cholesky::solve_ut",
+        count(|| cholesky::solve_ut(model, &data.chol_u, &mut x)),
+    );
+    c(
+        "forward_dynamics",
+        count(|| dynamics::forward_dynamics(model, &mut data, &q, &v, &tau).len()),
+    );
+    c(
+        "compute_all_terms",
+        count(|| dynamics::compute_all_terms(model, &mut data, &q, &v)),
+    );
+    c(
+        "com::center_of_mass",
+        count(|| *com::center_of_mass(model, &mut data, &q)),
+    );
+    c(
+        "com::com_jacobian",
+        count(|| com::com_jacobian(model, &mut data, &q)),
+    );
+    c(
+        "com::com_all",
+        count(|| com::com_all(model, &mut data, &q, &v)),
+    );
+    c(
+        "configuration::integrate",
+        count(|| configuration::integrate(model, &q, &v, 1e-3, &mut q_out)),
+    );
+    let mut result = Ok(());
+    c(
+        "contact::constrained_forward_dynamics",
+        count(|| {
+            result = contact::constrained_forward_dynamics(
+                model, &mut data, &mut cd, &q, &v, &tau, &feet, None,
+            )
+        }),
+    );
+    let gamma = vec![0.1; 12];
+    let mut result_gamma = Ok(());
+    c(
+        "contact::constrained_forward_dynamics (γ)",
+        count(|| {
+            result_gamma = contact::constrained_forward_dynamics(
+                model,
+                &mut data,
+                &mut cd,
+                &q,
+                &v,
+                &tau,
+                &feet,
+                Some(&gamma),
+            )
+        }),
+    );
+    // The error paths allocate nothing either.
+    let mut errors = Vec::with_capacity(2);
+    let three = [feet[0], feet[1], feet[0]];
+    c(
+        "contact error paths",
+        count(|| {
+            errors.push(contact::constrained_forward_dynamics(
+                model, &mut data, &mut cd, &q, &v, &tau, &three, None,
+            ));
+            errors.push(contact::constrained_forward_dynamics(
+                model,
+                &mut data,
+                &mut cd,
+                &q,
+                &v,
+                &tau,
+                &[feet[0], feet[0]],
+                None,
+            ));
+        }),
+    );
+
+    result.unwrap();
+    result_gamma.unwrap();
+    assert!(errors.iter().all(|e| e.is_err()), "{errors:?}");
+    assert!(q_out.iter().all(|x| x.is_finite()));
+    let bad: Vec<_> = checks.iter().filter(|(_, n)| *n > 0).collect();
+    assert!(bad.is_empty(), "{name}: heap allocations in {bad:?}");
+    assert_eq!(checks.len(), 25);
+}
+
+fn model(name: &str) -> Model {
+    test_models()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .unwrap_or_else(|| panic!("no test model {name}"))
+        .1
+}
+
+#[test]
+fn floating_humanoid_algorithms_do_not_allocate() {
+    run("humanoid24_floating", &model("humanoid24_floating"));
+}
+
+#[test]
+fn talos_algorithms_do_not_allocate() {
+    run("talos_full_v2", &model("talos_full_v2"));
+}
