@@ -6,4 +6,5 @@
 // Numerical loops index several parallel arrays with one index; iterator chains read worse.
 #![allow(clippy::needless_range_loop)]
 
+pub mod control;
 pub mod model;

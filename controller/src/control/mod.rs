@@ -1,0 +1,11 @@
+//! The control law: behavioral primitives, the prioritized hierarchy of Sec. 4, and the
+//! support-consistent reduction for a floating base.
+
+pub mod eigen;
+pub mod hierarchy;
+pub mod primitive;
+pub mod support;
+
+pub use hierarchy::{Fade, Hierarchy, LevelReport};
+pub use primitive::{Gains, Primitive, PrimitiveKind, TaskRows};
+pub use support::SupportSpace;

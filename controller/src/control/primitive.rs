@@ -1,0 +1,242 @@
+//! Behavioral primitives (Sec. 5): each maps the robot state to task coordinates x_k, their
+//! Jacobian J_k, the drift J̇_k v and a reference ẍ_ref,k from the PD with velocity
+//! saturation of Eq. 27–28 on the potential of Eq. 25–26.
+
+use crate::model::{kinematics, Data, FrameId, Model};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
+
+/// Gains of the PD of Eq. 27–28.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    pub kp: f64,
+    pub kv: f64,
+    /// Saturation of the desired velocity ‖ẋ_des‖ (m/s or rad/s).
+    pub v_max: f64,
+}
+
+/// What a primitive controls.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PrimitiveKind {
+    /// Joint-limit constraint (JLC): one row per joint inside its activation zone, pushed back
+    /// to the zone's edge; a joint leaves once `hysteresis` beyond it.
+    JointLimits { activation: f64, hysteresis: f64 },
+    /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
+    Cog { horizontal: bool },
+    /// Position of a frame's origin.
+    FramePosition { frame: FrameId },
+    /// Orientation of a frame (rotation-vector error).
+    FrameOrientation { frame: FrameId },
+    /// All actuated joints towards a pose (the symmetry posture q_mid of Eq. 26 by default).
+    Posture,
+}
+
+/// One primitive: kind, goal, gains, enable flag, and its JLC state.
+#[derive(Clone, Debug)]
+pub struct Primitive {
+    pub name: String,
+    pub kind: PrimitiveKind,
+    pub gains: Gains,
+    pub enabled: bool,
+    /// Goal: a point (3 or 2 values), a rotation matrix row-major (9), or joint positions (n_a).
+    pub goal: Vec<f64>,
+    /// JLC: which joints are inside their zone (kept between cycles for the hysteresis).
+    pub active: Vec<bool>,
+}
+
+/// The rows a primitive contributes this cycle, in joint space.
+#[derive(Clone, Debug)]
+pub struct TaskRows {
+    pub rows: usize,
+    /// J (rows × nv).
+    pub jacobian: DMatrix<f64>,
+    /// J̇ v.
+    pub drift: DVector<f64>,
+    pub xddot_ref: DVector<f64>,
+    /// Goal minus x (the potential's gradient direction).
+    pub error: DVector<f64>,
+    /// 6 × nv scratch for frame Jacobians.
+    scratch: DMatrix<f64>,
+}
+
+impl TaskRows {
+    pub fn new(capacity: usize, nv: usize) -> Self {
+        Self {
+            rows: 0,
+            jacobian: DMatrix::zeros(capacity, nv),
+            drift: DVector::zeros(capacity),
+            xddot_ref: DVector::zeros(capacity),
+            error: DVector::zeros(capacity),
+            scratch: DMatrix::zeros(6, nv),
+        }
+    }
+}
+
+impl Primitive {
+    /// A primitive for `model`, enabled. `goal` as described on [`Primitive::goal`]
+    /// (empty for the joint-limit constraint; empty for a posture means the mid-range pose).
+    pub fn new(
+        model: &Model,
+        name: &str,
+        kind: PrimitiveKind,
+        gains: Gains,
+        goal: Vec<f64>,
+    ) -> Self {
+        let goal = if kind == PrimitiveKind::Posture && goal.is_empty() {
+            Self::mid_range(model)
+        } else {
+            goal
+        };
+        Primitive {
+            name: name.to_string(),
+            kind,
+            gains,
+            enabled: true,
+            goal,
+            active: vec![false; model.joint_names.len()],
+        }
+    }
+
+    /// Most rows the primitive can produce.
+    pub fn max_rows(&self, model: &Model) -> usize {
+        match self.kind {
+            PrimitiveKind::JointLimits { .. } | PrimitiveKind::Posture => model.joint_names.len(),
+            PrimitiveKind::Cog { horizontal: true } => 2,
+            _ => 3,
+        }
+    }
+
+    /// Mid-range of every actuated joint (0 for unbounded ones): the symmetry posture.
+    pub fn mid_range(model: &Model) -> Vec<f64> {
+        model
+            .limits
+            .iter()
+            .map(|l| {
+                if l.lower.is_finite() && l.upper.is_finite() {
+                    0.5 * (l.lower + l.upper)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    /// Append this cycle's rows to `out` (from its current `out.rows`). Needs the model terms
+    /// of [`compute_all_terms`](crate::model::dynamics::compute_all_terms) in `data`.
+    pub fn evaluate(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        q: &[f64],
+        v: &[f64],
+        out: &mut TaskRows,
+    ) {
+        let r0 = out.rows;
+        let base_q = model.nq - model.joint_names.len();
+        let base_v = model.base_nv();
+        match self.kind {
+            PrimitiveKind::JointLimits {
+                activation,
+                hysteresis,
+            } => {
+                for (j, l) in model.limits.iter().enumerate() {
+                    let x = q[base_q + j];
+                    let (lo, hi) = (l.lower + activation, l.upper - activation);
+                    let was = self.active[j];
+                    let now = if was {
+                        x < lo + hysteresis || x > hi - hysteresis
+                    } else {
+                        x < lo || x > hi
+                    };
+                    self.active[j] = now && l.lower.is_finite() && l.upper.is_finite();
+                    if !self.active[j] {
+                        continue;
+                    }
+                    let goal = if x < 0.5 * (l.lower + l.upper) {
+                        lo + hysteresis
+                    } else {
+                        hi - hysteresis
+                    };
+                    let r = out.rows;
+                    out.jacobian.row_mut(r).fill(0.0);
+                    out.jacobian[(r, base_v + j)] = 1.0;
+                    out.drift[r] = 0.0;
+                    out.error[r] = goal - x;
+                    out.xddot_ref[r] = v[base_v + j];
+                    out.rows += 1;
+                }
+            }
+            PrimitiveKind::Posture => {
+                for j in 0..model.joint_names.len() {
+                    let r = out.rows;
+                    out.jacobian.row_mut(r).fill(0.0);
+                    out.jacobian[(r, base_v + j)] = 1.0;
+                    out.drift[r] = 0.0;
+                    out.error[r] = self.goal[j] - q[base_q + j];
+                    out.xddot_ref[r] = v[base_v + j];
+                    out.rows += 1;
+                }
+            }
+            PrimitiveKind::Cog { horizontal } => {
+                let n = if horizontal { 2 } else { 3 };
+                for k in 0..n {
+                    let r = out.rows;
+                    for c in 0..model.nv {
+                        out.jacobian[(r, c)] = data.com_jacobian[(k, c)];
+                    }
+                    out.drift[r] = data.com_drift[k];
+                    out.error[r] = self.goal[k] - data.com[k];
+                    out.xddot_ref[r] = data.com_velocity[k];
+                    out.rows += 1;
+                }
+            }
+            PrimitiveKind::FramePosition { frame } | PrimitiveKind::FrameOrientation { frame } => {
+                let angular = matches!(self.kind, PrimitiveKind::FrameOrientation { .. });
+                let nv = model.nv;
+                kinematics::frame_jacobian(
+                    model,
+                    data,
+                    frame,
+                    out.scratch.view_mut((0, 0), (6, nv)),
+                );
+                let x = kinematics::frame_placement(model, data, frame);
+                let vel = kinematics::frame_velocity(model, data, frame);
+                let drift = kinematics::frame_drift(model, data, frame);
+                let err = if angular {
+                    let goal = Matrix3::from_row_slice(&self.goal[..9]);
+                    // ω-direction error: log(R_goal Rᵀ) in world axes.
+                    Rotation3::from_matrix_unchecked(goal * x.rot.transpose()).scaled_axis()
+                } else {
+                    nalgebra::Vector3::new(self.goal[0], self.goal[1], self.goal[2]) - x.trans
+                };
+                let (off, d, s) = if angular {
+                    (3, drift.ang, vel.ang)
+                } else {
+                    (0, drift.lin, vel.lin)
+                };
+                for k in 0..3 {
+                    let r = out.rows;
+                    for c in 0..nv {
+                        out.jacobian[(r, c)] = out.scratch[(off + k, c)];
+                    }
+                    out.drift[r] = d[k];
+                    out.error[r] = err[k];
+                    out.xddot_ref[r] = s[k];
+                    out.rows += 1;
+                }
+            }
+        }
+        // Until here xddot_ref held ẋ; now Eq. 27–28 on the primitive's rows as one vector.
+        let g = self.gains;
+        let n = out.rows - r0;
+        let ratio = g.kp / g.kv;
+        let norm = (0..n)
+            .map(|k| (ratio * out.error[r0 + k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let nu = if norm > g.v_max { g.v_max / norm } else { 1.0 };
+        for k in r0..out.rows {
+            let xdot = out.xddot_ref[k];
+            out.xddot_ref[k] = -g.kv * (xdot - nu * ratio * out.error[k]);
+        }
+    }
+}
