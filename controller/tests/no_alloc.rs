@@ -279,3 +279,34 @@ fn floating_humanoid_algorithms_do_not_allocate() {
 fn talos_algorithms_do_not_allocate() {
     run("talos_full_v2", &model("talos_full_v2"));
 }
+
+/// A whole control cycle (model update + the paper's 4-level behavior on both feet, and a
+/// fixed-base arm hierarchy) allocates nothing after the first cycle.
+#[test]
+fn control_cycle_allocates_nothing() {
+    use controller::control::behavior::{paper_sec5, PaperOrder};
+    use controller::model::{builtin, BaseKind};
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(5);
+    for order in [PaperOrder::Shared, PaperOrder::CogFirst] {
+        let mut h = paper_sec5(&model, order, [0.0, 0.0], [0.3, -0.2, 0.5]).unwrap();
+        let states: Vec<(Vec<f64>, Vec<f64>)> = (0..20)
+            .map(|_| {
+                let q = configuration::random_configuration(&model, || rng.uniform());
+                (q, rng.normals(model.nv))
+            })
+            .collect();
+        dynamics::compute_all_terms(&model, &mut data, &states[0].0, &states[0].1);
+        h.update(&model, &data, &states[0].0, &states[0].1);
+        let n = count(|| {
+            for (q, v) in &states {
+                dynamics::compute_all_terms(&model, &mut data, q, v);
+                black_box(h.update(&model, &data, q, v));
+            }
+        });
+        assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
+        // Random states put joints inside their activation zones: the JLC rows were exercised.
+        assert!(h.reports[0].rows > 0);
+    }
+}

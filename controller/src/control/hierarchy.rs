@@ -10,6 +10,7 @@
 //!   c_k = J̇_k v − J_k A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v), and Γ = Σ Γ_k.
 
 use super::eigen::symmetric_eigen;
+use super::linalg::mul_to;
 use super::primitive::{Primitive, TaskRows};
 use super::support::SupportSpace;
 use crate::model::{cholesky, Data, Model};
@@ -231,14 +232,16 @@ fn level_torque(
         scale = scale.max(s);
     }
     // J_k|p = J*_k N_p (Eq. 15).
-    let jstar = ws.jstar.view((0, 0), (m, n));
-    ws.jp
-        .view_mut((0, 0), (m, n))
-        .gemm(1.0, &jstar, &ws.null, 0.0);
-    let jp = ws.jp.view((0, 0), (m, n));
-    ws.jp_phi
-        .view_mut((0, 0), (m, n))
-        .gemm(1.0, &jp, &ws.phi, 0.0);
+    mul_to(
+        ws.jstar.view((0, 0), (m, n)),
+        ws.null.as_view(),
+        ws.jp.view_mut((0, 0), (m, n)),
+    );
+    mul_to(
+        ws.jp.view((0, 0), (m, n)),
+        ws.phi.as_view(),
+        ws.jp_phi.view_mut((0, 0), (m, n)),
+    );
     // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16).
     for r in 0..m {
         for c in 0..=r {
@@ -314,9 +317,11 @@ fn level_torque(
         ws.gamma_acc[k] += s;
     }
     // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19).
-    let lam = ws.lam.view((0, 0), (m, m));
-    let jp = ws.jp.view((0, 0), (m, n));
-    ws.lam_jp.view_mut((0, 0), (m, n)).gemm(1.0, &lam, &jp, 0.0);
+    mul_to(
+        ws.lam.view((0, 0), (m, m)),
+        ws.jp.view((0, 0), (m, n)),
+        ws.lam_jp.view_mut((0, 0), (m, n)),
+    );
     let jp_phi = ws.jp_phi.view((0, 0), (m, n));
     let lam_jp = ws.lam_jp.view((0, 0), (m, n));
     ws.null.gemm_tr(-1.0, &jp_phi, &lam_jp, 1.0);

@@ -1,8 +1,10 @@
 //! The control law: behavioral primitives, the prioritized hierarchy of Sec. 4, and the
 //! support-consistent reduction for a floating base.
 
+pub mod behavior;
 pub mod eigen;
 pub mod hierarchy;
+mod linalg;
 pub mod primitive;
 pub mod support;
 

@@ -11,6 +11,7 @@
 //! they are the torques τ = J_{s,a}ᵀ f with J_{s,b}ᵀ f = 0 (b: base columns, a: actuated), so
 //! with Z an orthonormal basis of them, M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ exactly, by one Cholesky.
 
+use super::linalg::mul_to;
 use super::primitive::TaskRows;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
@@ -95,7 +96,7 @@ impl SupportSpace {
             }
         }
         cholesky::solve_columns(model, &data.chol_u, &mut self.x);
-        self.lsf.gemm(1.0, &self.js, &self.x, 0.0);
+        mul_to(self.js.as_view(), self.x.as_view(), self.lsf.as_view_mut());
         // Redundant supports would make this fail; two 6-D feet never do.
         let ok = cholesky::dense_decompose(&mut self.lsf, ms);
         debug_assert!(ok, "support Jacobian rank-deficient");
@@ -260,14 +261,16 @@ impl SupportSpace {
         let (nv, na) = (self.nv, self.na);
         let nb = nv - na;
         let m = task.rows;
-        let j = task.jacobian.view((0, 0), (m, nv));
-        self.jphi
-            .view_mut((0, 0), (m, nv))
-            .gemm(1.0, &j, &self.phi_s, 0.0);
-        let g = self.jphi.view((0, nb), (m, na));
-        jstar
-            .view_mut((0, 0), (m, na))
-            .gemm(1.0, &g, &self.m_plus, 0.0);
+        mul_to(
+            task.jacobian.view((0, 0), (m, nv)),
+            self.phi_s.as_view(),
+            self.jphi.view_mut((0, 0), (m, nv)),
+        );
+        mul_to(
+            self.jphi.view((0, nb), (m, na)),
+            self.m_plus.as_view(),
+            jstar.view_mut((0, 0), (m, na)),
+        );
         for r in 0..m {
             let mut s = task.drift[r];
             for d in 0..nv {
