@@ -107,9 +107,9 @@ fn fixed_base_arm_decoupling_and_strict_priority() {
             dynamics::forward_dynamics(&model, &mut Data::new(&model), &q, &v, tau.as_slice())
                 .to_vec();
         for l in 0..2 {
-            // A random arm pose can be near a wrist singularity: then the level is faded.
-            if h.reports[l].rank < 3 {
-                assert!(h.reports[l].infeasible);
+            // A random arm pose can be near a wrist singularity: then the level is faded,
+            // and the levels below it are only decoupled from its controlled directions.
+            if (0..=l).any(|k| h.reports[k].rank < 3) {
                 continue;
             }
             full_rank += 1;
@@ -331,4 +331,67 @@ fn floating_humanoid_in_double_support() {
             DECOUPLING_TOL,
         );
     }
+}
+
+/// Feasibility (Sec. 4.3): a level that is singular by construction (the tool position
+/// twice, 6 rows of rank 3) is reported with its rank and eigenvalues, gives no NaN, and is
+/// still decoupled in its controllable directions.
+#[test]
+fn singular_levels_are_reported_and_faded() {
+    let model = builtin::arm7();
+    let tool = model.frame_id("tool").unwrap();
+    let g = Gains {
+        kp: 100.0,
+        kv: 20.0,
+        v_max: 0.5,
+    };
+    let target = vec![0.5, 0.1, 0.3];
+    let make = |twice: bool| {
+        let p = |n: &str| {
+            Primitive::new(
+                &model,
+                n,
+                PrimitiveKind::FramePosition { frame: tool },
+                g,
+                target.clone(),
+            )
+        };
+        let posture = Primitive::new(&model, "posture", PrimitiveKind::Posture, g, vec![]);
+        let (prims, levels) = if twice {
+            (vec![p("a"), p("b"), posture], vec![vec![0, 1], vec![2]])
+        } else {
+            (vec![p("a"), posture], vec![vec![0], vec![1]])
+        };
+        Hierarchy::new(&model, prims, levels, None)
+    };
+    let mut data = Data::new(&model);
+    let q = vec![0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    let v = vec![0.1, -0.2, 0.3, 0.1, 0.0, -0.1, 0.2];
+    dynamics::compute_all_terms(&model, &mut data, &q, &v);
+    let mut twice = make(true);
+    let tau2 = twice.update(&model, &data, &q, &v).clone();
+    let r = &twice.reports[0];
+    assert_eq!((r.rows, r.rank), (6, 3), "{r:?}");
+    assert!(
+        r.infeasible && r.condition.is_infinite() || r.condition > 1e12,
+        "{r:?}"
+    );
+    assert!(r.eigenvalues[..3].iter().all(|e| e.abs() < 1e-10), "{r:?}");
+    let ddq = dynamics::forward_dynamics(&model, &mut Data::new(&model), &q, &v, tau2.as_slice())
+        .to_vec();
+    let want = twice.tasks[0].xddot_ref.as_slice()[..3].to_vec();
+    assert_close(
+        "duplicated rows, controllable directions",
+        &level_acc(&twice, 0, &ddq)[..3],
+        &want,
+        DECOUPLING_TOL,
+    );
+    let mut once = make(false);
+    let tau1 = once.update(&model, &data, &q, &v).clone();
+    assert_close(
+        "duplicate rows add nothing",
+        tau2.as_slice(),
+        tau1.as_slice(),
+        1e-8,
+    );
 }

@@ -1,5 +1,6 @@
 //! `wbc`: the user-facing command of the whole-body controller.
 
+mod control_cmd;
 mod model_cmd;
 
 use clap::{Parser, Subcommand};
@@ -19,12 +20,15 @@ struct Cli {
 enum Command {
     /// Inspect a robot model, print its dynamics as JSON, or benchmark its algorithms.
     Model(model_cmd::ModelArgs),
+    /// Benchmark the control law.
+    Control(control_cmd::ControlArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(args) => model_cmd::run(args),
+        Command::Control(args) => control_cmd::run(args),
     };
     if let Err(e) = result {
         eprintln!("wbc: error: {e:#}");

@@ -23,7 +23,9 @@ pub struct LevelReport {
     pub rows: usize,
     /// Directions controlled fully (eigenvalue of Λ⁻¹ above the upper fade threshold).
     pub rank: usize,
-    /// Eigenvalues of Λ⁻¹_k|p = J*_k|p Φ J*_k|pᵀ (Eq. 22), ascending; `rows` of them are valid.
+    /// Eigenvalues of S Λ⁻¹_k|p S (Eq. 22, Λ⁻¹ = J*_k|p Φ J*_k|pᵀ) with S the row scaling
+    /// that gives the unprojected level a unit diagonal, ascending; `rows` of them are valid.
+    /// 1 is an unhindered direction, 0 one the higher levels (or a singularity) took away.
     pub eigenvalues: Vec<f64>,
     /// Largest over smallest eigenvalue (∞ when singular).
     pub condition: f64,
@@ -31,9 +33,9 @@ pub struct LevelReport {
     pub infeasible: bool,
 }
 
-/// Thresholds of the smooth fade of Eq. 23: an eigenvalue σ of Λ⁻¹, relative to the
-/// level's unprojected scale s = max diag(J* Φ J*ᵀ), is inverted in full above `hi · s`,
-/// dropped below `lo · s`, and blended by a smoothstep between.
+/// Thresholds of the smooth fade of Eq. 23 on the row-scaled eigenvalues σ of Λ⁻¹ (see
+/// [`LevelReport::eigenvalues`]): inverted in full above `hi`, dropped below `lo`, and
+/// weighted by a smoothstep between, so the torque never jumps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fade {
     pub lo: f64,
@@ -42,7 +44,7 @@ pub struct Fade {
 
 impl Default for Fade {
     fn default() -> Self {
-        Fade { lo: 1e-6, hi: 1e-4 }
+        Fade { lo: 1e-5, hi: 1e-3 }
     }
 }
 
@@ -75,6 +77,7 @@ struct Workspace {
     jp: DMatrix<f64>,
     jp_phi: DMatrix<f64>,
     lam_inv: DMatrix<f64>,
+    row_scale: DVector<f64>,
     vecs: DMatrix<f64>,
     vals: Vec<f64>,
     lam: DMatrix<f64>,
@@ -131,6 +134,7 @@ impl Hierarchy {
                 jp: DMatrix::zeros(m, n),
                 jp_phi: DMatrix::zeros(m, n),
                 lam_inv: DMatrix::zeros(m, m),
+                row_scale: DVector::zeros(m),
                 vecs: DMatrix::zeros(m, m),
                 vals: vec![0.0; m],
                 lam: DMatrix::zeros(m, m),
@@ -218,18 +222,18 @@ fn level_torque(
     m: usize,
 ) {
     let n = ws.n;
-    // Unprojected scale of the level, for unit-free thresholds.
-    let mut scale = 0.0f64;
+    // Row scales from the unprojected level, s_r = 1 / sqrt((J* Φ J*ᵀ)_rr): the analysis
+    // runs on S Λ⁻¹ S, which is unit-free (metres and radians may share a level).
     for r in 0..m {
-        let mut s = 0.0;
+        let mut d = 0.0;
         for a in 0..n {
             let mut t = 0.0;
             for b in 0..n {
                 t += ws.phi[(a, b)] * ws.jstar[(r, b)];
             }
-            s += ws.jstar[(r, a)] * t;
+            d += ws.jstar[(r, a)] * t;
         }
-        scale = scale.max(s);
+        ws.row_scale[r] = if d > 0.0 { 1.0 / d.sqrt() } else { 0.0 };
     }
     // J_k|p = J*_k N_p (Eq. 15).
     mul_to(
@@ -242,20 +246,21 @@ fn level_torque(
         ws.phi.as_view(),
         ws.jp_phi.view_mut((0, 0), (m, n)),
     );
-    // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16).
+    // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16), row-scaled.
     for r in 0..m {
         for c in 0..=r {
             let mut s = 0.0;
             for k in 0..n {
                 s += ws.jp_phi[(r, k)] * ws.jp[(c, k)];
             }
+            let s = s * ws.row_scale[r] * ws.row_scale[c];
             ws.lam_inv[(r, c)] = s;
             ws.lam_inv[(c, r)] = s;
         }
     }
-    // Eigen-decomposition (Eq. 22) and Λ = U_r Σ_r⁻¹ U_rᵀ with a smooth fade (Eq. 23).
+    // Eigen-decomposition (Eq. 22) and Λ = S U_r Σ_r⁻¹ U_rᵀ S with a smooth fade (Eq. 23).
     symmetric_eigen(&mut ws.lam_inv, m, &mut ws.vecs, &mut ws.vals);
-    let (lo, hi) = (fade.lo * scale, fade.hi * scale);
+    let (lo, hi) = (fade.lo, fade.hi);
     let mut rank = 0;
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
     for i in 0..m {
@@ -288,6 +293,7 @@ fn level_torque(
             for i in 0..m {
                 s += ws.vecs[(r, i)] * ws.vals[i] * ws.vecs[(c, i)];
             }
+            let s = s * ws.row_scale[r] * ws.row_scale[c];
             ws.lam[(r, c)] = s;
             ws.lam[(c, r)] = s;
         }

@@ -1,0 +1,112 @@
+//! `wbc control bench`: the cost of one controller cycle.
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use controller::control::behavior::{paper_sec5, PaperOrder, FEET, HAND};
+use controller::model::{builtin, configuration, dynamics, kinematics, BaseKind, Data};
+use std::hint::black_box;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ControlArgs {
+    #[command(subcommand)]
+    command: ControlCommand,
+}
+
+#[derive(Subcommand)]
+enum ControlCommand {
+    /// Time one control cycle (model update + the paper's 4-level behavior, floating base
+    /// in double support, built-in humanoid) over many cycles: median, p99, p99.9, max in µs.
+    Bench {
+        /// Cycles to time (after 1000 untimed warm-up cycles).
+        #[arg(long, default_value_t = 20_000)]
+        cycles: usize,
+    },
+}
+
+pub fn run(args: ControlArgs) -> Result<()> {
+    match args.command {
+        ControlCommand::Bench { cycles } => bench(cycles.max(10)),
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn bench(cycles: usize) -> Result<()> {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut data = Data::new(&model);
+    // States near a stance: neutral, knees bent, small velocities, varying per cycle.
+    let mut q0 = configuration::neutral(&model);
+    for name in ["l_knee", "r_knee"] {
+        let j = model.joint_index(name).expect("built-in joint");
+        q0[7 + j] = 0.3;
+    }
+    kinematics::forward_kinematics(&model, &mut data, &q0);
+    let feet: Vec<_> = FEET
+        .iter()
+        .map(|f| model.frame_id(f).expect("built-in frame"))
+        .collect();
+    let c = (kinematics::frame_placement(&model, &data, feet[0]).trans
+        + kinematics::frame_placement(&model, &data, feet[1]).trans)
+        * 0.5;
+    let hand =
+        kinematics::frame_placement(&model, &data, model.frame_id(HAND).expect("built-in frame"))
+            .trans;
+    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..64)
+        .map(|k| {
+            let mut q = q0.clone();
+            let mut v = vec![0.0; model.nv];
+            for j in 0..model.joint_names.len() {
+                q[7 + j] += 0.05 * ((k * 7 + j * 3) as f64).sin();
+                v[6 + j] = 0.3 * ((k * 5 + j) as f64).cos();
+            }
+            (q, v)
+        })
+        .collect();
+    println!(
+        "one control cycle, built-in humanoid (nv = {}), floating base on both feet, {} cycles",
+        model.nv, cycles
+    );
+    println!(
+        "  {:<34} {:>8} {:>8} {:>8} {:>8}   (µs)",
+        "", "median", "p99", "p99.9", "max"
+    );
+    for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+        let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
+        let mut h = paper_sec5(&model, order, [c.x, c.y], target)?;
+        let mut update = Vec::with_capacity(cycles);
+        let mut law = Vec::with_capacity(cycles);
+        for i in 0..cycles + 1000 {
+            let (q, v) = &states[i % states.len()];
+            let t0 = Instant::now();
+            dynamics::compute_all_terms(&model, &mut data, q, v);
+            let t1 = Instant::now();
+            black_box(h.update(&model, &data, q, v));
+            let t2 = Instant::now();
+            if i >= 1000 {
+                update.push((t1 - t0).as_secs_f64() * 1e6);
+                law.push((t2 - t1).as_secs_f64() * 1e6);
+            }
+        }
+        let total: Vec<f64> = update.iter().zip(&law).map(|(a, b)| a + b).collect();
+        for (name, mut x) in [
+            ("model update", update),
+            ("hierarchy", law),
+            ("whole cycle", total),
+        ] {
+            x.sort_by(f64::total_cmp);
+            println!(
+                "  {:<34} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
+                format!("{order:?}: {name}"),
+                percentile(&x, 0.5),
+                percentile(&x, 0.99),
+                percentile(&x, 0.999),
+                x[x.len() - 1]
+            );
+        }
+    }
+    Ok(())
+}
