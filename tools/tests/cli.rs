@@ -1,0 +1,120 @@
+//! `wbc model` as a user runs it: JSON oracle output, and bad input as one clear error line.
+
+use std::process::Command;
+
+fn wbc(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_wbc"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn dynamics_prints_one_json_object() {
+    let out = wbc(&[
+        "model",
+        "dynamics",
+        "--floating",
+        "--frames",
+        "r_palm,l_sole",
+        "--a",
+        &vec!["0.1"; 30].join(","),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["nq"].as_u64(), v["nv"].as_u64()), (Some(31), Some(30)));
+    assert_eq!(v["joint_names"].as_array().unwrap().len(), 24);
+    assert_eq!(v["mass_matrix"].as_array().unwrap().len(), 30);
+    assert_eq!(v["rnea"].as_array().unwrap().len(), 30);
+    assert_eq!(v["com_jacobian"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        v["frames"]["r_palm"]["jacobian"].as_array().unwrap().len(),
+        6
+    );
+}
+
+#[test]
+fn bad_input_is_one_error_line_and_a_failure_code() {
+    let dir = std::env::temp_dir().join(format!("wbc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.urdf");
+    std::fs::write(&bad, "<robot name='x'><link name='a'></robot>").unwrap();
+    let ball = dir.join("ball.urdf");
+    std::fs::write(
+        &ball,
+        "<robot name='x'><link name='a'/><link name='b'/><joint name='j' type='ball'><parent link='a'/><child link='b'/></joint></robot>",
+    )
+    .unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "model".into(),
+                "info".into(),
+                "--urdf".into(),
+                bad.display().to_string(),
+            ],
+            "malformed URDF",
+        ),
+        (
+            vec![
+                "model".into(),
+                "info".into(),
+                "--urdf".into(),
+                ball.display().to_string(),
+            ],
+            "'j'",
+        ),
+        (
+            vec![
+                "model".into(),
+                "info".into(),
+                "--urdf".into(),
+                "/nonexistent.urdf".into(),
+            ],
+            "cannot read",
+        ),
+        (
+            vec![
+                "model".into(),
+                "dynamics".into(),
+                "--q".into(),
+                "1,2".into(),
+            ],
+            "q has 2 entries",
+        ),
+        (
+            vec!["model".into(), "dynamics".into(), "--q".into(), "x".into()],
+            "'x' is not a number",
+        ),
+        (
+            vec![
+                "model".into(),
+                "dynamics".into(),
+                "--frames".into(),
+                "nope".into(),
+            ],
+            "no frame named 'nope'",
+        ),
+    ];
+    for (args, needle) in cases {
+        let a: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        let out = wbc(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{args:?}: not one line: {err}"
+        );
+        assert!(
+            err.starts_with("wbc: error:") && err.contains(needle),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
