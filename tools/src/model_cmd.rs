@@ -279,7 +279,7 @@ fn dynamics_json(
     Ok(out)
 }
 
-/// Random states for the benchmark (deterministic: SplitMix64 seeded).
+/// Random states for the benchmark (deterministic: seeded SplitMix64).
 struct Samples {
     q: Vec<Vec<f64>>,
     v: Vec<Vec<f64>>,
@@ -287,14 +287,8 @@ struct Samples {
 }
 
 fn samples(model: &Model, n: usize) -> Samples {
-    let mut s: u64 = 0x5EED;
-    let mut uniform = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = configuration::SplitMix64::new(0x5EED);
+    let mut uniform = move || rng.uniform();
     let mut q = Vec::with_capacity(n);
     let mut v = Vec::with_capacity(n);
     let mut a = Vec::with_capacity(n);

@@ -34,29 +34,30 @@ pub fn symmetric_eigen(a: &mut DMatrix<f64>, n: usize, vecs: &mut DMatrix<f64>, 
                 let t = if tau == 0.0 { 1.0 } else { t };
                 let c = 1.0 / (1.0 + t * t).sqrt();
                 let s = t * c;
-                for k in 0..n {
-                    let akp = a[(k, p)];
-                    let akq = a[(k, q)];
-                    a[(k, p)] = c * akp - s * akq;
-                    a[(k, q)] = s * akp + c * akq;
-                }
+                rotate_columns(a, n, p, q, c, s);
                 for k in 0..n {
                     let apk = a[(p, k)];
                     let aqk = a[(q, k)];
                     a[(p, k)] = c * apk - s * aqk;
                     a[(q, k)] = s * apk + c * aqk;
                 }
-                for k in 0..n {
-                    let vkp = vecs[(k, p)];
-                    let vkq = vecs[(k, q)];
-                    vecs[(k, p)] = c * vkp - s * vkq;
-                    vecs[(k, q)] = s * vkp + c * vkq;
-                }
+                rotate_columns(vecs, n, p, q, c, s);
             }
         }
     }
     for i in 0..n {
         vals[i] = a[(i, i)];
+    }
+}
+
+/// Columns p, q of the leading n rows ← the Givens rotation (c, s) of them.
+#[inline]
+fn rotate_columns(m: &mut DMatrix<f64>, n: usize, p: usize, q: usize, c: f64, s: f64) {
+    for k in 0..n {
+        let mp = m[(k, p)];
+        let mq = m[(k, q)];
+        m[(k, p)] = c * mp - s * mq;
+        m[(k, q)] = s * mp + c * mq;
     }
 }
 

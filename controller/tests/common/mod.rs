@@ -1,25 +1,22 @@
 //! Shared helpers of the controller's integration tests.
 #![allow(dead_code)]
 
+use controller::model::configuration::SplitMix64;
 use controller::model::{builtin, BaseKind, Model};
 
-/// SplitMix64: a tiny deterministic generator so every test run sees the same states.
-pub struct Rng(u64);
+/// The library's seeded generator, plus normals for the tests.
+pub struct Rng(SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed)
+        Rng(SplitMix64::new(seed))
     }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.uniform()
     }
     /// Standard normal (Box–Muller).
     pub fn normal(&mut self) -> f64 {
