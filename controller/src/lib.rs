@@ -8,3 +8,4 @@
 
 pub mod control;
 pub mod model;
+pub mod rt;
