@@ -1,1 +1,3 @@
 //! The real-time loop around the control law: iceoryx2 ports, clocks, RT options, statistics.
+
+pub mod law;

@@ -1,0 +1,29 @@
+//! The seam between the RT loop and whatever computes torques: the loop knows nothing of
+//! the hierarchy, the hierarchy nothing of the loop (ros2_control's boundary).
+
+use crate::model::{Data, Model};
+use nalgebra::DVector;
+
+/// Why a control law produced no torque this cycle; the loop then goes to its safe output.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum LawError {
+    #[error("control law produced a non-finite torque at actuated joint {0}")]
+    NonFinite(usize),
+    #[error("control law failed: {0}")]
+    Failed(&'static str),
+}
+
+/// A control law run once per cycle by the loop.
+pub trait Law {
+    /// Computes the actuated joint torques `tau` (length `model.nv - model.base_nv()`) from
+    /// the full configuration `q` (length `nq`) and velocity `v` (length `nv`).
+    /// Must not allocate.
+    fn update(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        tau: &mut [f64],
+    ) -> Result<(), LawError>;
+}
