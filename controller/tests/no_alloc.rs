@@ -290,7 +290,7 @@ fn control_cycle_allocates_nothing() {
     let mut data = Data::new(&model);
     let mut rng = Rng::new(5);
     for order in [PaperOrder::Shared, PaperOrder::CogFirst] {
-        let mut h = paper_sec5(&model, order, [0.0, 0.0], [0.3, -0.2, 0.5]).unwrap();
+        let mut h = paper_sec5(&model, order).unwrap().hierarchy;
         let states: Vec<(Vec<f64>, Vec<f64>)> = (0..20)
             .map(|_| {
                 let q = configuration::random_configuration(&model, || rng.uniform());

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use controller::control::behavior::{paper_sec5, PaperOrder, FEET, HAND};
+use controller::control::behavior::{paper_sec5, PaperOrder};
 use controller::model::{builtin, configuration, dynamics, kinematics, BaseKind, Data};
 use std::hint::black_box;
 use std::time::Instant;
@@ -45,16 +45,12 @@ fn bench(cycles: usize) -> Result<()> {
         q0[7 + j] = 0.3;
     }
     kinematics::forward_kinematics(&model, &mut data, &q0);
-    let feet: Vec<_> = FEET
-        .iter()
-        .map(|f| model.frame_id(f).expect("built-in frame"))
-        .collect();
-    let c = (kinematics::frame_placement(&model, &data, feet[0]).trans
-        + kinematics::frame_placement(&model, &data, feet[1]).trans)
-        * 0.5;
-    let hand =
-        kinematics::frame_placement(&model, &data, model.frame_id(HAND).expect("built-in frame"))
-            .trans;
+    let hand = kinematics::frame_placement(
+        &model,
+        &data,
+        model.frame_id("r_palm").expect("built-in frame"),
+    )
+    .trans;
     let states: Vec<(Vec<f64>, Vec<f64>)> = (0..64)
         .map(|k| {
             let mut q = q0.clone();
@@ -76,7 +72,10 @@ fn bench(cycles: usize) -> Result<()> {
     );
     for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
         let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
-        let mut h = paper_sec5(&model, order, [c.x, c.y], target)?;
+        let mut h = paper_sec5(&model, order)?.hierarchy;
+        if let Some(hand) = h.primitive_mut("hand") {
+            hand.goal.copy_from_slice(&target);
+        }
         let mut update = Vec::with_capacity(cycles);
         let mut law = Vec::with_capacity(cycles);
         for i in 0..cycles + 1000 {

@@ -1,12 +1,47 @@
-//! Behaviors: ordered levels of primitives. The two hierarchies of the paper's Section 5
-//! for a humanoid standing on both feet (supports above everything):
+//! Behaviors: ordered levels of primitives, read from TOML files ([`super::spec`]). The two
+//! hierarchies of the paper's Section 5 ship as files (`controller/behaviors/`), for a
+//! humanoid standing on both feet (supports above everything):
 //!
 //! * Eq. 29, shared priority: JLC | {COG, hand} | posture
 //! * Eq. 31, COG first:       JLC | COG | hand | posture
 
-use super::primitive::{Gains, Primitive, PrimitiveKind};
-use super::{Hierarchy, SupportSpace};
-use crate::model::{Model, ModelError};
+use super::spec::{self, SpecError};
+use super::Hierarchy;
+use crate::model::Model;
+
+/// A behavior ready to run: its hierarchy and how it is switched and limited.
+pub struct Behavior {
+    pub name: String,
+    pub description: String,
+    pub hierarchy: Hierarchy,
+    /// Seconds over which a live change blends the torque from the old to the new behavior.
+    pub blend: f64,
+    /// Keep the torque inside the URDF efforts by scaling the lowest levels first.
+    pub torque_limits: bool,
+}
+
+impl Behavior {
+    /// Blend window when a file does not say (s).
+    pub const DEFAULT_BLEND: f64 = 0.05;
+
+    /// Parse a behavior file's text for `model` (`origin` names it in errors).
+    pub fn from_toml_str(model: &Model, text: &str, origin: &str) -> Result<Self, SpecError> {
+        spec::parse(model, text, origin)
+    }
+
+    /// Read a behavior file for `model`.
+    pub fn from_file(model: &Model, path: &std::path::Path) -> Result<Self, SpecError> {
+        spec::load(model, path)
+    }
+
+    /// A built-in behavior by name (see [`BUILTIN`]) or else a file path.
+    pub fn builtin_or_file(model: &Model, name_or_path: &str) -> Result<Self, SpecError> {
+        match BUILTIN.iter().find(|(name, _)| *name == name_or_path) {
+            Some((name, text)) => spec::parse(model, text, name),
+            None => spec::load(model, std::path::Path::new(name_or_path)),
+        }
+    }
+}
 
 /// Which of the paper's two orderings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -17,81 +52,20 @@ pub enum PaperOrder {
     CogFirst,
 }
 
-/// Names of the frames the paper's behavior uses on the built-in humanoid.
-pub const FEET: [&str; 2] = ["l_sole", "r_sole"];
-pub const HAND: &str = "r_palm";
+/// The paper's Eq. 29 hierarchy as a file.
+pub const PAPER_EQ29: &str = include_str!("../../behaviors/paper_eq29.toml");
+/// The paper's Eq. 31 hierarchy as a file.
+pub const PAPER_EQ31: &str = include_str!("../../behaviors/paper_eq31.toml");
 
-/// The paper's Section 5 behavior on `model` (which needs the frames above): the COG held
-/// over `cog_goal` (x-y), the right hand sent to `hand_target`, a symmetry posture, joint
-/// limits on top, both feet as supports.
-pub fn paper_sec5(
-    model: &Model,
-    order: PaperOrder,
-    cog_goal: [f64; 2],
-    hand_target: [f64; 3],
-) -> Result<Hierarchy, ModelError> {
-    let frame = |name: &str| {
-        model
-            .frame_id(name)
-            .ok_or_else(|| ModelError::Xml(format!("the model has no frame '{name}'")))
-    };
-    let feet = vec![frame(FEET[0])?, frame(FEET[1])?];
-    let hand = frame(HAND)?;
-    let prims = vec![
-        Primitive::new(
-            model,
-            "jlc",
-            PrimitiveKind::JointLimits {
-                activation: 0.12,
-                hysteresis: 0.02,
-            },
-            Gains {
-                kp: 400.0,
-                kv: 40.0,
-                v_max: 1.0,
-            },
-            vec![],
-        ),
-        Primitive::new(
-            model,
-            "cog",
-            PrimitiveKind::Cog { horizontal: true },
-            Gains {
-                kp: 100.0,
-                kv: 20.0,
-                v_max: 0.5,
-            },
-            cog_goal.to_vec(),
-        ),
-        Primitive::new(
-            model,
-            "hand",
-            PrimitiveKind::FramePosition { frame: hand },
-            Gains {
-                kp: 100.0,
-                kv: 20.0,
-                v_max: 0.3,
-            },
-            hand_target.to_vec(),
-        ),
-        Primitive::new(
-            model,
-            "posture",
-            PrimitiveKind::Posture,
-            Gains {
-                kp: 20.0,
-                kv: 10.0,
-                v_max: 0.5,
-            },
-            vec![],
-        ),
-    ];
-    let levels = match order {
-        PaperOrder::Shared => vec![vec![0], vec![1, 2], vec![3]],
-        PaperOrder::CogFirst => vec![vec![0], vec![1], vec![2], vec![3]],
-    };
-    let support = SupportSpace::new(model, feet, model.joint_names.len());
-    let mut h = Hierarchy::new(model, prims, levels, Some(support));
-    h.damping = 2.0;
-    Ok(h)
+/// Built-in behaviors by name.
+pub const BUILTIN: [(&str, &str); 2] = [("paper-eq29", PAPER_EQ29), ("paper-eq31", PAPER_EQ31)];
+
+/// The paper's Section 5 behavior on `model` (which needs the frames `l_sole`, `r_sole` and
+/// `r_palm`): joint limits on top, the COG over the feet centre, the right hand to the
+/// file's target, a symmetry posture, both feet as supports.
+pub fn paper_sec5(model: &Model, order: PaperOrder) -> Result<Behavior, SpecError> {
+    match order {
+        PaperOrder::Shared => spec::parse(model, PAPER_EQ29, "paper-eq29"),
+        PaperOrder::CogFirst => spec::parse(model, PAPER_EQ31, "paper-eq31"),
+    }
 }

@@ -145,6 +145,16 @@ impl Hierarchy {
         }
     }
 
+    /// Index of the primitive called `name`.
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.primitives.iter().position(|p| p.name == name)
+    }
+
+    /// The primitive called `name`, to change its goal, gains or enable flag.
+    pub fn primitive_mut(&mut self, name: &str) -> Option<&mut Primitive> {
+        self.primitives.iter_mut().find(|p| p.name == name)
+    }
+
     /// One control cycle: Γ into `self.torque`. `data` must hold
     /// [`compute_all_terms`](crate::model::dynamics::compute_all_terms) at (q, v).
     pub fn update(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {

@@ -6,8 +6,11 @@ pub mod eigen;
 pub mod hierarchy;
 mod linalg;
 pub mod primitive;
+pub mod spec;
 pub mod support;
 
+pub use behavior::Behavior;
 pub use hierarchy::{Fade, Hierarchy, LevelReport};
-pub use primitive::{Gains, Primitive, PrimitiveKind, TaskRows};
+pub use primitive::{Gains, GoalSource, Primitive, PrimitiveKind, TaskRows};
+pub use spec::SpecError;
 pub use support::SupportSpace;

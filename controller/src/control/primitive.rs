@@ -30,6 +30,17 @@ pub enum PrimitiveKind {
     Posture,
 }
 
+/// Where a primitive's goal comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GoalSource {
+    /// [`Primitive::goal`] as given.
+    Given,
+    /// Latched from the state at the first evaluation: hold where it is.
+    Current,
+    /// COG only: latched at the first evaluation as the mean x-y of these (support) frames.
+    Between(Vec<FrameId>),
+}
+
 /// One primitive: kind, goal, gains, enable flag, and its JLC state.
 #[derive(Clone, Debug)]
 pub struct Primitive {
@@ -39,6 +50,8 @@ pub struct Primitive {
     pub enabled: bool,
     /// Goal: a point (3 or 2 values), a rotation matrix row-major (9), or joint positions (n_a).
     pub goal: Vec<f64>,
+    /// Until latched, a goal from the state rather than [`Primitive::goal`].
+    pub goal_source: GoalSource,
     /// JLC: which joints are inside their zone (kept between cycles for the hysteresis).
     pub active: Vec<bool>,
 }
@@ -92,8 +105,58 @@ impl Primitive {
             gains,
             enabled: true,
             goal,
+            goal_source: GoalSource::Given,
             active: vec![false; model.joint_names.len()],
         }
+    }
+
+    /// Length of the goal vector for `kind` on `model`.
+    pub fn goal_len(kind: &PrimitiveKind, model: &Model) -> usize {
+        match kind {
+            PrimitiveKind::JointLimits { .. } => 0,
+            PrimitiveKind::Cog { horizontal: true } => 2,
+            PrimitiveKind::Cog { horizontal: false } | PrimitiveKind::FramePosition { .. } => 3,
+            PrimitiveKind::FrameOrientation { .. } => 9,
+            PrimitiveKind::Posture => model.joint_names.len(),
+        }
+    }
+
+    /// Replace a state-dependent goal by its value now (no allocation: the goal has its length).
+    fn latch_goal(&mut self, model: &Model, data: &Data, q: &[f64]) {
+        let base_q = model.nq - model.joint_names.len();
+        match (&self.goal_source, &self.kind) {
+            (GoalSource::Given, _) => return,
+            (GoalSource::Between(frames), _) => {
+                let w = 1.0 / frames.len().max(1) as f64;
+                for k in 0..self.goal.len().min(3) {
+                    self.goal[k] = frames
+                        .iter()
+                        .map(|&f| kinematics::frame_placement(model, data, f).trans[k] * w)
+                        .sum();
+                }
+            }
+            (GoalSource::Current, PrimitiveKind::Cog { .. }) => {
+                let n = self.goal.len();
+                self.goal.copy_from_slice(&data.com.as_slice()[..n]);
+            }
+            (GoalSource::Current, PrimitiveKind::FramePosition { frame }) => {
+                let x = kinematics::frame_placement(model, data, *frame);
+                self.goal.copy_from_slice(x.trans.as_slice());
+            }
+            (GoalSource::Current, PrimitiveKind::FrameOrientation { frame }) => {
+                let x = kinematics::frame_placement(model, data, *frame);
+                for r in 0..3 {
+                    for c in 0..3 {
+                        self.goal[3 * r + c] = x.rot[(r, c)];
+                    }
+                }
+            }
+            (GoalSource::Current, PrimitiveKind::Posture) => {
+                self.goal.copy_from_slice(&q[base_q..]);
+            }
+            (GoalSource::Current, PrimitiveKind::JointLimits { .. }) => {}
+        }
+        self.goal_source = GoalSource::Given;
     }
 
     /// Most rows the primitive can produce.
@@ -130,6 +193,7 @@ impl Primitive {
         v: &[f64],
         out: &mut TaskRows,
     ) {
+        self.latch_goal(model, data, q);
         let r0 = out.rows;
         let base_q = model.nq - model.joint_names.len();
         let base_v = model.base_nv();
