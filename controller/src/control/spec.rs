@@ -42,9 +42,12 @@ struct FileSpec {
     #[serde(default)]
     fade: Option<Spanned<FadeSpec>>,
     #[serde(default)]
-    pose: BTreeMap<String, Spanned<BTreeMap<Spanned<String>, Spanned<f64>>>>,
+    pose: BTreeMap<String, Spanned<PoseSpec>>,
     level: Spanned<Vec<Spanned<LevelSpec>>>,
 }
+
+/// A named pose: joint name = position (rad or m); unlisted joints at mid-range.
+type PoseSpec = BTreeMap<Spanned<String>, Spanned<f64>>;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
