@@ -26,4 +26,8 @@ pub trait Law {
         v: &DVector<f64>,
         tau: &mut [f64],
     ) -> Result<(), LawError>;
+
+    /// Fills the per-cycle diagnostics (task errors, level feasibility) of the last
+    /// [`update`](Law::update); the loop fills seq, timings and mode. Must not allocate.
+    fn diagnostics(&self, _out: &mut shm_types::Diagnostics) {}
 }

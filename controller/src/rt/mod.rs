@@ -1,3 +1,11 @@
-//! The real-time loop around the control law: iceoryx2 ports, clocks, RT options, statistics.
+//! The real-time loop around the control law: iceoryx2 ports, clocks, RT options,
+//! signals, statistics, and the controller's loop itself.
 
+pub mod clock;
+pub mod controller;
+pub mod gravity_pd;
+pub mod ipc;
 pub mod law;
+pub mod options;
+pub mod signal;
+pub mod stats;

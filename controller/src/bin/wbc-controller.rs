@@ -1,0 +1,87 @@
+//! wbc-controller: waits for State[k] from a plant or hardware driver over iceoryx2, runs
+//! the control law, publishes Command[k]; safe output when the state is missing, stale or
+//! invalid. Exit codes: 0 stopped by SIGINT/SIGTERM, 2 driver refused, 1 other errors.
+
+use anyhow::Context;
+use clap::Parser;
+use controller::rt::controller::{run, ControllerConfig, ControllerError};
+use controller::rt::gravity_pd::GravityPd;
+use controller::rt::law::Law;
+use controller::rt::options::CommonArgs;
+use controller::rt::{ipc, signal};
+use std::time::Duration;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "wbc-controller",
+    version,
+    about = "Whole-body controller process: State in, Command out, over iceoryx2"
+)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Joint PD stiffness of the stand-in law (1/s², scaled by the joint-space inertia).
+    #[arg(long, default_value_t = 100.0)]
+    kp: f64,
+    /// Joint PD damping of the stand-in law (1/s).
+    #[arg(long, default_value_t = 20.0)]
+    kd: f64,
+    /// Refuse a driver whose period differs from this (µs); 0 takes the driver's period.
+    #[arg(long, default_value_t = 0, value_name = "US")]
+    period_us: u64,
+    /// A realtime state older than this when taken is stale → safe output (µs; default:
+    /// one driver period).
+    #[arg(long, value_name = "US")]
+    stale_us: Option<u64>,
+    /// No state for this long → safe output (ms; default: 10 driver periods, at least 10).
+    #[arg(long, value_name = "MS")]
+    missing_ms: Option<u64>,
+    /// Give up when no driver handshake arrives within this many seconds.
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    handshake_timeout_s: f64,
+}
+
+fn main() -> std::process::ExitCode {
+    match real_main() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("wbc-controller: error: {e:#}");
+            let refused = e
+                .downcast_ref::<ControllerError>()
+                .is_some_and(|c| matches!(c, ControllerError::Refused { .. }));
+            std::process::ExitCode::from(if refused { 2 } else { 1 })
+        }
+    }
+}
+
+fn real_main() -> anyhow::Result<()> {
+    let args = Args::parse();
+    ipc::init_logging();
+    signal::install_termination_handler().context("installing the SIGINT/SIGTERM handler")?;
+    let model = args.common.model().context("loading the robot model")?;
+    let domain = ipc::Domain::new(&args.common.domain)?;
+    let setup = args.common.rt.apply();
+    for line in &setup.report {
+        eprintln!("wbc-controller: {line}");
+    }
+    // The control law: one line to change when another law is selected.
+    let mut law: Box<dyn Law> = Box::new(GravityPd::new(&model, args.kp, args.kd));
+    let cfg = ControllerConfig {
+        spin: args.common.rt.spin,
+        period_ns: args.period_us * 1000,
+        stale_ns: args.stale_us.map(|us| us * 1000),
+        missing_ns: args.missing_ms.map(|ms| ms * 1_000_000),
+        handshake_timeout: Duration::from_secs_f64(args.handshake_timeout_s.max(0.0)),
+    };
+    eprintln!(
+        "wbc-controller: robot '{}' ({} joints), domain '{}', waiting for a driver",
+        model.name,
+        model.joint_names.len(),
+        domain.name()
+    );
+    let stats = run(&domain, &model, law.as_mut(), &cfg)?;
+    for line in stats.report() {
+        eprintln!("wbc-controller: {line}");
+    }
+    Ok(())
+}

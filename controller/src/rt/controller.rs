@@ -1,0 +1,481 @@
+//! The controller's loop: wait for State[k], check it, run the law, publish Command[k];
+//! go to the safe output when the state is missing, stale or invalid, and come back when
+//! good states return. The law is any [`Law`]; the loop knows nothing of it.
+
+use super::clock::now_ns;
+use super::ipc::{self, ControllerLink, DeadNodeMonitor, Domain, Ipc, IpcError};
+use super::law::{Law, LawError};
+use super::signal::stop_requested;
+use super::stats::Hist;
+use crate::model::{Data, Model};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use nalgebra::DVector;
+use shm_types::{
+    decode_name, handshake_flags, mode, role, service, status, Command, Diagnostics, Handshake,
+    HandshakeMismatch, InvalidMessage, NameError, State,
+};
+use std::time::Duration;
+
+/// Settings of [`run`].
+#[derive(Debug, Clone)]
+pub struct ControllerConfig {
+    /// Busy-poll instead of waiting on the WaitSet.
+    pub spin: bool,
+    /// Period (ns) the driver must announce; 0 accepts the driver's.
+    pub period_ns: u64,
+    /// A realtime state older than this when taken is stale (default: one driver period).
+    pub stale_ns: Option<u64>,
+    /// No state for this long: safe output (default: 10 driver periods, at least 10 ms).
+    pub missing_ns: Option<u64>,
+    /// Give up when no driver handshake arrives within this time.
+    pub handshake_timeout: Duration,
+}
+
+/// Counts of one run, and its histograms.
+#[derive(Debug)]
+pub struct ControllerStats {
+    /// States answered (normal or safe).
+    pub cycles: u64,
+    pub normal: u64,
+    pub safe: u64,
+    /// States that failed validation (NaN, dof) or a law that failed.
+    pub invalid: u64,
+    /// Realtime states older than the stale limit.
+    pub stale: u64,
+    /// States received again (a lockstep driver re-sends): answered without recomputing.
+    pub repeats: u64,
+    /// Transitions into the safe output.
+    pub safe_episodes: u64,
+    /// Driver handshakes accepted (1 + restarts).
+    pub drivers: u64,
+    pub compute: Hist,
+    pub state_age: Hist,
+}
+
+impl ControllerStats {
+    /// Summary lines printed at exit.
+    pub fn report(&self) -> Vec<String> {
+        vec![
+            format!(
+                "summary cycles={} normal={} safe={} invalid={} stale={} repeats={} safe_episodes={} drivers={}",
+                self.cycles, self.normal, self.safe, self.invalid, self.stale, self.repeats,
+                self.safe_episodes, self.drivers
+            ),
+            self.compute.summary(),
+            self.state_age.summary(),
+        ]
+    }
+}
+
+/// Why the controller stopped other than by a signal.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error(transparent)]
+    Ipc(#[from] IpcError),
+    #[error("refusing driver '{robot}' (session {session:016x}): {mismatch}")]
+    Refused {
+        robot: String,
+        session: u64,
+        mismatch: HandshakeMismatch,
+    },
+    #[error("no driver handshake within {0:?} (is a driver running in this --domain?)")]
+    NoDriver(Duration),
+    #[error("the model cannot go on the wire: {0}")]
+    Name(#[from] NameError),
+}
+
+/// The driver we accepted.
+#[derive(Debug, Clone, Copy)]
+struct Peer {
+    session: u64,
+    dof: u32,
+    lockstep: bool,
+    stale_ns: u64,
+    missing_ns: u64,
+}
+
+/// Why a cycle's output is the safe one.
+#[derive(Debug, Clone)]
+enum SafeReason {
+    Invalid(InvalidMessage),
+    Law(LawError),
+    Stale(u64),
+    Missing(u64),
+    WakeDeadline,
+    PeerDied,
+    Shutdown,
+}
+
+impl std::fmt::Display for SafeReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SafeReason::Invalid(e) => write!(f, "error: invalid state: {e}"),
+            SafeReason::Law(e) => write!(f, "error: {e}"),
+            SafeReason::Stale(age) => write!(f, "stale state ({:.3} ms old)", *age as f64 / 1e6),
+            SafeReason::Missing(gap) => write!(f, "no state for {:.1} ms", *gap as f64 / 1e6),
+            SafeReason::WakeDeadline => write!(f, "driver missed the iceoryx2 wake deadline"),
+            SafeReason::PeerDied => write!(f, "a peer node died"),
+            SafeReason::Shutdown => write!(f, "driver is shutting down"),
+        }
+    }
+}
+
+/// Longest blocking wait of one loop turn (handshakes and the stop flag are checked between).
+const POLL: Duration = Duration::from_millis(5);
+/// The controller's handshake is re-published this often (a restarted driver may have
+/// missed it).
+const HANDSHAKE_EVERY_NS: u64 = 200_000_000;
+/// Dead-node scan interval of the monitor thread.
+const MONITOR_EVERY: Duration = Duration::from_millis(100);
+
+const WHO: &str = "wbc-controller";
+
+/// The controller's own handshake for `model`.
+pub fn controller_handshake(
+    model: &Model,
+    period_ns: u64,
+    session: u64,
+) -> Result<Handshake, NameError> {
+    let flags = if model.is_floating() {
+        handshake_flags::FLOATING_BASE
+    } else {
+        0
+    };
+    Handshake::new(
+        role::CONTROLLER,
+        &model.name,
+        &model.joint_names,
+        flags,
+        period_ns,
+        session,
+    )
+}
+
+/// Reads driver handshakes: returns the newly accepted driver, if one arrived whose
+/// session differs from `current`'s; a mismatching one is refused with an error.
+fn poll_handshakes(
+    link: &ControllerLink,
+    own: &Handshake,
+    cfg: &ControllerConfig,
+    current: Option<Peer>,
+    hs: &mut Handshake,
+) -> Result<Option<Peer>, ControllerError> {
+    let mut accepted = None;
+    while link.receive_handshake(hs)? {
+        if current.is_some_and(|d| d.session == hs.session)
+            || accepted.is_some_and(|d: Peer| d.session == hs.session)
+        {
+            continue;
+        }
+        let robot = decode_name(&hs.robot_name).unwrap_or("?").to_string();
+        own.check_peer(hs).map_err(|mismatch| ControllerError::Refused {
+            robot: robot.clone(),
+            session: hs.session,
+            mismatch,
+        })?;
+        let period = hs.period_ns.max(1);
+        let lockstep = hs.flags & handshake_flags::LOCKSTEP != 0;
+        accepted = Some(Peer {
+            session: hs.session,
+            dof: hs.dof,
+            lockstep,
+            stale_ns: cfg.stale_ns.unwrap_or(period),
+            missing_ns: cfg.missing_ns.unwrap_or((10 * period).max(10_000_000)),
+        });
+        eprintln!(
+            "{WHO}: accepted driver '{robot}' session {:016x} (dof {}, period {} us, {})",
+            hs.session,
+            hs.dof,
+            hs.period_ns / 1000,
+            if lockstep { "lockstep" } else { "realtime" }
+        );
+        link.publish_handshake(own)?;
+    }
+    Ok(accepted)
+}
+
+/// Mutable state of the loop besides the ports.
+struct Cycle<'a> {
+    model: &'a Model,
+    data: Data,
+    q: DVector<f64>,
+    v: DVector<f64>,
+    tau: Vec<f64>,
+    cmd: Command,
+    diag: Diagnostics,
+    safe: Option<SafeReason>,
+    stats: ControllerStats,
+}
+
+impl Cycle<'_> {
+    /// Copies the state into the model's (q, v) layout.
+    fn load(&mut self, s: &State) {
+        let na = self.tau.len();
+        let (bq, bv) = (self.model.nq - na, self.model.base_nv());
+        if self.model.is_floating() {
+            self.q.as_mut_slice()[..7].copy_from_slice(&s.base_pose);
+            self.v.as_mut_slice()[..6].copy_from_slice(&s.base_twist);
+        }
+        self.q.as_mut_slice()[bq..].copy_from_slice(&s.q[..na]);
+        self.v.as_mut_slice()[bv..].copy_from_slice(&s.v[..na]);
+    }
+
+    /// Enters (or stays in) the safe output; prints on the transition, and on the first
+    /// invalid state of an episode that began for another reason.
+    fn go_safe(&mut self, reason: SafeReason, seq: Option<u64>) {
+        let invalid = |r: &SafeReason| matches!(r, SafeReason::Invalid(_) | SafeReason::Law(_));
+        let report = match &self.safe {
+            None => {
+                self.stats.safe_episodes += 1;
+                true
+            }
+            Some(was) => invalid(&reason) && !invalid(was),
+        };
+        if report {
+            match seq {
+                Some(k) => eprintln!("{WHO}: SAFE at state seq {k}: {reason}"),
+                None => eprintln!("{WHO}: SAFE: {reason}"),
+            }
+        }
+        self.safe = Some(reason);
+        self.cmd.mode = mode::SAFE;
+        self.cmd.tau.fill(0.0);
+    }
+
+    fn go_normal(&mut self, seq: u64) {
+        if let Some(was) = self.safe.take() {
+            eprintln!("{WHO}: resumed normal control at state seq {seq} (was safe: {was})");
+        }
+        self.cmd.mode = mode::NORMAL;
+        let na = self.tau.len();
+        self.cmd.tau[..na].copy_from_slice(&self.tau);
+    }
+}
+
+/// Runs the controller until SIGINT/SIGTERM (then sends a final safe command), a refused
+/// driver, or an iceoryx2 failure.
+pub fn run(
+    domain: &Domain,
+    model: &Model,
+    law: &mut dyn Law,
+    cfg: &ControllerConfig,
+) -> Result<ControllerStats, ControllerError> {
+    for node in domain.clean_dead_nodes() {
+        eprintln!("{WHO}: removed stale resources of dead node {node}");
+    }
+    let link = ControllerLink::controller(domain, WHO)?;
+    let diag_tx: Publisher<Ipc, Diagnostics, ()> =
+        ipc::publisher(link.node(), service::DIAGNOSTICS)?;
+    let session = ipc::new_session();
+    let own = controller_handshake(model, cfg.period_ns, session)?;
+    link.publish_handshake(&own)?;
+    let monitor = DeadNodeMonitor::start(domain, WHO, MONITOR_EVERY);
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| IpcError::Transfer {
+            what: "create WaitSet",
+            detail: format!("{e:?}"),
+        })?;
+    let guard = waitset
+        .attach_deadline(link.listener(), link.wake_deadline())
+        .map_err(|e| IpcError::Transfer {
+            what: "attach to WaitSet",
+            detail: format!("{e:?}"),
+        })?;
+
+    let na = model.joint_names.len();
+    let mut c = Cycle {
+        model,
+        data: Data::new(model),
+        q: DVector::from_vec(crate::model::configuration::neutral(model)),
+        v: DVector::zeros(model.nv),
+        tau: vec![0.0; na],
+        cmd: Command::ZERO,
+        diag: Diagnostics::ZERO,
+        safe: None,
+        stats: ControllerStats {
+            cycles: 0,
+            normal: 0,
+            safe: 0,
+            invalid: 0,
+            stale: 0,
+            repeats: 0,
+            safe_episodes: 0,
+            drivers: 0,
+            compute: Hist::new("controller_compute"),
+            state_age: Hist::new("state_age_at_take"),
+        },
+    };
+    c.cmd.session = session;
+    c.cmd.dof = na as u32;
+    c.cmd.mode = mode::SAFE;
+
+    let start = now_ns();
+    let mut driver: Option<Peer> = None;
+    let mut last_handshake = start;
+    let mut last_state = start;
+    let mut have_state = false;
+    let mut last_answered: Option<(u64, u64)> = None;
+    let mut dead_seen = monitor.cleaned();
+    let mut hs = Handshake::ZERO;
+    let mut state = State::ZERO;
+
+    while !stop_requested() {
+        if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
+            driver = Some(p);
+            c.stats.drivers += 1;
+            last_state = now_ns();
+            have_state = false;
+        }
+        let now = now_ns();
+        if driver.is_none() && now - start > cfg.handshake_timeout.as_nanos() as u64 {
+            return Err(ControllerError::NoDriver(cfg.handshake_timeout));
+        }
+        if now - last_handshake > HANDSHAKE_EVERY_NS {
+            link.publish_handshake(&own)?;
+            last_handshake = now;
+        }
+
+        let mut deadline_missed = false;
+        if !cfg.spin {
+            let r = waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if id.has_missed_deadline(&guard) {
+                            deadline_missed = true;
+                        }
+                        CallbackProgression::Continue
+                    },
+                    POLL,
+                )
+                .map_err(|e| IpcError::Transfer {
+                    what: "WaitSet wait",
+                    detail: format!("{e:?}"),
+                })?;
+            if matches!(
+                r,
+                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+            ) {
+                continue;
+            }
+            link.drain_wakeups()?;
+        }
+        let got = link.receive_latest(&mut state)?;
+        let taken = now_ns();
+
+        if monitor.cleaned() != dead_seen {
+            dead_seen = monitor.cleaned();
+            if c.safe.is_none() && driver.is_some() {
+                c.go_safe(SafeReason::PeerDied, None);
+                send_safe(&link, &mut c)?;
+            }
+        }
+        if got > 0 && driver.is_none_or(|d| d.session != state.session) {
+            // A (re)started driver's first state can overtake our reading of its
+            // handshake: read handshakes now rather than drop the state.
+            if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
+                driver = Some(p);
+                c.stats.drivers += 1;
+                have_state = false;
+            }
+        }
+        let Some(peer) = driver else { continue };
+        if got == 0 || state.session != peer.session {
+            // Before the first state of a driver, silence is not a failure.
+            deadline_missed &= have_state;
+            let gap = taken.saturating_sub(last_state);
+            let missing = have_state && gap > peer.missing_ns && !peer.lockstep;
+            if c.safe.is_none() && (deadline_missed || missing) {
+                let reason = if deadline_missed {
+                    SafeReason::WakeDeadline
+                } else {
+                    SafeReason::Missing(gap)
+                };
+                c.go_safe(reason, None);
+                send_safe(&link, &mut c)?;
+            }
+            continue;
+        }
+        last_state = taken;
+        have_state = true;
+        if last_answered == Some((state.session, state.seq)) {
+            // A lockstep driver re-sent the state: answer it again, do not run the law twice.
+            c.stats.repeats += 1;
+            c.cmd.stamp_ns = now_ns();
+            link.send(&c.cmd)?;
+            continue;
+        }
+
+        let age = taken.saturating_sub(state.stamp_ns);
+        let verdict = if state.status & status::SHUTTING_DOWN != 0 {
+            Err(SafeReason::Shutdown)
+        } else if let Err(e) = state.validate(peer.dof) {
+            c.stats.invalid += 1;
+            Err(SafeReason::Invalid(e))
+        } else if !peer.lockstep && age > peer.stale_ns {
+            c.stats.stale += 1;
+            Err(SafeReason::Stale(age))
+        } else {
+            c.load(&state);
+            let Cycle {
+                model,
+                data,
+                q,
+                v,
+                tau,
+                ..
+            } = &mut c;
+            law.update(model, data, q, v, tau)
+                .map_err(|e| SafeReason::Law(e))
+        };
+        match verdict {
+            Ok(()) => {
+                c.go_normal(state.seq);
+                c.stats.normal += 1;
+            }
+            Err(reason) => {
+                if matches!(reason, SafeReason::Law(_)) {
+                    c.stats.invalid += 1;
+                }
+                c.go_safe(reason, Some(state.seq));
+                c.stats.safe += 1;
+            }
+        }
+        c.stats.cycles += 1;
+        c.cmd.seq = state.seq;
+        c.cmd.state_stamp_ns = state.stamp_ns;
+        c.cmd.state_received_ns = taken;
+        let done = now_ns();
+        c.cmd.stamp_ns = done;
+        link.send(&c.cmd)?;
+        last_answered = Some((state.session, state.seq));
+        c.stats.compute.record(done - taken);
+        c.stats.state_age.record(age);
+
+        c.diag.seq = state.seq;
+        c.diag.compute_ns = done - taken;
+        c.diag.state_age_ns = age;
+        c.diag.mode = c.cmd.mode;
+        law.diagnostics(&mut c.diag);
+        c.diag.stamp_ns = now_ns();
+        // Diagnostics are best effort: a full or absent recorder never stops the loop.
+        if let Ok(sample) = diag_tx.loan_uninit() {
+            let _ = sample.write_payload(c.diag).send();
+        }
+    }
+
+    send_safe(&link, &mut c)?;
+    eprintln!("{WHO}: stopping: sent a final safe command");
+    Ok(c.stats)
+}
+
+/// Publishes the safe command, echoing the last state answered.
+fn send_safe(link: &ControllerLink, c: &mut Cycle) -> Result<(), IpcError> {
+    c.cmd.mode = mode::SAFE;
+    c.cmd.tau.fill(0.0);
+    c.cmd.stamp_ns = now_ns();
+    link.send(&c.cmd)
+}

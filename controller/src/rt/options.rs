@@ -1,0 +1,176 @@
+//! Real-time options shared by both binaries: CPU pinning, SCHED_FIFO, locked memory,
+//! `/dev/cpu_dma_latency`, busy-poll. Failures to get a privilege are reported, not fatal.
+
+use std::fs::File;
+use std::io::Write;
+
+/// The RT flags of `wbc-plant` and `wbc-controller` (flattened into their CLIs).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RtArgs {
+    /// Pin the RT thread to this CPU core (core_affinity).
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Run the RT thread under SCHED_FIFO at this priority (1-99). Needs CAP_SYS_NICE or an
+    /// rtprio limit; when not permitted the run continues under SCHED_OTHER and says so.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub fifo: Option<i32>,
+    /// Do not lock memory (by default mlockall(MCL_CURRENT|MCL_FUTURE) and a prefaulted stack).
+    #[arg(long)]
+    pub no_mlock: bool,
+    /// Write 0 to /dev/cpu_dma_latency while running (as cyclictest does): the CPU stays out
+    /// of deep idle states, which cuts wake-up latency.
+    #[arg(long)]
+    pub dma_latency: bool,
+    /// Busy-poll the subscriber instead of sleeping on the iceoryx2 event (lowest latency,
+    /// burns a core).
+    #[arg(long)]
+    pub spin: bool,
+}
+
+/// What applying [`RtArgs`] achieved; keep it alive for the run (it holds the
+/// `/dev/cpu_dma_latency` file open).
+#[derive(Debug)]
+pub struct RtSetup {
+    /// One line per option: applied, or why not.
+    pub report: Vec<String>,
+    _dma_latency: Option<File>,
+}
+
+/// Stack bytes touched up front so the first cycles take no page faults.
+const PREFAULT_STACK: usize = 256 * 1024;
+
+#[inline(never)]
+fn prefault_stack() {
+    let mut buf = [0u8; PREFAULT_STACK];
+    for i in (0..PREFAULT_STACK).step_by(4096) {
+        // SAFETY: in bounds; volatile so the writes are not optimised away.
+        unsafe { std::ptr::write_volatile(buf.as_mut_ptr().add(i), 1) };
+    }
+    std::hint::black_box(&buf);
+}
+
+impl RtArgs {
+    /// Applies the options to the calling thread (call it from the RT thread).
+    pub fn apply(&self) -> RtSetup {
+        let mut report = Vec::new();
+        if let Some(cpu) = self.cpu {
+            let ok = core_affinity::get_core_ids()
+                .and_then(|ids| ids.into_iter().find(|c| c.id == cpu))
+                .map(core_affinity::set_for_current)
+                .unwrap_or(false);
+            report.push(if ok {
+                format!("pinned to CPU {cpu}")
+            } else {
+                format!(
+                    "could not pin to CPU {cpu} (no such core, or not allowed); running unpinned"
+                )
+            });
+        }
+        if let Some(prio) = self.fifo {
+            let param = libc::sched_param {
+                sched_priority: prio,
+            };
+            // SAFETY: valid parameter struct; pid 0 is the calling thread.
+            let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+            report.push(if rc == 0 {
+                format!("SCHED_FIFO priority {prio}")
+            } else {
+                let e = std::io::Error::last_os_error();
+                if e.raw_os_error() == Some(libc::EPERM) {
+                    format!(
+                        "SCHED_FIFO priority {prio} not permitted (EPERM): needs root, CAP_SYS_NICE \
+                         or an rtprio limit in /etc/security/limits.conf; continuing under SCHED_OTHER"
+                    )
+                } else {
+                    format!("SCHED_FIFO priority {prio} failed ({e}); continuing under SCHED_OTHER")
+                }
+            });
+        }
+        if !self.no_mlock {
+            // SAFETY: plain syscall with constant flags.
+            let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+            if rc == 0 {
+                prefault_stack();
+                report.push("memory locked (mlockall), stack prefaulted".into());
+            } else {
+                let e = std::io::Error::last_os_error();
+                prefault_stack();
+                report.push(format!(
+                    "mlockall failed ({e}): raise RLIMIT_MEMLOCK (ulimit -l) or grant CAP_IPC_LOCK; \
+                     continuing with pageable memory"
+                ));
+            }
+        }
+        let mut dma = None;
+        if self.dma_latency {
+            match File::options()
+                .write(true)
+                .open("/dev/cpu_dma_latency")
+                .and_then(|mut f| f.write_all(&0i32.to_ne_bytes()).map(|_| f))
+            {
+                Ok(f) => {
+                    report.push("/dev/cpu_dma_latency held at 0 µs".into());
+                    dma = Some(f);
+                }
+                Err(e) => report.push(format!(
+                    "cannot write /dev/cpu_dma_latency ({e}): needs root; wake-ups stay slower"
+                )),
+            }
+        }
+        report.push(if self.spin {
+            "wait: busy-poll".into()
+        } else {
+            "wait: iceoryx2 event".into()
+        });
+        RtSetup {
+            report,
+            _dma_latency: dma,
+        }
+    }
+}
+
+/// The robot both binaries load; they must agree (the handshake checks it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Robot {
+    /// The built-in 24-joint humanoid (floating base, feet on the ground).
+    Humanoid,
+    /// The built-in 7-joint fixed-base arm.
+    Arm7,
+}
+
+/// Flags every loop participant shares: the domain, the robot, the RT options.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// iceoryx2 domain (its `global.prefix`): processes see each other only within one
+    /// domain, so several robots or tests can run side by side.
+    #[arg(long, default_value = "default", value_name = "NAME")]
+    pub domain: String,
+    /// Built-in robot model (ignored with --urdf).
+    #[arg(long, value_enum, default_value_t = Robot::Humanoid)]
+    pub robot: Robot,
+    /// Load the robot from this URDF file instead of a built-in one.
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<std::path::PathBuf>,
+    /// With --urdf or the humanoid: weld the base to the world instead of a floating base.
+    #[arg(long)]
+    pub fixed_base: bool,
+    #[command(flatten)]
+    pub rt: RtArgs,
+}
+
+impl CommonArgs {
+    /// The robot model the flags name.
+    pub fn model(&self) -> Result<crate::model::Model, crate::model::ModelError> {
+        use crate::model::{builtin, BaseKind, Model};
+        let base = if self.fixed_base {
+            BaseKind::Fixed
+        } else {
+            BaseKind::Floating
+        };
+        match (&self.urdf, self.robot) {
+            (Some(path), _) => Model::from_urdf_file(path, base),
+            (None, Robot::Humanoid) => Model::from_urdf_str(builtin::HUMANOID24_URDF, base),
+            (None, Robot::Arm7) => Model::from_urdf_str(builtin::ARM7_URDF, BaseKind::Fixed),
+        }
+    }
+}
