@@ -1,1 +1,409 @@
-//! placeholder
+//! The plant: a rigid-body simulator that stands in for a robot's hardware (DESIGN.md
+//! section 4), on the controller library's model and dynamics.
+//!
+//! Each [`Plant::step`] applies the actuated joint torques for one control period `dt`:
+//! semi-implicit (symplectic) Euler, optionally in substeps, the base orientation moving on
+//! its quaternion; the feet held by rigid bilateral supports solved with the dynamics
+//! (with Baumgarte drift correction); joints stopped at their URDF limits. It reports what
+//! a real robot would not survive (negative normal force, centre of pressure outside the
+//! sole, friction cone exceeded, hard-stop contacts) and counts it, never hides it.
+//! Realism knobs (model mismatch, joint friction, sensor noise, command delay, torque
+//! limits) are all off by default and seeded. After [`Plant::new`] nothing allocates.
+//!
+//! ```
+//! use controller::model::{builtin, BaseKind};
+//! use plant::{Plant, PlantConfig};
+//!
+//! let model = builtin::humanoid(BaseKind::Floating);
+//! let mut plant = Plant::new(&model, PlantConfig::default())?; // feet on l_sole, r_sole
+//! let mut tau = vec![0.0; plant.na()];
+//! for _ in 0..10 {
+//!     plant::safe_damping(plant.measured_joint_velocities(), 5.0, &mut tau)?;
+//!     plant.step(&tau)?;
+//! }
+//! assert_eq!(plant.cycle(), 10);
+//! let left = &plant.supports()[0];
+//! println!("{}: {:?} N, flags {:?}", left.name(), left.state().force, left.state().flags);
+//! println!("hard-stop contacts: {}", plant.joint_counters().total_hard_stops());
+//! # Ok::<(), plant::PlantError>(())
+//! ```
+
+pub mod config;
+mod error;
+mod knobs;
+pub mod limits;
+pub mod support;
+
+pub use config::{Baumgarte, JointFriction, Knobs, Payload, PlantConfig, SensorNoise};
+pub use error::PlantError;
+pub use limits::JointCounters;
+pub use support::{SoleRect, Support, SupportCounters, SupportFlags, SupportState};
+
+use controller::model::configuration::{self, check_configuration, check_vector};
+use controller::model::contact::{constrained_forward_dynamics, ContactData};
+use controller::model::{com, dynamics, kinematics, Data, FrameId, Model};
+use knobs::{CommandDelay, Noise};
+
+/// The simulator: the true model, its state, supports, limits and knobs.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    model: Model,
+    data: Data,
+    contact_data: ContactData,
+    config: PlantConfig,
+    supports: Vec<Support>,
+    support_frames: Vec<FrameId>,
+    limits: limits::JointLimits,
+    noise: Noise,
+    delay: CommandDelay,
+    cycle: u64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    q_meas: Vec<f64>,
+    v_meas: Vec<f64>,
+    /// The actuated torque applied in the last cycle (after delay and clipping).
+    applied: Vec<f64>,
+    // Scratch of one step, so a failed step leaves the state untouched.
+    tau_cmd: Vec<f64>,
+    q_work: Vec<f64>,
+    v_work: Vec<f64>,
+    q_next: Vec<f64>,
+    tau_full: Vec<f64>,
+    gamma: Vec<f64>,
+    wrench_sum: Vec<f64>,
+}
+
+impl Plant {
+    /// A plant on `model`'s kinematics with the true inertias given by the mismatch knobs,
+    /// at the neutral configuration (clamped into the joint limits) at rest.
+    pub fn new(model: &Model, config: PlantConfig) -> Result<Plant, PlantError> {
+        config.validate()?;
+        let model = knobs::true_model(model, &config.knobs)?;
+        let names: Vec<String> = match &config.supports {
+            Some(list) => list.clone(),
+            None if model.is_floating() => {
+                for n in ["l_sole", "r_sole"] {
+                    if model.frame_id(n).is_none() {
+                        return Err(PlantError::NoDefaultSupports(n.to_string()));
+                    }
+                }
+                vec!["l_sole".to_string(), "r_sole".to_string()]
+            }
+            None => Vec::new(),
+        };
+        let mut supports: Vec<Support> = Vec::with_capacity(names.len());
+        for n in &names {
+            if supports.iter().any(|s| s.name() == n) {
+                return Err(PlantError::DuplicateContactFrame(n.clone()));
+            }
+            supports.push(Support::new(&model, n)?);
+        }
+        let nc = supports.len();
+        let na = model.joint_names.len();
+        let limits = limits::JointLimits::new(&model, nc, config.knobs.torque_limits);
+        let mut q0 = configuration::neutral(&model);
+        for (j, l) in model.limits.iter().enumerate() {
+            let i = model.nq - na + j;
+            q0[i] = q0[i].clamp(l.lower, l.upper);
+        }
+        let v0 = vec![0.0; model.nv];
+        let mut plant = Plant {
+            data: Data::new(&model),
+            contact_data: ContactData::new(&model, nc),
+            support_frames: supports.iter().map(Support::frame).collect(),
+            supports,
+            limits,
+            noise: Noise::new(config.knobs.noise, config.knobs.seed),
+            delay: CommandDelay::new(na, config.knobs.delay_cycles),
+            cycle: 0,
+            q: q0.clone(),
+            v: v0.clone(),
+            q_meas: q0.clone(),
+            v_meas: v0.clone(),
+            applied: vec![0.0; na],
+            tau_cmd: vec![0.0; na],
+            q_work: q0.clone(),
+            v_work: v0.clone(),
+            q_next: q0.clone(),
+            tau_full: v0.clone(),
+            gamma: vec![0.0; 6 * nc],
+            wrench_sum: vec![0.0; 6 * nc],
+            config,
+            model,
+        };
+        plant.reset(&q0, &v0)?;
+        Ok(plant)
+    }
+
+    /// Restart at (q0, v0): time and every counter to zero, the supports anchored where
+    /// their frames are at q0, the command delay emptied, the noise generator re-seeded.
+    /// q0 must be a valid configuration inside the joint limits.
+    pub fn reset(&mut self, q0: &[f64], v0: &[f64]) -> Result<(), PlantError> {
+        check_configuration(&self.model, q0)?;
+        check_vector("v", v0, self.model.nv)?;
+        if let Some(j) = self.limits.first_outside(q0) {
+            let l = &self.model.limits[j];
+            return Err(PlantError::OutsideLimits {
+                joint: self.model.joint_names[j].clone(),
+                value: q0[self.model.nq - self.na() + j],
+                lower: l.lower,
+                upper: l.upper,
+            });
+        }
+        self.q.copy_from_slice(q0);
+        self.v.copy_from_slice(v0);
+        kinematics::forward_kinematics(&self.model, &mut self.data, q0);
+        for s in &mut self.supports {
+            s.anchor_here(&self.model, &self.data);
+        }
+        self.cycle = 0;
+        self.limits.clear();
+        self.delay.clear();
+        self.applied.fill(0.0);
+        self.noise.reseed();
+        self.measure();
+        Ok(())
+    }
+
+    /// Advance one control period with the actuated joint torques `tau` (nv − base_nv
+    /// entries, joint order of the model). On error nothing changes.
+    pub fn step(&mut self, tau: &[f64]) -> Result<(), PlantError> {
+        let na = self.na();
+        if tau.len() != na {
+            return Err(PlantError::TorqueLength {
+                got: tau.len(),
+                expected: na,
+            });
+        }
+        if let Some(index) = tau.iter().position(|t| !t.is_finite()) {
+            return Err(PlantError::TorqueNotFinite { index });
+        }
+        self.limits.begin();
+        self.tau_cmd.copy_from_slice(self.delay.applied(tau));
+        self.limits.clip(&mut self.tau_cmd);
+        self.integrate()?;
+        std::mem::swap(&mut self.applied, &mut self.tau_cmd);
+        std::mem::swap(&mut self.q, &mut self.q_work);
+        std::mem::swap(&mut self.v, &mut self.v_work);
+        self.cycle += 1;
+        self.delay.commit(tau);
+        self.limits.commit();
+        if !self.supports.is_empty() {
+            kinematics::forward_kinematics(&self.model, &mut self.data, &self.q);
+        }
+        let inv = 1.0 / self.config.substeps as f64;
+        for (c, s) in self.supports.iter_mut().enumerate() {
+            let w = &mut self.wrench_sum[6 * c..6 * c + 6];
+            w.iter_mut().for_each(|x| *x *= inv);
+            s.record(&self.model, &self.data, w, self.config.friction_coefficient);
+        }
+        self.measure();
+        Ok(())
+    }
+
+    /// The substeps of one cycle from (q, v) into the scratch (q_work, v_work), summing the
+    /// support wrenches into `wrench_sum`.
+    fn integrate(&mut self) -> Result<(), PlantError> {
+        let h = self.config.dt / self.config.substeps as f64;
+        let base = self.model.nv - self.tau_cmd.len();
+        let friction = self.config.knobs.friction;
+        self.q_work.copy_from_slice(&self.q);
+        self.v_work.copy_from_slice(&self.v);
+        self.wrench_sum.fill(0.0);
+        for _ in 0..self.config.substeps {
+            self.tau_full[..base].fill(0.0);
+            for (j, &t) in self.tau_cmd.iter().enumerate() {
+                self.tau_full[base + j] = t + friction.torque(self.v_work[base + j]);
+            }
+            if self.supports.is_empty() {
+                dynamics::forward_dynamics(
+                    &self.model,
+                    &mut self.data,
+                    &self.q_work,
+                    &self.v_work,
+                    &self.tau_full,
+                );
+            } else {
+                kinematics::kinematics(&self.model, &mut self.data, &self.q_work, &self.v_work);
+                for (c, s) in self.supports.iter().enumerate() {
+                    s.baumgarte(
+                        &self.model,
+                        &self.data,
+                        &self.config.baumgarte,
+                        &mut self.gamma[6 * c..6 * c + 6],
+                    );
+                }
+                constrained_forward_dynamics(
+                    &self.model,
+                    &mut self.data,
+                    &mut self.contact_data,
+                    &self.q_work,
+                    &self.v_work,
+                    &self.tau_full,
+                    &self.support_frames,
+                    Some(&self.gamma),
+                )?;
+                for (s, w) in self
+                    .wrench_sum
+                    .iter_mut()
+                    .zip(self.contact_data.wrench.iter())
+                {
+                    *s += w;
+                }
+            }
+            for (v, a) in self.v_work.iter_mut().zip(self.data.ddq.iter()) {
+                *v += h * a;
+            }
+            self.limits.impulse(
+                &self.model,
+                &self.data,
+                &self.contact_data.jacobian,
+                &self.q_work,
+                &mut self.v_work,
+                h,
+            );
+            configuration::integrate(&self.model, &self.q_work, &self.v_work, h, &mut self.q_next);
+            std::mem::swap(&mut self.q_work, &mut self.q_next);
+            self.limits.clamp(&mut self.q_work);
+        }
+        let finite = |x: &[f64]| x.iter().all(|e| e.is_finite());
+        if !finite(&self.q_work) || !finite(&self.v_work) || !finite(&self.wrench_sum) {
+            return Err(PlantError::Diverged { cycle: self.cycle });
+        }
+        Ok(())
+    }
+
+    /// Measured state from the true one (with noise if enabled).
+    fn measure(&mut self) {
+        let floating = self.model.is_floating();
+        self.noise.measure(
+            floating,
+            &self.q,
+            &self.v,
+            &mut self.q_meas,
+            &mut self.v_meas,
+        );
+    }
+
+    /// The plant's true model (the nominal one with the mismatch knobs applied).
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The configuration the plant was built with.
+    pub fn config(&self) -> &PlantConfig {
+        &self.config
+    }
+
+    /// Number of actuated joints: the length of a torque command.
+    pub fn na(&self) -> usize {
+        self.applied.len()
+    }
+
+    /// Control period, s.
+    pub fn dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    /// Cycles stepped since the last reset.
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// Simulated time since the last reset, s (cycle × dt, no accumulated rounding).
+    pub fn time(&self) -> f64 {
+        self.cycle as f64 * self.config.dt
+    }
+
+    /// True configuration q.
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// True velocity v.
+    pub fn v(&self) -> &[f64] {
+        &self.v
+    }
+
+    /// Measured configuration (true q plus sensor noise, if enabled).
+    pub fn measured_q(&self) -> &[f64] {
+        &self.q_meas
+    }
+
+    /// Measured velocity (true v plus sensor noise, if enabled).
+    pub fn measured_v(&self) -> &[f64] {
+        &self.v_meas
+    }
+
+    /// The actuated-joint part of [`measured_v`](Self::measured_v).
+    pub fn measured_joint_velocities(&self) -> &[f64] {
+        &self.v_meas[self.model.nv - self.na()..]
+    }
+
+    /// The actuated torque applied in the last cycle, after delay and clipping (friction
+    /// not included).
+    pub fn applied_torque(&self) -> &[f64] {
+        &self.applied
+    }
+
+    /// The supports, in configuration order, with their wrenches, flags and counters.
+    pub fn supports(&self) -> &[Support] {
+        &self.supports
+    }
+
+    /// True when any support raised any flag in the last cycle.
+    pub fn any_support_flag(&self) -> bool {
+        self.supports.iter().any(|s| s.state().flags.any())
+    }
+
+    /// Hard-stop and torque-clip counters per joint since the last reset.
+    pub fn joint_counters(&self) -> &JointCounters {
+        self.limits.counters()
+    }
+
+    /// Largest distance of a support frame from its anchor after the last cycle, m.
+    pub fn support_drift(&self) -> f64 {
+        self.supports
+            .iter()
+            .map(|s| s.state().drift)
+            .fold(0.0, f64::max)
+    }
+
+    /// Largest distance of any support frame from its anchor since the last reset, m.
+    pub fn max_support_drift(&self) -> f64 {
+        self.supports
+            .iter()
+            .map(Support::max_drift)
+            .fold(0.0, f64::max)
+    }
+
+    /// Mechanical energy of the true state: ½ vᵀ A(q) v − m g·c, J (potential relative to
+    /// the world origin).
+    pub fn energy(&mut self) -> f64 {
+        let a = dynamics::crba(&self.model, &mut self.data, &self.q);
+        let mut kinetic = 0.0;
+        for r in 0..self.model.nv {
+            for c in 0..self.model.nv {
+                kinetic += 0.5 * self.v[r] * a[(r, c)] * self.v[c];
+            }
+        }
+        let c = com::center_of_mass(&self.model, &mut self.data, &self.q);
+        kinetic - self.model.total_mass * self.model.gravity.dot(c)
+    }
+}
+
+/// The safe fallback torque of a driver: pure joint damping `out = −kd · q̇`, from the
+/// actuated joint velocities (e.g. [`Plant::measured_joint_velocities`]).
+pub fn safe_damping(joint_velocities: &[f64], kd: f64, out: &mut [f64]) -> Result<(), PlantError> {
+    if out.len() != joint_velocities.len() {
+        return Err(PlantError::Length {
+            what: "safe_damping output",
+            got: out.len(),
+            expected: joint_velocities.len(),
+        });
+    }
+    for (o, &qd) in out.iter_mut().zip(joint_velocities) {
+        *o = -kd * qd;
+    }
+    Ok(())
+}

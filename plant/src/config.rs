@@ -1,0 +1,220 @@
+//! Plain-data configuration of the plant: step, supports, contact gains and the realism
+//! knobs, with the ranges each value must respect.
+
+use crate::PlantError;
+
+/// Everything [`Plant::new`](crate::Plant::new) needs besides the model.
+/// `PlantConfig::default()` is the ideal plant at 1 kHz: no knobs, default supports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantConfig {
+    /// Control period: one [`Plant::step`](crate::Plant::step) advances time by `dt` seconds.
+    pub dt: f64,
+    /// Integration substeps per control period (each of `dt / substeps`), ≥ 1.
+    pub substeps: usize,
+    /// Frames held by rigid bilateral supports. `None`: `l_sole` and `r_sole` for a floating
+    /// base, none for a fixed base. Each support is held at the pose it has at reset.
+    pub supports: Option<Vec<String>>,
+    /// Drift correction of the supports.
+    pub baumgarte: Baumgarte,
+    /// Coulomb friction coefficient μ of the friction-cone check, ≥ 0.
+    pub friction_coefficient: f64,
+    /// Realism knobs, all off by default.
+    pub knobs: Knobs,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            substeps: 1,
+            supports: None,
+            baumgarte: Baumgarte::default(),
+            friction_coefficient: 0.7,
+            knobs: Knobs::default(),
+        }
+    }
+}
+
+/// Baumgarte stabilisation: the supports are asked for the constraint acceleration
+/// `J_s q̈ + J̇_s v = −kp e − kd ė`, with e the position and orientation error of each
+/// support frame from its anchor, so the drift obeys ë + kd ė + kp e = 0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Baumgarte {
+    /// Position gain (1/s²), ≥ 0.
+    pub kp: f64,
+    /// Velocity gain (1/s), ≥ 0.
+    pub kd: f64,
+}
+
+impl Default for Baumgarte {
+    /// Critically damped at ω = 50 rad/s: kd·dt = 0.1 at 1 ms, far inside the stable range.
+    fn default() -> Self {
+        Self {
+            kp: 2500.0,
+            kd: 100.0,
+        }
+    }
+}
+
+/// The realism knobs. Every one is off by default; the random ones draw from one
+/// SplitMix64 seeded with `seed`, so a run is reproducible bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Knobs {
+    /// Seed of the sensor-noise generator (re-seeded at every reset).
+    pub seed: u64,
+    /// Model mismatch: every link's mass and rotational inertia scaled by this (> 0).
+    pub mass_scale: f64,
+    /// Model mismatch: a point mass added to one link.
+    pub payload: Option<Payload>,
+    /// Joint friction on every actuated joint.
+    pub friction: JointFriction,
+    /// Gaussian noise on the measured state.
+    pub noise: SensorNoise,
+    /// The torque applied at cycle k is the command received at cycle k − delay_cycles
+    /// (zero torque until then).
+    pub delay_cycles: usize,
+    /// Clip each torque to its URDF effort limit (joints with effort ≤ 0 or infinite are
+    /// not clipped) and count the cycles clipped.
+    pub torque_limits: bool,
+}
+
+impl Default for Knobs {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            mass_scale: 1.0,
+            payload: None,
+            friction: JointFriction::default(),
+            noise: SensorNoise::default(),
+            delay_cycles: 0,
+            torque_limits: false,
+        }
+    }
+}
+
+/// A point mass rigidly attached to a link.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Payload {
+    /// URDF link name (any link, also one merged into its parent by a fixed joint).
+    pub link: String,
+    /// Mass in kg, ≥ 0.
+    pub mass: f64,
+    /// Position in the link's frame, m.
+    pub offset: [f64; 3],
+}
+
+/// Joint friction τ_f = −viscous·q̇ − coulomb·clamp(q̇ / coulomb_velocity, −1, 1),
+/// evaluated at the start of each substep (explicit): keep
+/// `substep · (viscous + coulomb / coulomb_velocity)` well below the smallest joint inertia.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointFriction {
+    /// Viscous coefficient, N·m·s/rad (N·s/m), ≥ 0.
+    pub viscous: f64,
+    /// Coulomb friction torque, N·m (N), ≥ 0.
+    pub coulomb: f64,
+    /// Velocity below which Coulomb friction ramps linearly through zero, > 0 when
+    /// `coulomb` > 0 (regularisation; 0 would be a discontinuous sign function).
+    pub coulomb_velocity: f64,
+}
+
+/// Standard deviations of the Gaussian noise added to the measured state (0: exact).
+/// Base terms apply to a floating base only; base velocities are in the base frame like v.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorNoise {
+    /// Joint positions, rad (m).
+    pub joint_position: f64,
+    /// Joint velocities, rad/s (m/s).
+    pub joint_velocity: f64,
+    /// Base position, m.
+    pub base_position: f64,
+    /// Base orientation: angle of a random rotation per axis, rad.
+    pub base_orientation: f64,
+    /// Base linear velocity, m/s.
+    pub base_linear_velocity: f64,
+    /// Base angular velocity, rad/s.
+    pub base_angular_velocity: f64,
+}
+
+impl SensorNoise {
+    /// True when any standard deviation is non-zero.
+    pub fn enabled(&self) -> bool {
+        self.stds().iter().any(|s| *s != 0.0)
+    }
+
+    fn stds(&self) -> [f64; 6] {
+        [
+            self.joint_position,
+            self.joint_velocity,
+            self.base_position,
+            self.base_orientation,
+            self.base_linear_velocity,
+            self.base_angular_velocity,
+        ]
+    }
+}
+
+/// `Err` unless `ok(value)`.
+fn require(
+    what: &'static str,
+    value: f64,
+    ok: bool,
+    expected: &'static str,
+) -> Result<(), PlantError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(PlantError::InvalidConfig {
+            what,
+            value,
+            expected,
+        })
+    }
+}
+
+fn non_negative(what: &'static str, x: f64) -> Result<(), PlantError> {
+    require(what, x, x.is_finite() && x >= 0.0, "finite and ≥ 0")
+}
+
+impl PlantConfig {
+    /// Check every numeric range (frame and link names are checked against the model by
+    /// [`Plant::new`](crate::Plant::new)).
+    pub fn validate(&self) -> Result<(), PlantError> {
+        require(
+            "dt",
+            self.dt,
+            self.dt.is_finite() && self.dt > 0.0,
+            "finite and > 0",
+        )?;
+        require("substeps", self.substeps as f64, self.substeps >= 1, "≥ 1")?;
+        non_negative("baumgarte.kp", self.baumgarte.kp)?;
+        non_negative("baumgarte.kd", self.baumgarte.kd)?;
+        non_negative("friction_coefficient", self.friction_coefficient)?;
+        let k = &self.knobs;
+        require(
+            "knobs.mass_scale",
+            k.mass_scale,
+            k.mass_scale.is_finite() && k.mass_scale > 0.0,
+            "finite and > 0",
+        )?;
+        if let Some(p) = &k.payload {
+            non_negative("knobs.payload.mass", p.mass)?;
+            for x in p.offset {
+                require("knobs.payload.offset", x, x.is_finite(), "finite")?;
+            }
+        }
+        let f = &k.friction;
+        non_negative("knobs.friction.viscous", f.viscous)?;
+        non_negative("knobs.friction.coulomb", f.coulomb)?;
+        non_negative("knobs.friction.coulomb_velocity", f.coulomb_velocity)?;
+        require(
+            "knobs.friction.coulomb_velocity",
+            f.coulomb_velocity,
+            f.coulomb == 0.0 || f.coulomb_velocity > 0.0,
+            "> 0 when coulomb > 0",
+        )?;
+        for s in k.noise.stds() {
+            non_negative("knobs.noise", s)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,367 @@
+//! Joint hard stops (the URDF position limits as physical end stops) and torque limits
+//! (the URDF efforts), each counted per joint.
+//!
+//! A stop is an inelastic impact. After a substep's velocity update, every joint whose
+//! next position would cross its limit gets a stop impulse, a torque impulse between its
+//! two links: so momentum is conserved and the supports are untouched, it acts through
+//! the support-consistent inverse inertia G = A⁻¹ − A⁻¹J_sᵀ(J_s A⁻¹ J_sᵀ)⁻¹J_s A⁻¹, and
+//! the impulses p of the active stops solve E G Eᵀ p = v_land − E v, where v_land lands
+//! each joint exactly on its limit. A stop can only push: an active set drops any stop
+//! that would pull and adds any joint the other impulses drive into its own stop.
+//! The joint then rests on the limit with zero velocity into it. Every cycle in which a
+//! stop acted is counted, with the overshoot the joint would have had without it.
+
+use controller::model::{cholesky, Data, Model};
+use nalgebra::DMatrix;
+
+/// Per-joint counters, in the model's joint order (`model.joint_names`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointCounters {
+    /// Cycles in which the joint met its hard stop (in at least one substep).
+    pub hard_stop_cycles: Vec<u64>,
+    /// Largest overshoot beyond the limit that a stop prevented, rad (m).
+    pub max_overshoot: Vec<f64>,
+    /// Cycles in which the joint's torque command was clipped to its effort limit.
+    pub torque_clip_cycles: Vec<u64>,
+}
+
+impl JointCounters {
+    fn new(na: usize) -> Self {
+        Self {
+            hard_stop_cycles: vec![0; na],
+            max_overshoot: vec![0.0; na],
+            torque_clip_cycles: vec![0; na],
+        }
+    }
+
+    /// Cycles summed over joints with a hard-stop contact (0 when the controller kept
+    /// every joint off its stops).
+    pub fn total_hard_stops(&self) -> u64 {
+        self.hard_stop_cycles.iter().sum()
+    }
+
+    /// Cycles summed over joints with a clipped torque.
+    pub fn total_torque_clips(&self) -> u64 {
+        self.torque_clip_cycles.iter().sum()
+    }
+}
+
+/// Which side of its range a stop holds a joint on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Side {
+    Lower,
+    Upper,
+}
+
+/// The stops and effort limits of the actuated joints, the preallocated workspace of
+/// the stop impulse, and this cycle's tentative events (committed to the counters only
+/// when the whole step succeeds).
+#[derive(Clone, Debug)]
+pub(crate) struct JointLimits {
+    /// First joint index in q and in v.
+    q0: usize,
+    v0: usize,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// Effort limits (infinite where the URDF gives none); `None`: clipping off.
+    effort: Option<Vec<f64>>,
+    // Impulse workspace.
+    /// A⁻¹ J_sᵀ and the factor of J_s A⁻¹ J_sᵀ, valid for this substep when `support_ready`.
+    ainv_jt: DMatrix<f64>,
+    lambda_inv: DMatrix<f64>,
+    support_ready: bool,
+    support_rhs: Vec<f64>,
+    /// G e_j of joint j in column j, valid when `column_ready[j]`.
+    columns: DMatrix<f64>,
+    column_ready: Vec<bool>,
+    /// E G Eᵀ of the active set, then its factor.
+    schur: DMatrix<f64>,
+    impulse: Vec<f64>,
+    /// Active stops: joint and side, in order of activation.
+    active: Vec<(usize, Side)>,
+    v_free: Vec<f64>,
+    /// Overshoot each joint would have had when its stop was activated.
+    pending: Vec<f64>,
+    // Tentative events of this cycle.
+    stopped: Vec<bool>,
+    overshoot: Vec<f64>,
+    clipped: Vec<bool>,
+    counters: JointCounters,
+}
+
+impl JointLimits {
+    /// Limits of `model`'s joints, with room for `supports` 6-D supports.
+    pub(crate) fn new(model: &Model, supports: usize, torque_limits: bool) -> Self {
+        let na = model.joint_names.len();
+        let nv = model.nv;
+        let m = 6 * supports;
+        let effort = torque_limits.then(|| {
+            model
+                .limits
+                .iter()
+                .map(|l| {
+                    if l.effort > 0.0 {
+                        l.effort
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect()
+        });
+        Self {
+            q0: model.nq - na,
+            v0: nv - na,
+            lower: model.limits.iter().map(|l| l.lower).collect(),
+            upper: model.limits.iter().map(|l| l.upper).collect(),
+            effort,
+            ainv_jt: DMatrix::zeros(nv, m),
+            lambda_inv: DMatrix::zeros(m, m),
+            support_ready: false,
+            support_rhs: vec![0.0; m],
+            columns: DMatrix::zeros(nv, na),
+            column_ready: vec![false; na],
+            schur: DMatrix::zeros(na, na),
+            impulse: vec![0.0; na],
+            active: Vec::with_capacity(na),
+            v_free: vec![0.0; nv],
+            pending: vec![0.0; na],
+            stopped: vec![false; na],
+            overshoot: vec![0.0; na],
+            clipped: vec![false; na],
+            counters: JointCounters::new(na),
+        }
+    }
+
+    pub(crate) fn counters(&self) -> &JointCounters {
+        &self.counters
+    }
+
+    /// Index of the first joint of q outside its limits, if any.
+    pub(crate) fn first_outside(&self, q: &[f64]) -> Option<usize> {
+        (0..self.lower.len()).find(|&j| !(self.lower[j]..=self.upper[j]).contains(&q[self.q0 + j]))
+    }
+
+    /// Start a cycle: forget the tentative events of a failed one.
+    pub(crate) fn begin(&mut self) {
+        self.stopped.fill(false);
+        self.overshoot.fill(0.0);
+        self.clipped.fill(false);
+    }
+
+    /// Clip the actuated torques in place to the effort limits (if enabled).
+    pub(crate) fn clip(&mut self, tau: &mut [f64]) {
+        let Some(effort) = &self.effort else {
+            return;
+        };
+        for ((t, &e), c) in tau.iter_mut().zip(effort).zip(&mut self.clipped) {
+            if t.abs() > e {
+                *t = t.clamp(-e, e);
+                *c = true;
+            }
+        }
+    }
+
+    /// The stop a joint's next position `x` would meet, with the overshoot.
+    fn crossing(&self, j: usize, x: f64) -> Option<(Side, f64)> {
+        if x > self.upper[j] {
+            Some((Side::Upper, x - self.upper[j]))
+        } else if x < self.lower[j] {
+            Some((Side::Lower, self.lower[j] - x))
+        } else {
+            None
+        }
+    }
+
+    /// Apply the stop impulses to a substep's new velocity `v` before q is integrated
+    /// with it over `h`. Needs the factor of A(q) in `data.chol_u` and, with supports, their
+    /// Jacobian in the first `6 × supports` rows of `support_jacobian`.
+    pub(crate) fn impulse(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        support_jacobian: &DMatrix<f64>,
+        q: &[f64],
+        v: &mut [f64],
+        h: f64,
+    ) {
+        self.active.clear();
+        self.support_ready = false;
+        self.column_ready.fill(false);
+        self.v_free.copy_from_slice(v);
+        // Each round adds or drops at least one stop; the bound only guards against cycling.
+        for _ in 0..2 * self.lower.len() + 2 {
+            let mut added = false;
+            for j in 0..self.lower.len() {
+                if self.active.iter().any(|&(a, _)| a == j) {
+                    continue;
+                }
+                if let Some((side, over)) = self.crossing(j, q[self.q0 + j] + h * v[self.v0 + j]) {
+                    self.active.push((j, side));
+                    self.pending[j] = over;
+                    added = true;
+                }
+            }
+            if !added {
+                break;
+            }
+            while !self.active.is_empty() {
+                self.solve_active(model, data, support_jacobian, q, h);
+                // Drop the stop that pulls hardest, if any, and solve again.
+                let pulling = self
+                    .active
+                    .iter()
+                    .enumerate()
+                    .map(|(a, &(_, side))| match side {
+                        Side::Upper => self.impulse[a],
+                        Side::Lower => -self.impulse[a],
+                    })
+                    .enumerate()
+                    .filter(|&(_, pull)| pull > 0.0)
+                    .max_by(|x, y| x.1.total_cmp(&y.1));
+                match pulling {
+                    Some((a, _)) => {
+                        self.active.remove(a);
+                    }
+                    None => break,
+                }
+            }
+            v.copy_from_slice(&self.v_free);
+            for (a, &(j, _)) in self.active.iter().enumerate() {
+                for (x, g) in v.iter_mut().zip(self.columns.column(j).iter()) {
+                    *x += g * self.impulse[a];
+                }
+            }
+        }
+        for &(j, _) in &self.active {
+            self.stopped[j] = true;
+            self.overshoot[j] = self.overshoot[j].max(self.pending[j]);
+        }
+    }
+
+    /// Impulses of the active stops into `impulse`, from the velocity before any stop.
+    fn solve_active(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        support_jacobian: &DMatrix<f64>,
+        q: &[f64],
+        h: f64,
+    ) {
+        for k in 0..self.active.len() {
+            let j = self.active[k].0;
+            if !self.column_ready[j] {
+                self.column(model, data, support_jacobian, j);
+            }
+        }
+        let n = self.active.len();
+        let mut largest = 0.0f64;
+        for a in 0..n {
+            let ja = self.active[a].0;
+            for b in 0..=a {
+                let x = self.columns[(self.v0 + ja, self.active[b].0)];
+                self.schur[(a, b)] = x;
+            }
+            largest = largest.max(self.schur[(a, a)]);
+            let limit = match self.active[a].1 {
+                Side::Upper => self.upper[ja],
+                Side::Lower => self.lower[ja],
+            };
+            self.impulse[a] = (limit - q[self.q0 + ja]) / h - self.v_free[self.v0 + ja];
+        }
+        // A tiny compliance keeps the solve defined when the stops and supports together
+        // lock more directions than the robot has (E G Eᵀ singular).
+        let eps = 1e-12 * largest + f64::MIN_POSITIVE;
+        for a in 0..n {
+            self.schur[(a, a)] += eps;
+        }
+        if cholesky::dense_decompose(&mut self.schur, n) {
+            cholesky::dense_solve(&self.schur, n, &mut self.impulse[..n]);
+        } else {
+            self.impulse[..n].fill(0.0);
+        }
+    }
+
+    /// Column j of G Eᵀ: the velocity change per unit impulse at joint j.
+    fn column(&mut self, model: &Model, data: &Data, support_jacobian: &DMatrix<f64>, j: usize) {
+        let nv = model.nv;
+        let m = self.ainv_jt.ncols();
+        if m > 0 && !self.support_ready {
+            for r in 0..m {
+                for d in 0..nv {
+                    self.ainv_jt[(d, r)] = support_jacobian[(r, d)];
+                }
+            }
+            cholesky::solve_columns(model, &data.chol_u, &mut self.ainv_jt);
+            for r in 0..m {
+                for c in 0..=r {
+                    let mut s = 0.0;
+                    for d in 0..nv {
+                        s += support_jacobian[(r, d)] * self.ainv_jt[(d, c)];
+                    }
+                    self.lambda_inv[(r, c)] = s;
+                }
+            }
+            // The support solve just factored the same matrix, so this succeeds.
+            self.support_ready = cholesky::dense_decompose(&mut self.lambda_inv, m);
+        }
+        let mut col = self.columns.column_mut(j);
+        col.fill(0.0);
+        col[self.v0 + j] = 1.0;
+        cholesky::solve(model, &data.chol_u, col.as_mut_slice());
+        if self.support_ready {
+            // G e_j = A⁻¹e_j − A⁻¹J_sᵀ Λ_s J_s A⁻¹e_j; J_s A⁻¹e_j is row v0+j of A⁻¹J_sᵀ.
+            let y = &mut self.support_rhs;
+            for (r, x) in y.iter_mut().enumerate() {
+                *x = self.ainv_jt[(self.v0 + j, r)];
+            }
+            cholesky::dense_solve(&self.lambda_inv, m, y);
+            for d in 0..nv {
+                let mut s = 0.0;
+                for (r, x) in y.iter().enumerate() {
+                    s += self.ainv_jt[(d, r)] * x;
+                }
+                col[d] -= s;
+            }
+        }
+        self.column_ready[j] = true;
+    }
+
+    /// After integration, put every joint whose stop acted exactly on its limit (its
+    /// impulse got it there up to rounding), and back on its limit any other joint left
+    /// beyond it (only if the active set gave up; then it counts as a contact too).
+    pub(crate) fn clamp(&mut self, q: &mut [f64]) {
+        for &(j, side) in &self.active {
+            q[self.q0 + j] = match side {
+                Side::Upper => self.upper[j],
+                Side::Lower => self.lower[j],
+            };
+        }
+        for j in 0..self.lower.len() {
+            let x = &mut q[self.q0 + j];
+            if let Some((_, over)) = self.crossing(j, *x) {
+                *x = x.clamp(self.lower[j], self.upper[j]);
+                self.stopped[j] = true;
+                self.overshoot[j] = self.overshoot[j].max(over);
+            }
+        }
+    }
+
+    /// The step succeeded: count its events.
+    pub(crate) fn commit(&mut self) {
+        let c = &mut self.counters;
+        for j in 0..self.lower.len() {
+            c.hard_stop_cycles[j] += u64::from(self.stopped[j]);
+            c.max_overshoot[j] = c.max_overshoot[j].max(self.overshoot[j]);
+            c.torque_clip_cycles[j] += u64::from(self.clipped[j]);
+        }
+    }
+
+    /// Clear the counters (reset).
+    pub(crate) fn clear(&mut self) {
+        self.begin();
+        let c = &mut self.counters;
+        c.hard_stop_cycles.fill(0);
+        c.max_overshoot.fill(0.0);
+        c.torque_clip_cycles.fill(0);
+    }
+}

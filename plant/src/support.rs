@@ -1,0 +1,252 @@
+//! Rigid bilateral supports (the feet on the ground): their Baumgarte constraint
+//! acceleration, and what their wrench says about a real robot's survival — unilateral
+//! contact, centre of pressure inside the sole, friction cone.
+
+use crate::config::Baumgarte;
+use crate::PlantError;
+use controller::model::{kinematics, Data, FrameId, Model, Se3};
+use nalgebra::{Matrix3, Vector3};
+
+/// The sole rectangle in the sole frame (from its corner frames), metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoleRect {
+    /// Smallest and largest x of the corners.
+    pub x: [f64; 2],
+    /// Smallest and largest y of the corners.
+    pub y: [f64; 2],
+}
+
+impl SoleRect {
+    fn contains(&self, p: [f64; 2]) -> bool {
+        (self.x[0]..=self.x[1]).contains(&p[0]) && (self.y[0]..=self.y[1]).contains(&p[1])
+    }
+}
+
+/// What a real robot would not survive, from one cycle's support wrench.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SupportFlags {
+    /// The normal force is negative: the ground would have to pull the foot.
+    pub unilateral: bool,
+    /// The centre of pressure lies outside the sole rectangle (checked only when the
+    /// normal force is positive and the sole has corner frames): the foot would tip.
+    pub cop_outside: bool,
+    /// The tangential force exceeds μ times the (non-negative part of the) normal force:
+    /// the foot would slip.
+    pub friction: bool,
+}
+
+impl SupportFlags {
+    /// True when any flag is raised.
+    pub fn any(&self) -> bool {
+        self.unilateral || self.cop_outside || self.friction
+    }
+}
+
+/// How many cycles raised each flag since the last reset.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SupportCounters {
+    /// Cycles with [`SupportFlags::unilateral`].
+    pub unilateral: u64,
+    /// Cycles with [`SupportFlags::cop_outside`].
+    pub cop_outside: u64,
+    /// Cycles with [`SupportFlags::friction`].
+    pub friction: u64,
+}
+
+/// One support's wrench over the last cycle (mean over its substeps) and its checks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SupportState {
+    /// Force of the ground on the foot at the sole frame, world axes, N.
+    pub force: [f64; 3],
+    /// Moment of the ground on the foot about the sole frame's origin, world axes, N·m.
+    pub moment: [f64; 3],
+    /// Force component along the ground normal (the anchor's z axis), N.
+    pub normal_force: f64,
+    /// Centre of pressure in the anchor's x-y axes relative to the sole origin, m
+    /// (`None` when the normal force is not positive).
+    pub cop: Option<[f64; 2]>,
+    /// The checks of this cycle.
+    pub flags: SupportFlags,
+    /// Distance of the frame from its anchor at the end of the cycle, m.
+    pub drift: f64,
+}
+
+/// A frame held by a rigid bilateral support.
+#[derive(Clone, Debug)]
+pub struct Support {
+    name: String,
+    frame: FrameId,
+    rect: Option<SoleRect>,
+    anchor: Se3,
+    state: SupportState,
+    counters: SupportCounters,
+    max_drift: f64,
+}
+
+impl Support {
+    /// Resolve a support frame and its corner frames `<name>_fl/_fr/_bl/_br` (a sole
+    /// without all four corners has no rectangle: its CoP is reported, not checked).
+    pub(crate) fn new(model: &Model, name: &str) -> Result<Self, PlantError> {
+        let frame = model
+            .frame_id(name)
+            .ok_or_else(|| PlantError::UnknownContactFrame(name.to_string()))?;
+        let sole = &model.frames[frame];
+        let mut corners = [[0.0; 2]; 4];
+        let mut found = 0;
+        for (k, suffix) in ["_fl", "_fr", "_bl", "_br"].iter().enumerate() {
+            let corner_name = format!("{name}{suffix}");
+            let Some(c) = model.frame_id(&corner_name) else {
+                continue;
+            };
+            let corner = &model.frames[c];
+            if corner.body != sole.body {
+                return Err(PlantError::CornerOnOtherBody {
+                    sole: name.to_string(),
+                    corner: corner_name,
+                });
+            }
+            let local =
+                sole.placement.rot.transpose() * (corner.placement.trans - sole.placement.trans);
+            corners[k] = [local.x, local.y];
+            found += 1;
+        }
+        let rect = (found == 4).then(|| {
+            let span = |i: usize| {
+                let lo = corners.iter().map(|c| c[i]).fold(f64::INFINITY, f64::min);
+                let hi = corners
+                    .iter()
+                    .map(|c| c[i])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                [lo, hi]
+            };
+            SoleRect {
+                x: span(0),
+                y: span(1),
+            }
+        });
+        Ok(Self {
+            name: name.to_string(),
+            frame,
+            rect,
+            anchor: Se3::identity(),
+            state: SupportState::default(),
+            counters: SupportCounters::default(),
+            max_drift: 0.0,
+        })
+    }
+
+    /// Name of the support frame.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Index of the support frame in the model.
+    pub fn frame(&self) -> FrameId {
+        self.frame
+    }
+
+    /// The sole rectangle, if the frame has its four corner frames.
+    pub fn sole(&self) -> Option<SoleRect> {
+        self.rect
+    }
+
+    /// The world pose the support holds (the frame's pose at the last reset).
+    pub fn anchor(&self) -> &Se3 {
+        &self.anchor
+    }
+
+    /// Wrench and flags of the last cycle (zero until the first step).
+    pub fn state(&self) -> &SupportState {
+        &self.state
+    }
+
+    /// Cycles with each flag since the last reset.
+    pub fn counters(&self) -> &SupportCounters {
+        &self.counters
+    }
+
+    /// Largest [`SupportState::drift`] since the last reset, m.
+    pub fn max_drift(&self) -> f64 {
+        self.max_drift
+    }
+
+    /// Hold the frame where it is now (needs placements of a kinematics pass); clear state
+    /// and counters.
+    pub(crate) fn anchor_here(&mut self, model: &Model, data: &Data) {
+        self.anchor = kinematics::frame_placement(model, data, self.frame);
+        self.state = SupportState::default();
+        self.counters = SupportCounters::default();
+        self.max_drift = 0.0;
+    }
+
+    /// The Baumgarte constraint acceleration (linear then angular, world axes) into
+    /// `gamma` (6 entries); needs a kinematics pass at the current (q, v).
+    pub(crate) fn baumgarte(
+        &self,
+        model: &Model,
+        data: &Data,
+        gains: &Baumgarte,
+        gamma: &mut [f64],
+    ) {
+        let pose = kinematics::frame_placement(model, data, self.frame);
+        let vel = kinematics::frame_velocity(model, data, self.frame);
+        let e_lin = pose.trans - self.anchor.trans;
+        let e_ang = rotation_log(&(pose.rot * self.anchor.rot.transpose()));
+        for k in 0..3 {
+            gamma[k] = -gains.kp * e_lin[k] - gains.kd * vel.lin[k];
+            gamma[3 + k] = -gains.kp * e_ang[k] - gains.kd * vel.ang[k];
+        }
+    }
+
+    /// Record a cycle: its wrench (force then moment, world axes), checked and its flags
+    /// counted, and the frame's drift (needs placements of a kinematics pass at the new q).
+    pub(crate) fn record(&mut self, model: &Model, data: &Data, wrench: &[f64], mu: f64) {
+        let drift =
+            (kinematics::frame_placement(model, data, self.frame).trans - self.anchor.trans).norm();
+        self.max_drift = self.max_drift.max(drift);
+        let f = Vector3::new(wrench[0], wrench[1], wrench[2]);
+        let n = Vector3::new(wrench[3], wrench[4], wrench[5]);
+        let rt = self.anchor.rot.transpose();
+        let (fl, nl) = (rt * f, rt * n);
+        let normal = fl.z;
+        let tangential = fl.x.hypot(fl.y);
+        let cop = (normal > 0.0).then(|| [-nl.y / normal, nl.x / normal]);
+        let flags = SupportFlags {
+            unilateral: normal < 0.0,
+            cop_outside: match (cop, self.rect) {
+                (Some(p), Some(r)) => !r.contains(p),
+                _ => false,
+            },
+            friction: tangential > mu * normal.max(0.0),
+        };
+        self.counters.unilateral += u64::from(flags.unilateral);
+        self.counters.cop_outside += u64::from(flags.cop_outside);
+        self.counters.friction += u64::from(flags.friction);
+        self.state = SupportState {
+            force: f.into(),
+            moment: n.into(),
+            normal_force: normal,
+            cop,
+            flags,
+            drift,
+        };
+    }
+}
+
+/// log of a rotation matrix as a rotation vector (axis × angle), accurate for small angles
+/// (atan2 of the skew part's norm and the trace, not acos of the trace).
+fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
+    let s = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
+    let sin = s.norm();
+    let cos = 0.5 * (r.trace() - 1.0);
+    let angle = sin.atan2(cos);
+    if sin < 1e-300 {
+        Vector3::zeros()
+    } else {
+        s * (angle / sin)
+    }
+}
