@@ -1,7 +1,10 @@
 //! `wbc`: the user-facing command of the whole-body controller.
 
 mod control_cmd;
+mod hgrm;
+mod latency;
 mod model_cmd;
+mod plot;
 
 use clap::{Parser, Subcommand};
 
@@ -22,6 +25,8 @@ enum Command {
     Model(model_cmd::ModelArgs),
     /// Benchmark the control law.
     Control(control_cmd::ControlArgs),
+    /// Measure loop latency and jitter side by side with the iceoryx2 and OS floors.
+    Latency(latency::LatencyArgs),
 }
 
 fn main() {
@@ -29,6 +34,7 @@ fn main() {
     let result = match cli.command {
         Command::Model(args) => model_cmd::run(args),
         Command::Control(args) => control_cmd::run(args),
+        Command::Latency(args) => latency::run(args),
     };
     if let Err(e) = result {
         eprintln!("wbc: error: {e:#}");
