@@ -37,7 +37,8 @@ pub struct FloorResult {
     pub lost: u64,
     /// Replies for an earlier state (after their timeout), dropped.
     pub stale: u64,
-    /// Periods skipped because the ping woke a period or more late.
+    /// Releases before the end skipped because the ping woke a period or more late
+    /// (so `sent + skipped_periods` is the number of periods in the measurement).
     pub skipped_periods: u64,
     /// What the real-time options achieved on the ping thread.
     pub rt_report: Vec<String>,
@@ -120,9 +121,12 @@ pub fn ping(
     let end = now_ns().saturating_add(duration_ns);
     let mut pacer = Pacer::new(period_ns);
     let mut seq = 0;
+    let mut beyond_end = 0;
     while !stop_requested() && samples.is_none_or(|n| result.round_trip.len() < n) {
         let tick = pacer.wait();
         if tick.release_ns >= end {
+            // Releases skipped past the end are not part of the measurement.
+            beyond_end = tick.skipped.min((tick.release_ns - end) / period_ns);
             break;
         }
         seq += 1;
@@ -148,7 +152,7 @@ pub fn ping(
             result.lost += 1;
         }
     }
-    result.skipped_periods = pacer.skipped();
+    result.skipped_periods = pacer.skipped() - beyond_end;
     state.seq = STOP_SEQ;
     link.send(&state)?;
     drop(setup);

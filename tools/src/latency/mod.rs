@@ -15,6 +15,7 @@ use clap::Args;
 use controller::rt::ipc::{init_logging, Domain};
 use controller::rt::options::RtArgs;
 use controller::rt::signal::{install_termination_handler, stop_requested};
+use iceoryx2::prelude::SemanticString;
 use report::Report;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -178,12 +179,13 @@ pub fn run(args: LatencyArgs) -> Result<()> {
 }
 
 /// Print a progress line about once a second until `done()` or `total` elapsed (then
-/// false) or Ctrl-C (then true); `\r`-updated on a terminal, a line every 10 s otherwise.
+/// false) or Ctrl-C (then true); `\r`-updated on a terminal, else a line at the start and
+/// every 10 s.
 fn supervise(label: &str, total: Duration, mut done: impl FnMut() -> bool) -> bool {
     // SAFETY: isatty only inspects the descriptor.
     let tty = unsafe { libc::isatty(2) } == 1;
     let start = Instant::now();
-    let mut last = 0;
+    let mut last = u64::MAX;
     loop {
         if stop_requested() {
             if tty {
@@ -274,6 +276,35 @@ impl RssWatch {
 
     fn range(&self) -> [Option<u64>; 2] {
         [self.first, self.last]
+    }
+}
+
+/// Remove what is left of one of our private (pid-named) domains once its processes are
+/// gone: dead nodes' resources, then every file carrying its prefix (iceoryx2 keeps a
+/// global management segment per prefix).
+fn remove_domain(name: &str) {
+    let Ok(domain) = Domain::new(name) else {
+        return;
+    };
+    domain.clean_dead_nodes();
+    let prefix = shm_types::domain_prefix(name);
+    let root = domain.config().global.root_path().as_bytes();
+    let root = PathBuf::from(String::from_utf8_lossy(root).into_owned());
+    let mut dirs = vec![PathBuf::from("/dev/shm"), root];
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                if dir != Path::new("/dev/shm") {
+                    dirs.push(path);
+                }
+            } else if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
     }
 }
 
@@ -381,9 +412,7 @@ fn measure_ours(args: &LatencyArgs, domain: &str, report: &mut Report) -> Result
         }
         report.counters.insert(role.into(), s.counters);
     }
-    if let Ok(d) = Domain::new(domain) {
-        d.clean_dead_nodes();
-    }
+    remove_domain(domain);
     if let Some(why) = early_exit {
         bail!(why);
     }
@@ -436,13 +465,11 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
         .join()
         .map_err(|_| anyhow::anyhow!("the ping thread panicked"));
     stop_child(&mut pong, Duration::from_secs(3))?;
+    remove_domain(domain);
     report.rt_setup.insert(
         "pingpong-pong".into(),
         rt_lines(&args.out.join("pingpong-pong.err.log")),
     );
-    if let Ok(d) = Domain::new(domain) {
-        d.clean_dead_nodes();
-    }
     let r = result??;
     report.rss_kib.insert("pingpong-pong".into(), rss.range());
     report.rt_setup.insert("pingpong-ping".into(), r.rt_report);
