@@ -5,7 +5,8 @@
 //!
 //! Self-contained (std + hdrhistogram) so integration tests can include it by path.
 
-// `wbc latency` writes these; its tests include this file by path to parse them.
+// `wbc latency` writes with this file and its tests include it by path to parse: each
+// side leaves the other's half unused.
 #![allow(dead_code)]
 
 use hdrhistogram::Histogram;

@@ -1,7 +1,6 @@
 //! `wbc latency` end to end: a short run of both floors, then every output is checked for
 //! existence and consistency. No latency value is asserted.
 
-#[allow(dead_code)]
 #[path = "../src/hgrm.rs"]
 mod hgrm;
 
