@@ -310,3 +310,53 @@ fn control_cycle_allocates_nothing() {
         assert!(h.reports[0].rows > 0);
     }
 }
+
+/// The whole-body law as the loop runs it: steady cycles, a goal change, the blend that
+/// follows and torque limits allocate nothing.
+#[test]
+fn whole_body_law_allocates_nothing() {
+    use controller::control::behavior::{paper_sec5, PaperOrder};
+    use controller::control::{Change, WholeBody};
+    use controller::model::{builtin, BaseKind};
+    use controller::rt::law::Law;
+    use nalgebra::DVector;
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut data = Data::new(&model);
+    let mut law = WholeBody::new(
+        &model,
+        paper_sec5(&model, PaperOrder::CogFirst).unwrap(),
+        1e-3,
+    );
+    assert!(!law.hierarchy().effort.is_empty());
+    let mut rng = Rng::new(9);
+    let states: Vec<(DVector<f64>, DVector<f64>)> = (0..10)
+        .map(|_| {
+            let q = configuration::random_configuration(&model, || rng.uniform());
+            (
+                DVector::from_vec(q),
+                DVector::from_vec(rng.normals(model.nv)),
+            )
+        })
+        .collect();
+    let mut tau = vec![0.0; model.joint_names.len()];
+    law.update(&model, &mut data, &states[0].0, &states[0].1, &mut tau)
+        .unwrap();
+    let goal = vec![0.3, -0.2, 0.6];
+    let mut change = Some(Change::Goal {
+        primitive: "hand".into(),
+        goal,
+    });
+    let n = count(|| {
+        for k in 0..60 {
+            if k == 5 {
+                if let Some(c) = change.take() {
+                    law.apply(&model, c).unwrap();
+                }
+            }
+            let (q, v) = &states[k % states.len()];
+            law.update(&model, &mut data, q, v, &mut tau).unwrap();
+            assert!(k != 6 || law.blending());
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 60 cycles of the whole-body law");
+}

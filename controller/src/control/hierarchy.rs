@@ -12,6 +12,7 @@
 use super::eigen::symmetric_eigen;
 use super::linalg::mul_to;
 use super::primitive::{Primitive, TaskRows};
+use super::saturation::{saturate, Saturation};
 use super::support::SupportSpace;
 use crate::model::{cholesky, Data, Model};
 use nalgebra::{DMatrix, DVector};
@@ -59,6 +60,13 @@ pub struct Hierarchy {
     pub reports: Vec<LevelReport>,
     /// The torque of the last update (n entries: every joint fixed base, actuated floating).
     pub torque: DVector<f64>,
+    /// Its parts, one column each: the base torque (h for a fixed base, 0 on supports),
+    /// Γ_k of every level top first (Eq. 20), and the residual null-space damping.
+    pub parts: DMatrix<f64>,
+    /// |τ_j| limits (from the URDF efforts); empty: no limits.
+    pub effort: Vec<f64>,
+    /// What the limits did in the last update.
+    pub saturation: Saturation,
     /// Stacked rows of each level, joint space.
     pub tasks: Vec<TaskRows>,
     /// Supports of a floating base (`None`: fixed base).
@@ -108,6 +116,7 @@ impl Hierarchy {
             })
             .collect();
         let m = caps.iter().copied().max().unwrap_or(1);
+        let contributions = levels.len() + 2;
         Hierarchy {
             tasks: caps.iter().map(|&c| TaskRows::new(c, model.nv)).collect(),
             reports: caps
@@ -122,6 +131,9 @@ impl Hierarchy {
             fade: Fade::default(),
             damping: 0.0,
             torque: DVector::zeros(n),
+            parts: DMatrix::zeros(n, contributions),
+            effort: Vec::new(),
+            saturation: Saturation::new(contributions, n),
             support,
             ws: Workspace {
                 n,
@@ -188,6 +200,7 @@ impl Hierarchy {
             let report = &mut self.reports[l];
             report.rows = m;
             if m == 0 {
+                self.parts.column_mut(l + 1).fill(0.0);
                 report.rank = 0;
                 report.condition = 1.0;
                 report.infeasible = false;
@@ -205,21 +218,48 @@ impl Hierarchy {
                 }
                 Some(s) => s.project_task(task, &mut ws.jstar, &mut ws.c),
             }
-            level_torque(ws, task, report, self.fade, m);
+            let mut gamma = self.parts.column_mut(l + 1);
+            level_torque(ws, task, report, self.fade, m, gamma.as_mut_slice());
         }
         // Residual null space: damping that no level above can see.
-        if self.damping > 0.0 {
-            let base_v = model.base_nv();
-            for r in 0..n {
-                let mut s = 0.0;
+        let last = self.parts.ncols() - 1;
+        let base_v = model.base_nv();
+        for r in 0..n {
+            let mut s = 0.0;
+            if self.damping > 0.0 {
                 for c in 0..n {
                     s += ws.null[(c, r)] * v[base_v + c];
                 }
-                ws.gamma_acc[r] -= self.damping * s;
             }
+            self.parts[(r, last)] = -self.damping * s;
         }
+        self.parts.set_column(0, &self.torque);
         self.torque += &ws.gamma_acc;
+        self.torque += self.parts.column(last);
+        if !self.effort.is_empty() {
+            saturate(
+                &self.parts,
+                &self.effort,
+                self.torque.as_mut_slice(),
+                &mut self.saturation,
+            );
+        }
         &self.torque
+    }
+
+    /// Limit the torque to the model's URDF efforts (joints without one stay unlimited).
+    pub fn limit_to_efforts(&mut self, model: &Model) {
+        self.effort = model
+            .limits
+            .iter()
+            .map(|l| {
+                if l.effort.is_finite() && l.effort > 0.0 {
+                    l.effort
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
     }
 }
 
@@ -230,6 +270,7 @@ fn level_torque(
     report: &mut LevelReport,
     fade: Fade,
     m: usize,
+    gamma: &mut [f64],
 ) {
     let n = ws.n;
     // Row scales from the unprojected level, s_r = 1 / sqrt((J* Φ J*ᵀ)_rr): the analysis
@@ -330,6 +371,7 @@ fn level_torque(
         for r in 0..m {
             s += ws.jp[(r, k)] * ws.force[r];
         }
+        gamma[k] = s;
         ws.gamma_acc[k] += s;
     }
     // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19).

@@ -5,12 +5,15 @@ pub mod behavior;
 pub mod eigen;
 pub mod hierarchy;
 mod linalg;
+pub mod live;
 pub mod primitive;
+pub mod saturation;
 pub mod spec;
 pub mod support;
 
 pub use behavior::Behavior;
 pub use hierarchy::{Fade, Hierarchy, LevelReport};
+pub use live::{Change, ChangeError, WholeBody};
 pub use primitive::{Gains, GoalSource, Primitive, PrimitiveKind, TaskRows};
 pub use spec::SpecError;
 pub use support::SupportSpace;

@@ -1,0 +1,279 @@
+//! The whole-body controller as the RT loop runs it: a behavior, changed live without
+//! stopping. A change takes effect at a cycle boundary; the torque stays continuous because
+//! the jump it would cause is carried as an offset that fades out over the behavior's blend
+//! window (smoothstep), so the first cycle after a change repeats the last torque exactly.
+
+use super::behavior::Behavior;
+use super::hierarchy::Hierarchy;
+use super::primitive::Primitive;
+use crate::model::{dynamics, Data, Model};
+use crate::rt::law::{Law, LawError};
+use nalgebra::DVector;
+
+/// A change to the running behavior.
+pub enum Change {
+    /// New goal of a primitive (same length as its current goal).
+    Goal { primitive: String, goal: Vec<f64> },
+    /// New gains of a primitive; `None` keeps a value.
+    Gains {
+        primitive: String,
+        kp: Option<f64>,
+        kv: Option<f64>,
+        v_max: Option<f64>,
+    },
+    /// Enable or disable a primitive.
+    Enable { primitive: String, enabled: bool },
+    /// Move a primitive to level `level` (0 = top); with `insert`, into a new level placed
+    /// there, else sharing that level (Eq. 30). Emptied levels disappear.
+    Move {
+        primitive: String,
+        level: usize,
+        insert: bool,
+    },
+    /// Run another behavior.
+    Load(Box<Behavior>),
+}
+
+/// A change that was refused; the running behavior is untouched.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ChangeError {
+    #[error("no primitive named '{name}' (the behavior has: {known})")]
+    UnknownPrimitive { name: String, known: String },
+    #[error("primitive '{name}' takes a goal of {expected} numbers, got {got}")]
+    GoalLength {
+        name: String,
+        expected: usize,
+        got: usize,
+    },
+    #[error("primitive '{name}': {what} must be finite{positive}, got {value}")]
+    BadValue {
+        name: String,
+        what: &'static str,
+        positive: &'static str,
+        value: f64,
+    },
+    #[error("level {level} does not exist (the behavior has {levels} levels; insert may also use {levels})")]
+    NoLevel { level: usize, levels: usize },
+    #[error("the behavior is for another model: {0}")]
+    OtherModel(String),
+}
+
+/// The control law run by `wbc-controller`: model update, hierarchy, torque limits, blend.
+pub struct WholeBody {
+    pub behavior: Behavior,
+    /// Control period (s), to turn the blend window into cycles.
+    pub period: f64,
+    /// The torque of the last cycle.
+    pub torque: DVector<f64>,
+    /// Offset carried since the last change, fading out.
+    offset: DVector<f64>,
+    blend_cycles: usize,
+    blend_left: usize,
+    /// Set by a change: the next cycle measures the jump and starts the blend.
+    switched: bool,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Changes applied.
+    pub changes: u64,
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl WholeBody {
+    /// Run `behavior` on `model` at `period` seconds per cycle.
+    pub fn new(model: &Model, mut behavior: Behavior, period: f64) -> Self {
+        if behavior.torque_limits {
+            behavior.hierarchy.limit_to_efforts(model);
+        }
+        let n = behavior.hierarchy.torque.len();
+        WholeBody {
+            behavior,
+            period,
+            torque: DVector::zeros(n),
+            offset: DVector::zeros(n),
+            blend_cycles: 0,
+            blend_left: 0,
+            switched: false,
+            cycles: 0,
+            changes: 0,
+        }
+    }
+
+    pub fn hierarchy(&self) -> &Hierarchy {
+        &self.behavior.hierarchy
+    }
+
+    /// A blend is in progress.
+    pub fn blending(&self) -> bool {
+        self.switched || self.blend_left > 0
+    }
+
+    fn index(&self, name: &str) -> Result<usize, ChangeError> {
+        let h = &self.behavior.hierarchy;
+        h.find(name).ok_or_else(|| ChangeError::UnknownPrimitive {
+            name: name.to_string(),
+            known: h
+                .primitives
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+    }
+
+    /// Apply `change` before the next cycle. Goal, gain and enable changes work in place;
+    /// moves and loads build a new hierarchy (they allocate, here, not in the cycle).
+    pub fn apply(&mut self, model: &Model, change: Change) -> Result<(), ChangeError> {
+        let check = |name: &str, what, value: f64, positive: bool| {
+            if value.is_finite() && (!positive || value > 0.0) {
+                Ok(value)
+            } else {
+                Err(ChangeError::BadValue {
+                    name: name.to_string(),
+                    what,
+                    positive: if positive { " and positive" } else { "" },
+                    value,
+                })
+            }
+        };
+        match change {
+            Change::Goal { primitive, goal } => {
+                let i = self.index(&primitive)?;
+                let p = &mut self.behavior.hierarchy.primitives[i];
+                if goal.len() != p.goal.len() {
+                    return Err(ChangeError::GoalLength {
+                        name: primitive,
+                        expected: p.goal.len(),
+                        got: goal.len(),
+                    });
+                }
+                for &g in &goal {
+                    check(&primitive, "goal", g, false)?;
+                }
+                p.goal.copy_from_slice(&goal);
+                p.goal_source = super::GoalSource::Given;
+            }
+            Change::Gains {
+                primitive,
+                kp,
+                kv,
+                v_max,
+            } => {
+                let i = self.index(&primitive)?;
+                let mut g = self.behavior.hierarchy.primitives[i].gains;
+                if let Some(x) = kp {
+                    g.kp = check(&primitive, "kp", x, true)?;
+                }
+                if let Some(x) = kv {
+                    g.kv = check(&primitive, "kv", x, true)?;
+                }
+                if let Some(x) = v_max {
+                    g.v_max = check(&primitive, "v_max", x, true)?;
+                }
+                self.behavior.hierarchy.primitives[i].gains = g;
+            }
+            Change::Enable { primitive, enabled } => {
+                let i = self.index(&primitive)?;
+                self.behavior.hierarchy.primitives[i].enabled = enabled;
+            }
+            Change::Move {
+                primitive,
+                level,
+                insert,
+            } => {
+                let i = self.index(&primitive)?;
+                let h = &mut self.behavior.hierarchy;
+                let count = h.levels.len();
+                if level > count || (level == count && !insert) {
+                    return Err(ChangeError::NoLevel {
+                        level,
+                        levels: count,
+                    });
+                }
+                let mut levels = h.levels.clone();
+                if insert {
+                    levels.insert(level, Vec::new());
+                }
+                for members in levels.iter_mut() {
+                    members.retain(|&p| p != i);
+                }
+                levels[level].push(i);
+                levels.retain(|members| !members.is_empty());
+                self.rebuild(model, levels);
+            }
+            Change::Load(behavior) => {
+                let n = behavior.hierarchy.torque.len();
+                if n != self.torque.len() {
+                    return Err(ChangeError::OtherModel(format!(
+                        "it drives {n} joints, this controller {}",
+                        self.torque.len()
+                    )));
+                }
+                let mut behavior = *behavior;
+                if behavior.torque_limits {
+                    behavior.hierarchy.limit_to_efforts(model);
+                }
+                self.behavior = behavior;
+            }
+        }
+        self.changes += 1;
+        self.switched = true;
+        Ok(())
+    }
+
+    /// The same primitives (with their state) in new levels.
+    fn rebuild(&mut self, model: &Model, levels: Vec<Vec<usize>>) {
+        let old = &mut self.behavior.hierarchy;
+        let primitives: Vec<Primitive> = std::mem::take(&mut old.primitives);
+        let mut h = Hierarchy::new(model, primitives, levels, old.support.take());
+        h.fade = old.fade;
+        h.damping = old.damping;
+        h.effort = std::mem::take(&mut old.effort);
+        self.behavior.hierarchy = h;
+    }
+}
+
+impl Law for WholeBody {
+    fn update(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        tau: &mut [f64],
+    ) -> Result<(), LawError> {
+        dynamics::compute_all_terms(model, data, q.as_slice(), v.as_slice());
+        let new = self
+            .behavior
+            .hierarchy
+            .update(model, data, q.as_slice(), v.as_slice());
+        if let Some(j) = new.iter().position(|x| !x.is_finite()) {
+            return Err(LawError::NonFinite(j));
+        }
+        if self.switched {
+            // Carry the jump: this cycle repeats the last torque, then the offset fades.
+            self.switched = false;
+            if self.cycles > 0 {
+                self.offset.copy_from(&self.torque);
+                self.offset -= new;
+                self.blend_cycles = (self.behavior.blend / self.period).round().max(0.0) as usize;
+                self.blend_left = self.blend_cycles;
+            }
+        }
+        self.torque.copy_from(new);
+        if self.blend_left > 0 {
+            let w = 1.0 - smoothstep(1.0 - self.blend_left as f64 / self.blend_cycles as f64);
+            self.torque.axpy(w, &self.offset, 1.0);
+            self.blend_left -= 1;
+            for (t, e) in self.torque.iter_mut().zip(&self.behavior.hierarchy.effort) {
+                *t = t.clamp(-e, *e);
+            }
+        }
+        tau.copy_from_slice(self.torque.as_slice());
+        self.cycles += 1;
+        Ok(())
+    }
+}
