@@ -103,17 +103,19 @@ pub struct Payload {
     pub offset: [f64; 3],
 }
 
-/// Joint friction τ_f = −viscous·q̇ − coulomb·clamp(q̇ / coulomb_velocity, −1, 1),
-/// evaluated at the start of each substep (explicit): keep
-/// `substep · (viscous + coulomb / coulomb_velocity)` well below the smallest joint inertia.
+/// Joint friction on every actuated joint: a viscous torque −viscous·q̇ and Coulomb
+/// friction of magnitude up to `coulomb` that opposes motion. Both are solved implicitly at
+/// each substep as impulses between the joint's links (see the `response` module), so
+/// they are stable on light links at any step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointFriction {
     /// Viscous coefficient, N·m·s/rad (N·s/m), ≥ 0.
     pub viscous: f64,
     /// Coulomb friction torque, N·m (N), ≥ 0.
     pub coulomb: f64,
-    /// Velocity below which Coulomb friction ramps linearly through zero, > 0 when
-    /// `coulomb` > 0 (regularisation; 0 would be a discontinuous sign function).
+    /// Creep zone, rad/s (m/s), ≥ 0. At 0, ideal stiction: a joint pushed by less than
+    /// `coulomb` stays exactly still. Above 0, Coulomb friction ramps linearly through zero
+    /// below this speed, so a joint creeps under small torques (a regularised model).
     pub coulomb_velocity: f64,
 }
 
@@ -206,12 +208,6 @@ impl PlantConfig {
         non_negative("knobs.friction.viscous", f.viscous)?;
         non_negative("knobs.friction.coulomb", f.coulomb)?;
         non_negative("knobs.friction.coulomb_velocity", f.coulomb_velocity)?;
-        require(
-            "knobs.friction.coulomb_velocity",
-            f.coulomb_velocity,
-            f.coulomb == 0.0 || f.coulomb_velocity > 0.0,
-            "> 0 when coulomb > 0",
-        )?;
         for s in k.noise.stds() {
             non_negative("knobs.noise", s)?;
         }

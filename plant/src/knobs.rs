@@ -2,6 +2,7 @@
 //! sensor noise and command delay. Everything random draws from one seeded SplitMix64.
 
 use crate::config::{JointFriction, Knobs, SensorNoise};
+use crate::response::{Dynamics, ImpulseResponse};
 use crate::PlantError;
 use controller::model::configuration::SplitMix64;
 use controller::model::{Inertia, Model};
@@ -34,20 +35,82 @@ pub(crate) fn true_model(nominal: &Model, knobs: &Knobs) -> Result<Model, PlantE
     Ok(model)
 }
 
-impl JointFriction {
-    /// The friction torque at joint velocity `qd`.
-    pub fn torque(&self, qd: f64) -> f64 {
-        let coulomb = if self.coulomb == 0.0 {
-            0.0
-        } else {
-            self.coulomb * (qd / self.coulomb_velocity).clamp(-1.0, 1.0)
-        };
-        -self.viscous * qd - coulomb
+/// Projected Gauss–Seidel sweeps of the friction solve: enough for the coupling of a
+/// humanoid's joints to settle at 1 ms, and a fixed number keeps runs deterministic.
+const FRICTION_SWEEPS: usize = 8;
+
+/// The joint friction solve with its preallocated impulses.
+#[derive(Clone, Debug)]
+pub(crate) struct Friction {
+    params: JointFriction,
+    /// Velocity index of joint 0.
+    v0: usize,
+    impulse: Vec<f64>,
+}
+
+impl Friction {
+    pub(crate) fn new(model: &Model, params: JointFriction) -> Self {
+        let na = model.joint_names.len();
+        Self {
+            params,
+            v0: model.nv - na,
+            impulse: vec![0.0; na],
+        }
     }
 
-    /// True when any coefficient is non-zero.
-    pub fn enabled(&self) -> bool {
-        self.viscous != 0.0 || self.coulomb != 0.0
+    /// Apply the friction impulses of one substep of length `h` to the new velocity `v`.
+    /// Joint by joint, with u the joint's velocity without its own friction impulse and
+    /// g = (G)_jj, the new velocity v' = u + g p and the impulse p = −h φ(v') (φ the friction
+    /// law) are solved exactly: stick (or creep in the linear zone) if that needs no more
+    /// than the Coulomb bound, otherwise slide with the bound.
+    pub(crate) fn apply(
+        &mut self,
+        response: &mut ImpulseResponse,
+        dynamics: &Dynamics,
+        v: &mut [f64],
+        h: f64,
+    ) {
+        let JointFriction {
+            viscous,
+            coulomb,
+            coulomb_velocity,
+        } = self.params;
+        if viscous == 0.0 && coulomb == 0.0 {
+            return;
+        }
+        let bound = h * coulomb;
+        self.impulse.fill(0.0);
+        for _ in 0..FRICTION_SWEEPS {
+            for j in 0..self.impulse.len() {
+                let iv = self.v0 + j;
+                let col = response.column(dynamics, j);
+                let g = col[iv];
+                let u = v[iv] - g * self.impulse[j];
+                // The velocity the friction law lets through: inside the stick (or creep)
+                // zone if it can hold there, else sliding against the full bound.
+                let held = if coulomb_velocity > 0.0 {
+                    u / (1.0 + g * h * (viscous + coulomb / coulomb_velocity))
+                } else {
+                    0.0
+                };
+                let sticks = if coulomb_velocity > 0.0 {
+                    held.abs() <= coulomb_velocity
+                } else {
+                    u.abs() <= g * bound
+                };
+                let vj = if sticks {
+                    held
+                } else {
+                    (u - g * bound * u.signum()) / (1.0 + g * h * viscous)
+                };
+                let p = (vj - u) / g;
+                let dp = p - self.impulse[j];
+                for (x, c) in v.iter_mut().zip(col) {
+                    *x += c * dp;
+                }
+                self.impulse[j] = p;
+            }
+        }
     }
 }
 

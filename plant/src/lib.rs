@@ -28,10 +28,13 @@
 //! # Ok::<(), plant::PlantError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod config;
 mod error;
 mod knobs;
 pub mod limits;
+mod response;
 pub mod support;
 
 pub use config::{Baumgarte, JointFriction, Knobs, Payload, PlantConfig, SensorNoise};
@@ -42,7 +45,8 @@ pub use support::{SoleRect, Support, SupportCounters, SupportFlags, SupportState
 use controller::model::configuration::{self, check_configuration, check_vector};
 use controller::model::contact::{constrained_forward_dynamics, ContactData};
 use controller::model::{com, dynamics, kinematics, Data, FrameId, Model};
-use knobs::{CommandDelay, Noise};
+use knobs::{CommandDelay, Friction, Noise};
+use response::{Dynamics, ImpulseResponse};
 
 /// The simulator: the true model, its state, supports, limits and knobs.
 #[derive(Clone, Debug)]
@@ -54,6 +58,8 @@ pub struct Plant {
     supports: Vec<Support>,
     support_frames: Vec<FrameId>,
     limits: limits::JointLimits,
+    response: ImpulseResponse,
+    friction: Friction,
     noise: Noise,
     delay: CommandDelay,
     cycle: u64,
@@ -100,7 +106,7 @@ impl Plant {
         }
         let nc = supports.len();
         let na = model.joint_names.len();
-        let limits = limits::JointLimits::new(&model, nc, config.knobs.torque_limits);
+        let limits = limits::JointLimits::new(&model, config.knobs.torque_limits);
         let mut q0 = configuration::neutral(&model);
         for (j, l) in model.limits.iter().enumerate() {
             let i = model.nq - na + j;
@@ -113,6 +119,8 @@ impl Plant {
             support_frames: supports.iter().map(Support::frame).collect(),
             supports,
             limits,
+            response: ImpulseResponse::new(&model, nc),
+            friction: Friction::new(&model, config.knobs.friction),
             noise: Noise::new(config.knobs.noise, config.knobs.seed),
             delay: CommandDelay::new(na, config.knobs.delay_cycles),
             cycle: 0,
@@ -206,15 +214,12 @@ impl Plant {
     fn integrate(&mut self) -> Result<(), PlantError> {
         let h = self.config.dt / self.config.substeps as f64;
         let base = self.model.nv - self.tau_cmd.len();
-        let friction = self.config.knobs.friction;
         self.q_work.copy_from_slice(&self.q);
         self.v_work.copy_from_slice(&self.v);
         self.wrench_sum.fill(0.0);
         for _ in 0..self.config.substeps {
             self.tau_full[..base].fill(0.0);
-            for (j, &t) in self.tau_cmd.iter().enumerate() {
-                self.tau_full[base + j] = t + friction.torque(self.v_work[base + j]);
-            }
+            self.tau_full[base..].copy_from_slice(&self.tau_cmd);
             if self.supports.is_empty() {
                 dynamics::forward_dynamics(
                     &self.model,
@@ -254,10 +259,18 @@ impl Plant {
             for (v, a) in self.v_work.iter_mut().zip(self.data.ddq.iter()) {
                 *v += h * a;
             }
+            // Friction and stops act as impulses on the new velocity.
+            self.response.invalidate();
+            let dynamics = Dynamics {
+                model: &self.model,
+                data: &self.data,
+                support_jacobian: &self.contact_data.jacobian,
+            };
+            self.friction
+                .apply(&mut self.response, &dynamics, &mut self.v_work, h);
             self.limits.impulse(
-                &self.model,
-                &self.data,
-                &self.contact_data.jacobian,
+                &mut self.response,
+                &dynamics,
                 &self.q_work,
                 &mut self.v_work,
                 h,

@@ -3,15 +3,16 @@
 //!
 //! A stop is an inelastic impact. After a substep's velocity update, every joint whose
 //! next position would cross its limit gets a stop impulse, a torque impulse between its
-//! two links: so momentum is conserved and the supports are untouched, it acts through
-//! the support-consistent inverse inertia G = A⁻¹ − A⁻¹J_sᵀ(J_s A⁻¹ J_sᵀ)⁻¹J_s A⁻¹, and
-//! the impulses p of the active stops solve E G Eᵀ p = v_land − E v, where v_land lands
+//! two links acting through the support-consistent inverse inertia G (see the
+//! `response` module): momentum is conserved and the supports are untouched.
+//! The impulses p of the active stops solve E G Eᵀ p = v_land − E v, where v_land lands
 //! each joint exactly on its limit. A stop can only push: an active set drops any stop
 //! that would pull and adds any joint the other impulses drive into its own stop.
 //! The joint then rests on the limit with zero velocity into it. Every cycle in which a
 //! stop acted is counted, with the overshoot the joint would have had without it.
 
-use controller::model::{cholesky, Data, Model};
+use crate::response::{Dynamics, ImpulseResponse};
+use controller::model::{cholesky, Model};
 use nalgebra::DMatrix;
 
 /// Per-joint counters, in the model's joint order (`model.joint_names`).
@@ -66,14 +67,6 @@ pub(crate) struct JointLimits {
     /// Effort limits (infinite where the URDF gives none); `None`: clipping off.
     effort: Option<Vec<f64>>,
     // Impulse workspace.
-    /// A⁻¹ J_sᵀ and the factor of J_s A⁻¹ J_sᵀ, valid for this substep when `support_ready`.
-    ainv_jt: DMatrix<f64>,
-    lambda_inv: DMatrix<f64>,
-    support_ready: bool,
-    support_rhs: Vec<f64>,
-    /// G e_j of joint j in column j, valid when `column_ready[j]`.
-    columns: DMatrix<f64>,
-    column_ready: Vec<bool>,
     /// E G Eᵀ of the active set, then its factor.
     schur: DMatrix<f64>,
     impulse: Vec<f64>,
@@ -90,11 +83,10 @@ pub(crate) struct JointLimits {
 }
 
 impl JointLimits {
-    /// Limits of `model`'s joints, with room for `supports` 6-D supports.
-    pub(crate) fn new(model: &Model, supports: usize, torque_limits: bool) -> Self {
+    /// Limits of `model`'s joints.
+    pub(crate) fn new(model: &Model, torque_limits: bool) -> Self {
         let na = model.joint_names.len();
         let nv = model.nv;
-        let m = 6 * supports;
         let effort = torque_limits.then(|| {
             model
                 .limits
@@ -114,12 +106,6 @@ impl JointLimits {
             lower: model.limits.iter().map(|l| l.lower).collect(),
             upper: model.limits.iter().map(|l| l.upper).collect(),
             effort,
-            ainv_jt: DMatrix::zeros(nv, m),
-            lambda_inv: DMatrix::zeros(m, m),
-            support_ready: false,
-            support_rhs: vec![0.0; m],
-            columns: DMatrix::zeros(nv, na),
-            column_ready: vec![false; na],
             schur: DMatrix::zeros(na, na),
             impulse: vec![0.0; na],
             active: Vec::with_capacity(na),
@@ -173,20 +159,16 @@ impl JointLimits {
     }
 
     /// Apply the stop impulses to a substep's new velocity `v` before q is integrated
-    /// with it over `h`. Needs the factor of A(q) in `data.chol_u` and, with supports, their
-    /// Jacobian in the first `6 × supports` rows of `support_jacobian`.
+    /// with it over `h`.
     pub(crate) fn impulse(
         &mut self,
-        model: &Model,
-        data: &Data,
-        support_jacobian: &DMatrix<f64>,
+        response: &mut ImpulseResponse,
+        dynamics: &Dynamics,
         q: &[f64],
         v: &mut [f64],
         h: f64,
     ) {
         self.active.clear();
-        self.support_ready = false;
-        self.column_ready.fill(false);
         self.v_free.copy_from_slice(v);
         // Each round adds or drops at least one stop; the bound only guards against cycling.
         for _ in 0..2 * self.lower.len() + 2 {
@@ -205,7 +187,7 @@ impl JointLimits {
                 break;
             }
             while !self.active.is_empty() {
-                self.solve_active(model, data, support_jacobian, q, h);
+                self.solve_active(response, dynamics, q, h);
                 // Drop the stop that pulls hardest, if any, and solve again.
                 let pulling = self
                     .active
@@ -227,7 +209,7 @@ impl JointLimits {
             }
             v.copy_from_slice(&self.v_free);
             for (a, &(j, _)) in self.active.iter().enumerate() {
-                for (x, g) in v.iter_mut().zip(self.columns.column(j).iter()) {
+                for (x, g) in v.iter_mut().zip(response.column(dynamics, j)) {
                     *x += g * self.impulse[a];
                 }
             }
@@ -241,25 +223,18 @@ impl JointLimits {
     /// Impulses of the active stops into `impulse`, from the velocity before any stop.
     fn solve_active(
         &mut self,
-        model: &Model,
-        data: &Data,
-        support_jacobian: &DMatrix<f64>,
+        response: &mut ImpulseResponse,
+        dynamics: &Dynamics,
         q: &[f64],
         h: f64,
     ) {
-        for k in 0..self.active.len() {
-            let j = self.active[k].0;
-            if !self.column_ready[j] {
-                self.column(model, data, support_jacobian, j);
-            }
-        }
         let n = self.active.len();
         let mut largest = 0.0f64;
         for a in 0..n {
             let ja = self.active[a].0;
             for b in 0..=a {
-                let x = self.columns[(self.v0 + ja, self.active[b].0)];
-                self.schur[(a, b)] = x;
+                // G is symmetric: (G e_jb)[ja] = e_jaᵀ G e_jb.
+                self.schur[(a, b)] = response.column(dynamics, self.active[b].0)[self.v0 + ja];
             }
             largest = largest.max(self.schur[(a, a)]);
             let limit = match self.active[a].1 {
@@ -279,51 +254,6 @@ impl JointLimits {
         } else {
             self.impulse[..n].fill(0.0);
         }
-    }
-
-    /// Column j of G Eᵀ: the velocity change per unit impulse at joint j.
-    fn column(&mut self, model: &Model, data: &Data, support_jacobian: &DMatrix<f64>, j: usize) {
-        let nv = model.nv;
-        let m = self.ainv_jt.ncols();
-        if m > 0 && !self.support_ready {
-            for r in 0..m {
-                for d in 0..nv {
-                    self.ainv_jt[(d, r)] = support_jacobian[(r, d)];
-                }
-            }
-            cholesky::solve_columns(model, &data.chol_u, &mut self.ainv_jt);
-            for r in 0..m {
-                for c in 0..=r {
-                    let mut s = 0.0;
-                    for d in 0..nv {
-                        s += support_jacobian[(r, d)] * self.ainv_jt[(d, c)];
-                    }
-                    self.lambda_inv[(r, c)] = s;
-                }
-            }
-            // The support solve just factored the same matrix, so this succeeds.
-            self.support_ready = cholesky::dense_decompose(&mut self.lambda_inv, m);
-        }
-        let mut col = self.columns.column_mut(j);
-        col.fill(0.0);
-        col[self.v0 + j] = 1.0;
-        cholesky::solve(model, &data.chol_u, col.as_mut_slice());
-        if self.support_ready {
-            // G e_j = A⁻¹e_j − A⁻¹J_sᵀ Λ_s J_s A⁻¹e_j; J_s A⁻¹e_j is row v0+j of A⁻¹J_sᵀ.
-            let y = &mut self.support_rhs;
-            for (r, x) in y.iter_mut().enumerate() {
-                *x = self.ainv_jt[(self.v0 + j, r)];
-            }
-            cholesky::dense_solve(&self.lambda_inv, m, y);
-            for d in 0..nv {
-                let mut s = 0.0;
-                for (r, x) in y.iter().enumerate() {
-                    s += self.ainv_jt[(d, r)] * x;
-                }
-                col[d] -= s;
-            }
-        }
-        self.column_ready[j] = true;
     }
 
     /// After integration, put every joint whose stop acted exactly on its limit (its

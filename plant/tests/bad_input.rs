@@ -124,7 +124,8 @@ fn bad_configurations_are_refused() {
         with(&|c| c.friction_coefficient = -0.1),
         with(&|c| c.knobs.mass_scale = 0.0),
         with(&|c| c.knobs.noise.joint_velocity = -1e-3),
-        with(&|c| c.knobs.friction.coulomb = 1.0),
+        with(&|c| c.knobs.friction.coulomb = -1.0),
+        with(&|c| c.knobs.friction.coulomb_velocity = f64::NAN),
     ] {
         assert!(matches!(e, PlantError::InvalidConfig { .. }), "{e}");
     }

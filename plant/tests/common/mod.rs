@@ -69,7 +69,7 @@ pub fn all_knobs(seed: u64) -> plant::PlantConfig {
             friction: JointFriction {
                 viscous: 0.05,
                 coulomb: 0.2,
-                coulomb_velocity: 0.05,
+                coulomb_velocity: 0.0,
             },
             noise: SensorNoise {
                 joint_position: 1e-3,
