@@ -47,11 +47,12 @@ pub struct Baumgarte {
 }
 
 impl Default for Baumgarte {
-    /// Critically damped at ω = 50 rad/s: kd·dt = 0.1 at 1 ms, far inside the stable range.
+    /// Critically damped at ω = 100 rad/s: ω·dt = 0.1 at 1 ms, well inside the stable range
+    /// of the discrete error dynamics (ω·dt ≲ 1). Keep ω·dt about this size at other steps.
     fn default() -> Self {
         Self {
-            kp: 2500.0,
-            kd: 100.0,
+            kp: 1.0e4,
+            kd: 200.0,
         }
     }
 }

@@ -1,14 +1,26 @@
 //! The plant: a rigid-body simulator that stands in for a robot's hardware (DESIGN.md
 //! section 4), on the controller library's model and dynamics.
 //!
-//! Each [`Plant::step`] applies the actuated joint torques for one control period `dt`:
-//! semi-implicit (symplectic) Euler, optionally in substeps, the base orientation moving on
-//! its quaternion; the feet held by rigid bilateral supports solved with the dynamics
-//! (with Baumgarte drift correction); joints stopped at their URDF limits. It reports what
-//! a real robot would not survive (negative normal force, centre of pressure outside the
-//! sole, friction cone exceeded, hard-stop contacts) and counts it, never hides it.
-//! Realism knobs (model mismatch, joint friction, sensor noise, command delay, torque
-//! limits) are all off by default and seeded. After [`Plant::new`] nothing allocates.
+//! Each [`Plant::step`] applies the actuated joint torques for one control period `dt`,
+//! in `substeps` substeps of semi-implicit (symplectic) Euler: q̈ from the dynamics, then
+//! v ← v + h q̈, then q ← q ⊕ h v (the base orientation moves on its quaternion).
+//!
+//! - **Supports** (default `l_sole`, `r_sole` on a floating base): rigid bilateral
+//!   constraints that hold each frame at its pose at reset, solved with the dynamics
+//!   (`controller::model::contact`) with Baumgarte drift correction. Each support reports
+//!   its wrench and flags what a real robot would not survive: negative normal force,
+//!   centre of pressure outside the sole rectangle, friction cone exceeded
+//!   ([`SupportFlags`], counted per cycle in [`SupportCounters`]). Nothing else touches
+//!   the ground: other links pass through it.
+//! - **Hard stops**: the URDF position limits are inelastic end stops, solved as
+//!   momentum-conserving impulses that keep the supports; every cycle of contact is
+//!   counted per joint with the overshoot it prevented ([`JointCounters`]).
+//! - **Realism knobs** ([`Knobs`]): model mismatch (mass scale, payload), joint friction
+//!   (implicit viscous and Coulomb), sensor noise on the measured state, command delay,
+//!   torque limits. All off by default; the noise is seeded and re-seeded at reset, so
+//!   runs are bit-identical.
+//!
+//! After [`Plant::new`] nothing allocates, and a failed call changes nothing.
 //!
 //! ```
 //! use controller::model::{builtin, BaseKind};

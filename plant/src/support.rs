@@ -250,3 +250,92 @@ fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
         s * (angle / sin)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::model::{builtin, configuration, BaseKind};
+
+    /// `l_sole` anchored at the neutral configuration (sole flat, axes aligned with the world).
+    fn left_sole() -> Support {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        kinematics::forward_kinematics(&model, &mut data, &configuration::neutral(&model));
+        let mut s = Support::new(&model, "l_sole").unwrap();
+        s.anchor_here(&model, &data);
+        assert!((s.anchor().rot - Matrix3::identity()).norm() < 1e-12);
+        s
+    }
+
+    impl Support {
+        fn record_wrench(&mut self, w: [f64; 6], mu: f64) -> SupportFlags {
+            let model = builtin::humanoid(BaseKind::Floating);
+            let mut data = Data::new(&model);
+            kinematics::forward_kinematics(&model, &mut data, &configuration::neutral(&model));
+            self.record(&model, &data, &w, mu);
+            self.state.flags
+        }
+    }
+
+    #[test]
+    fn the_sole_rectangle_comes_from_the_corner_frames() {
+        let r = left_sole().sole().unwrap();
+        // 0.22 m × 0.1 m, the ankle 0.0733 m from the back edge (see the URDF).
+        assert!((r.x[1] - r.x[0] - 0.22).abs() < 1e-9, "{r:?}");
+        assert!((r.y[1] - r.y[0] - 0.1).abs() < 1e-9, "{r:?}");
+        assert!(r.x[0] < 0.0 && r.x[1] > 0.0 && r.y[0] < 0.0 && r.y[1] > 0.0);
+    }
+
+    #[test]
+    fn flags_follow_the_wrench() {
+        let mut s = left_sole();
+        let r = s.sole().unwrap();
+        let none = SupportFlags::default();
+        // Pure normal force at the sole origin: fine, CoP at the origin.
+        assert_eq!(s.record_wrench([0.0, 0.0, 100.0, 0.0, 0.0, 0.0], 0.7), none);
+        assert_eq!(s.state().cop, Some([0.0, 0.0]));
+        assert_eq!(s.state().normal_force, 100.0);
+        // CoP at x: the moment about the origin is n_y = −x f_z.
+        for (x, outside) in [
+            (r.x[1] - 1e-3, false),
+            (r.x[1] + 1e-3, true),
+            (r.x[0] - 1e-3, true),
+        ] {
+            let f = s.record_wrench([0.0, 0.0, 100.0, 0.0, -x * 100.0, 0.0], 0.7);
+            assert_eq!(f.cop_outside, outside, "x = {x}");
+            assert!((s.state().cop.unwrap()[0] - x).abs() < 1e-12);
+        }
+        // CoP at y: n_x = y f_z.
+        let f = s.record_wrench([0.0, 0.0, 100.0, (r.y[1] + 1e-3) * 100.0, 0.0, 0.0], 0.7);
+        assert!(f.cop_outside && !f.friction && !f.unilateral);
+        // The friction cone |f_t| ≤ μ f_n, in any tangential direction.
+        assert!(
+            !s.record_wrench([40.0, 50.0, 100.0, 0.0, 0.0, 0.0], 0.7)
+                .friction
+        );
+        assert!(
+            s.record_wrench([40.0, 60.0, 100.0, 0.0, 0.0, 0.0], 0.7)
+                .friction
+        );
+        assert!(
+            !s.record_wrench([40.0, 60.0, 100.0, 0.0, 0.0, 0.0], 0.8)
+                .friction
+        );
+        // Pulling on the ground: unilateral, no CoP; any shear then exceeds the cone.
+        let f = s.record_wrench([0.0, 0.0, -1.0, 0.0, 0.0, 0.0], 0.7);
+        assert!(f.unilateral && !f.cop_outside && !f.friction);
+        assert_eq!(s.state().cop, None);
+        assert!(
+            s.record_wrench([0.1, 0.0, -1.0, 0.0, 0.0, 0.0], 0.7)
+                .friction
+        );
+        assert_eq!(
+            *s.counters(),
+            SupportCounters {
+                unilateral: 2,
+                cop_outside: 3,
+                friction: 2,
+            }
+        );
+    }
+}

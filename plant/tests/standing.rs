@@ -78,3 +78,30 @@ fn static_torque_holds_the_robot_and_the_supports_carry_its_weight() {
     );
     assert_eq!(plant.joint_counters().total_hard_stops(), 0);
 }
+
+/// Baumgarte feedback is what keeps the feet in place while the robot moves hard: without
+/// it the integration error of the constraint accumulates.
+#[test]
+fn baumgarte_correction_bounds_the_sole_drift() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let q0 = crouch(&model);
+    let drift = |baumgarte: plant::Baumgarte| {
+        let config = PlantConfig {
+            baumgarte,
+            ..PlantConfig::default()
+        };
+        let mut plant = Plant::new(&model, config).unwrap();
+        plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
+        let tau = vec![0.0; plant.na()]; // it collapses onto its stops
+        for _ in 0..1000 {
+            plant.step(&tau).unwrap();
+        }
+        plant.max_support_drift()
+    };
+    let with = drift(plant::Baumgarte::default());
+    let without = drift(plant::Baumgarte { kp: 0.0, kd: 0.0 });
+    println!(
+        "max sole drift over a 1 s collapse: {with:e} m with Baumgarte, {without:e} m without"
+    );
+    assert!(with < 5e-4 && with < 0.15 * without, "{with} vs {without}");
+}
