@@ -767,7 +767,7 @@ fn check_configuration_rejects_bad_vectors() {
     assert_eq!(configuration::check_configuration(&model, &x), Ok(()));
 }
 
-/// The built-in stance stands: soles flat on z = 0, no joint in the paper's activation zones.
+/// The built-in stance stands: soles flat on z = 0, the COM over their centre, no joint in the paper's activation zones.
 #[test]
 fn humanoid_stance_has_flat_soles_on_the_ground() {
     let model = builtin::humanoid(BaseKind::Floating);
@@ -777,11 +777,32 @@ fn humanoid_stance_has_flat_soles_on_the_ground() {
     for sole in ["l_sole", "r_sole"] {
         let x = kinematics::frame_placement(&model, &data, model.frame_id(sole).unwrap());
         assert!(x.trans.z.abs() < 1e-12, "{sole} z = {}", x.trans.z);
-        assert!((x.rot - nalgebra::Matrix3::identity()).abs().max() < 1e-12, "{sole} tilted");
+        assert!(
+            (x.rot - nalgebra::Matrix3::identity()).abs().max() < 1e-12,
+            "{sole} tilted"
+        );
     }
+    let com = *controller::model::com::center_of_mass(&model, &mut data, &q);
+    let feet: Vector3<f64> = ["l_sole", "r_sole"]
+        .iter()
+        .map(|f| kinematics::frame_placement(&model, &data, model.frame_id(f).unwrap()).trans)
+        .sum::<Vector3<f64>>()
+        / 2.0;
+    assert!(
+        (com.x - feet.x).abs() < 1e-9 && (com.y - feet.y).abs() < 1e-9,
+        "COM {com} feet {feet}"
+    );
     for (j, l) in model.limits.iter().enumerate() {
         let x = q[7 + j];
-        assert!(x > l.lower + 0.12 || !l.lower.is_finite(), "{} near its lower limit", model.joint_names[j]);
-        assert!(x < l.upper - 0.12 || !l.upper.is_finite(), "{} near its upper limit", model.joint_names[j]);
+        assert!(
+            x > l.lower + 0.12 || !l.lower.is_finite(),
+            "{} near its lower limit",
+            model.joint_names[j]
+        );
+        assert!(
+            x < l.upper - 0.12 || !l.upper.is_finite(),
+            "{} near its upper limit",
+            model.joint_names[j]
+        );
     }
 }

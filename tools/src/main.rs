@@ -5,6 +5,7 @@ mod hgrm;
 mod latency;
 mod model_cmd;
 mod plot;
+mod scenario;
 
 use clap::{Parser, Subcommand};
 
@@ -25,6 +26,8 @@ enum Command {
     Model(model_cmd::ModelArgs),
     /// Benchmark the control law.
     Control(control_cmd::ControlArgs),
+    /// Run a scripted experiment in lockstep with the plant (the paper's Section 5).
+    Scenario(scenario::ScenarioArgs),
     /// Measure loop latency and jitter side by side with the iceoryx2 and OS floors.
     Latency(latency::LatencyArgs),
 }
@@ -35,6 +38,7 @@ fn main() {
         Command::Model(args) => model_cmd::run(args),
         Command::Control(args) => control_cmd::run(args),
         Command::Latency(args) => latency::run(args),
+        Command::Scenario(args) => scenario::run(args),
     };
     if let Err(e) = result {
         eprintln!("wbc: error: {e:#}");

@@ -45,7 +45,7 @@ pub struct Fade {
 
 impl Default for Fade {
     fn default() -> Self {
-        Fade { lo: 1e-5, hi: 1e-3 }
+        Fade { lo: 1e-3, hi: 1e-2 }
     }
 }
 

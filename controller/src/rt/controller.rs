@@ -170,11 +170,12 @@ fn poll_handshakes(
             continue;
         }
         let robot = decode_name(&hs.robot_name).unwrap_or("?").to_string();
-        own.check_peer(hs).map_err(|mismatch| ControllerError::Refused {
-            robot: robot.clone(),
-            session: hs.session,
-            mismatch,
-        })?;
+        own.check_peer(hs)
+            .map_err(|mismatch| ControllerError::Refused {
+                robot: robot.clone(),
+                session: hs.session,
+                mismatch,
+            })?;
         let period = hs.period_ns.max(1);
         let lockstep = hs.flags & handshake_flags::LOCKSTEP != 0;
         accepted = Some(Peer {

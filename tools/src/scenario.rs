@@ -1,0 +1,502 @@
+//! `wbc scenario paper-sec5`: the paper's Section 5 experiment, both hierarchies, in lockstep
+//! with the plant in-process. The right hand is sent low in front of the robot and beyond
+//! its reach, so that hip, knee and elbow limits engage; the COG is held over the feet
+//! centre; a symmetry posture; joint limits on top. Writes a per-cycle CSV, Fig. 4/5-style
+//! PNG plots, a filmstrip, `summary.json`, and prints a table.
+
+use crate::plot::{filmstrip, Figure, Pose, STICK_FRAMES};
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::{PrimitiveKind, WholeBody};
+use controller::model::{builtin, kinematics, BaseKind, Data, Model};
+use controller::rt::law::Law;
+use nalgebra::{DVector, Vector3};
+use plant::{Plant, PlantConfig};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct ScenarioArgs {
+    #[command(subcommand)]
+    scenario: Scenario,
+}
+
+#[derive(Subcommand)]
+enum Scenario {
+    /// The paper's Section 5: Eq. 29 (COG and hand share a level) against Eq. 31 (COG
+    /// first), on the built-in humanoid standing on both feet, in lockstep with the plant.
+    PaperSec5(PaperArgs),
+}
+
+#[derive(Args)]
+struct PaperArgs {
+    /// Directory for the CSVs, plots and summary.json (created if missing).
+    #[arg(long, default_value = "out/paper-sec5")]
+    out: PathBuf,
+    /// Simulated seconds per hierarchy.
+    #[arg(long, default_value_t = 4.0)]
+    duration: f64,
+    /// Right-hand target in world coordinates, m (default: the behavior files' target,
+    /// low in front of the robot and beyond its reach).
+    #[arg(long, value_delimiter = ',', num_args = 3, value_name = "X,Y,Z")]
+    target: Option<Vec<f64>>,
+    /// Control period and plant step, s.
+    #[arg(long, default_value_t = 1e-3)]
+    dt: f64,
+}
+
+pub fn run(args: ScenarioArgs) -> Result<()> {
+    match args.scenario {
+        Scenario::PaperSec5(a) => paper(a),
+    }
+}
+
+/// What one run measured, as written to summary.json.
+#[derive(Serialize)]
+struct RunSummary {
+    hierarchy: &'static str,
+    behavior: String,
+    cycles: u64,
+    simulated_s: f64,
+    cog_error_max_x_m: f64,
+    cog_error_max_y_m: f64,
+    cog_error_final_x_m: f64,
+    cog_error_final_y_m: f64,
+    hand_distance_start_m: f64,
+    hand_distance_final_m: f64,
+    /// Joints that entered their activation zone: when first, and the closest approach to
+    /// the hard limit (m or rad, negative = inside the limit).
+    joint_limits_engaged: Vec<Engaged>,
+    hard_limit_contacts: u64,
+    hard_limit_max_penetration: f64,
+    torque_limited_cycles: u64,
+    /// Cycles with some level not fully feasible, per level name.
+    infeasible_cycles: Vec<(String, u64)>,
+    support_flags: SupportSummary,
+    max_support_drift_m: f64,
+    compute_us_median: f64,
+    compute_us_max: f64,
+    nan: bool,
+}
+
+#[derive(Serialize)]
+struct Engaged {
+    joint: String,
+    first_s: f64,
+    lower: f64,
+    upper: f64,
+    closest_to_limit: f64,
+}
+
+#[derive(Serialize, Default)]
+struct SupportSummary {
+    unilateral_cycles: u64,
+    cop_outside_cycles: u64,
+    friction_cycles: u64,
+}
+
+/// Per-cycle trace kept for the plots.
+#[derive(Default)]
+struct Trace {
+    t: Vec<f64>,
+    cog_err: [Vec<f64>; 2],
+    hand_dist: Vec<f64>,
+    q: Vec<Vec<f64>>,
+}
+
+fn paper(a: PaperArgs) -> Result<()> {
+    if !(a.duration > 0.0 && a.duration.is_finite()) {
+        bail!("--duration must be a positive number of seconds");
+    }
+    if !(a.dt > 0.0 && a.dt <= 0.01) {
+        bail!("--dt must be in (0, 0.01] s");
+    }
+    if let Some(t) = &a.target {
+        if t.iter().any(|x| !x.is_finite()) {
+            bail!("--target must be three finite numbers");
+        }
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create the output directory {}", a.out.display()))?;
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut runs = Vec::new();
+    for (tag, order) in [("eq29", PaperOrder::Shared), ("eq31", PaperOrder::CogFirst)] {
+        let (summary, trace, target) = run_one(&model, tag, order, &a)?;
+        plots(&model, tag, &summary, &trace, target, &a.out)?;
+        runs.push((summary, trace));
+    }
+    compare_plot(&runs, &a.out)?;
+    let summaries: Vec<&RunSummary> = runs.iter().map(|(s, _)| s).collect();
+    let json = serde_json::to_string_pretty(&summaries)?;
+    std::fs::write(a.out.join("summary.json"), json + "\n")?;
+    print!("{}", table(&summaries));
+    println!("wrote {}", a.out.display());
+    for f in [
+        "summary.json",
+        "eq29.csv",
+        "eq31.csv",
+        "eq29.png",
+        "eq31.png",
+        "cog_error.png",
+        "eq29_filmstrip.png",
+        "eq31_filmstrip.png",
+    ] {
+        println!("  {}", a.out.join(f).display());
+    }
+    Ok(())
+}
+
+fn run_one(
+    model: &Model,
+    tag: &'static str,
+    order: PaperOrder,
+    a: &PaperArgs,
+) -> Result<(RunSummary, Trace, Vector3<f64>)> {
+    let mut behavior = paper_sec5(model, order)?;
+    let h = &mut behavior.hierarchy;
+    let hand_i = h
+        .find("hand")
+        .context("the paper behavior has a 'hand' primitive")?;
+    let cog_i = h
+        .find("cog")
+        .context("the paper behavior has a 'cog' primitive")?;
+    let jlc_i = h
+        .find("jlc")
+        .context("the paper behavior has a 'jlc' primitive")?;
+    if let Some(t) = &a.target {
+        h.primitives[hand_i].goal.copy_from_slice(t);
+    }
+    let hand_frame = match h.primitives[hand_i].kind {
+        PrimitiveKind::FramePosition { frame } => frame,
+        _ => bail!("the 'hand' primitive is not a frame position"),
+    };
+    let target = Vector3::from_column_slice(&h.primitives[hand_i].goal);
+    let level_names: Vec<String> = h
+        .levels
+        .iter()
+        .map(|l| {
+            l.iter()
+                .map(|&p| h.primitives[p].name.as_str())
+                .collect::<Vec<_>>()
+                .join("+")
+        })
+        .collect();
+    let name = behavior.name.clone();
+    let mut law = WholeBody::new(model, behavior, a.dt);
+    let config = PlantConfig {
+        dt: a.dt,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(model, config)?;
+    let q0 = builtin::humanoid_stance(model);
+    plant.reset(&q0, &vec![0.0; model.nv])?;
+    let na = model.joint_names.len();
+    let base_q = model.nq - na;
+    let mut data = Data::new(model);
+    let mut tau = vec![0.0; na];
+    let mut q = DVector::zeros(model.nq);
+    let mut v = DVector::zeros(model.nv);
+    let cycles = (a.duration / a.dt).round() as u64;
+    let csv_path = a.out.join(format!("{tag}.csv"));
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path)
+            .with_context(|| format!("cannot write {}", csv_path.display()))?,
+    );
+    let mut header =
+        String::from("t_s,cog_err_x_m,cog_err_y_m,hand_x_m,hand_y_m,hand_z_m,hand_dist_m,jlc_rows");
+    for l in &level_names {
+        write!(header, ",rank_{l}")?;
+    }
+    for j in &model.joint_names {
+        write!(header, ",q_{j}_rad")?;
+    }
+    for j in &model.joint_names {
+        write!(header, ",tau_{j}_Nm")?;
+    }
+    header.push_str(",support_flags,hard_stops,compute_us");
+    writeln!(csv, "{header}")?;
+
+    let mut trace = Trace::default();
+    let mut first_engaged = vec![f64::NAN; na];
+    let mut closest = vec![f64::INFINITY; na];
+    let mut infeasible = vec![0u64; level_names.len()];
+    let mut compute = Vec::with_capacity(cycles as usize);
+    let (mut cog_max, mut nan) = ([0.0f64; 2], false);
+    let mut limited = 0u64;
+    let mut hand_start = f64::NAN;
+    let mut cog_final = [0.0; 2];
+    let mut hand_final = 0.0;
+    let mut row = String::new();
+    let stride = ((0.01 / a.dt).round() as usize).max(1);
+    let progress = (cycles / 10).max(1);
+    for k in 0..cycles {
+        q.copy_from_slice(plant.measured_q());
+        v.copy_from_slice(plant.measured_v());
+        let t0 = Instant::now();
+        let ok = law.update(model, &mut data, &q, &v, &mut tau);
+        compute.push(t0.elapsed().as_secs_f64() * 1e6);
+        if let Err(e) = ok {
+            nan = true;
+            eprintln!("{tag}: cycle {k}: {e}; the run stops here");
+            break;
+        }
+        let t = plant.time();
+        let h = law.hierarchy();
+        let cog_goal = &h.primitives[cog_i].goal;
+        let cog_err = [cog_goal[0] - data.com[0], cog_goal[1] - data.com[1]];
+        let hand = kinematics::frame_placement(model, &data, hand_frame).trans;
+        let dist = (target - hand).norm();
+        if k == 0 {
+            hand_start = dist;
+        }
+        for i in 0..2 {
+            cog_max[i] = cog_max[i].max(cog_err[i].abs());
+        }
+        cog_final = cog_err;
+        hand_final = dist;
+        for (l, r) in h.reports.iter().enumerate() {
+            infeasible[l] += r.infeasible as u64;
+        }
+        limited += (h.saturation.joints_over > 0) as u64;
+        let jlc = &h.primitives[jlc_i];
+        for j in 0..na {
+            if jlc.active[j] && first_engaged[j].is_nan() {
+                first_engaged[j] = t;
+            }
+            let l = model.limits[j];
+            let x = q[base_q + j];
+            closest[j] = closest[j].min(x - l.lower).min(l.upper - x);
+        }
+        if k % stride as u64 == 0 {
+            trace.t.push(t);
+            trace.cog_err[0].push(cog_err[0]);
+            trace.cog_err[1].push(cog_err[1]);
+            trace.hand_dist.push(dist);
+            trace.q.push(q.as_slice().to_vec());
+        }
+        plant.step(&tau)?;
+        // CSV row (after the step: flags and hard stops of this cycle).
+        row.clear();
+        write!(
+            row,
+            "{t:.4},{:.6e},{:.6e},{:.6},{:.6},{:.6},{:.6},{}",
+            cog_err[0], cog_err[1], hand.x, hand.y, hand.z, dist, h.reports[0].rows
+        )?;
+        for r in &h.reports {
+            write!(row, ",{}", r.rank)?;
+        }
+        for j in 0..na {
+            write!(row, ",{:.6}", q[base_q + j])?;
+        }
+        for x in &tau {
+            write!(row, ",{x:.4}")?;
+        }
+        write!(
+            row,
+            ",{},{},{:.1}",
+            plant.any_support_flag() as u8,
+            plant.joint_counters().total_hard_stops(),
+            compute[compute.len() - 1]
+        )?;
+        writeln!(csv, "{row}")?;
+        if (k + 1) % progress == 0 {
+            eprint!(
+                "\r{tag}: t = {:5.2} s of {:.2} s, COG error ({:+.2}, {:+.2}) mm, hand {:.3} m from target   ",
+                plant.time(),
+                a.duration,
+                cog_err[0] * 1e3,
+                cog_err[1] * 1e3,
+                dist
+            );
+        }
+    }
+    eprintln!();
+    csv.flush()?;
+    let counters = plant.joint_counters();
+    let mut supports = SupportSummary::default();
+    for s in plant.supports() {
+        let c = s.counters();
+        supports.unilateral_cycles += c.unilateral;
+        supports.cop_outside_cycles += c.cop_outside;
+        supports.friction_cycles += c.friction;
+    }
+    compute.sort_by(f64::total_cmp);
+    let engaged = (0..na)
+        .filter(|&j| !first_engaged[j].is_nan())
+        .map(|j| Engaged {
+            joint: model.joint_names[j].clone(),
+            first_s: first_engaged[j],
+            lower: model.limits[j].lower,
+            upper: model.limits[j].upper,
+            closest_to_limit: closest[j],
+        })
+        .collect();
+    let summary = RunSummary {
+        hierarchy: tag,
+        behavior: name,
+        cycles: plant.cycle(),
+        simulated_s: plant.time(),
+        cog_error_max_x_m: cog_max[0],
+        cog_error_max_y_m: cog_max[1],
+        cog_error_final_x_m: cog_final[0],
+        cog_error_final_y_m: cog_final[1],
+        hand_distance_start_m: hand_start,
+        hand_distance_final_m: hand_final,
+        joint_limits_engaged: engaged,
+        hard_limit_contacts: counters.total_hard_stops(),
+        hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
+        torque_limited_cycles: limited,
+        infeasible_cycles: level_names.into_iter().zip(infeasible).collect(),
+        support_flags: supports,
+        max_support_drift_m: plant.max_support_drift(),
+        compute_us_median: compute.get(compute.len() / 2).copied().unwrap_or(0.0),
+        compute_us_max: compute.last().copied().unwrap_or(0.0),
+        nan,
+    };
+    Ok((summary, trace, target))
+}
+
+fn plots(
+    model: &Model,
+    tag: &str,
+    s: &RunSummary,
+    tr: &Trace,
+    target: Vector3<f64>,
+    out: &Path,
+) -> Result<()> {
+    let title = match tag {
+        "eq29" => "Eq. 29: COG and hand share a level",
+        _ => "Eq. 31: COG above the hand",
+    };
+    let mut fig = Figure::new(title, "time (s)");
+    let mm = |x: &[f64]| x.iter().map(|v| v * 1e3).collect::<Vec<_>>();
+    fig.panel("COG error", "mm")
+        .line("x", &tr.t, &mm(&tr.cog_err[0]))
+        .line("y", &tr.t, &mm(&tr.cog_err[1]));
+    fig.panel("right hand distance to target", "m")
+        .line("distance", &tr.t, &tr.hand_dist);
+    let base_q = model.nq - model.joint_names.len();
+    for e in &s.joint_limits_engaged {
+        let Some(j) = model.joint_index(&e.joint) else {
+            continue;
+        };
+        let x: Vec<f64> = tr.q.iter().map(|q| q[base_q + j]).collect();
+        fig.panel(
+            format!("{} (engaged at {:.2} s)", e.joint, e.first_s),
+            "rad",
+        )
+        .line(e.joint.as_str(), &tr.t, &x)
+        .reference("lower limit", e.lower)
+        .reference("upper limit", e.upper);
+    }
+    fig.save_png(&out.join(format!("{tag}.png")))?;
+    let n = tr.t.len();
+    let picks: Vec<usize> = (0..5).map(|i| i * (n.max(1) - 1) / 4).collect();
+    let poses: Vec<Pose> = picks
+        .iter()
+        .filter(|&&i| i < n)
+        .map(|&i| Pose {
+            q: &tr.q[i],
+            label: format!("t = {:.2} s", tr.t[i]),
+            target: Some(target),
+        })
+        .collect();
+    filmstrip(
+        &out.join(format!("{tag}_filmstrip.png")),
+        title,
+        model,
+        &poses,
+        STICK_FRAMES,
+    )
+}
+
+fn compare_plot(runs: &[(RunSummary, Trace)], out: &Path) -> Result<()> {
+    let mut fig = Figure::new(
+        "COG error: shared level (Eq. 29) vs COG first (Eq. 31)",
+        "time (s)",
+    );
+    for axis in 0..2 {
+        let p = fig.panel(format!("COG error {}", ["x", "y"][axis]), "mm");
+        for (s, tr) in runs {
+            let y: Vec<f64> = tr.cog_err[axis].iter().map(|v| v * 1e3).collect();
+            p.line(s.hierarchy, &tr.t, &y);
+        }
+    }
+    let p = fig.panel("right hand distance to target", "m");
+    for (s, tr) in runs {
+        p.line(s.hierarchy, &tr.t, &tr.hand_dist);
+    }
+    fig.save_png(&out.join("cog_error.png"))
+}
+
+fn table(runs: &[&RunSummary]) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{:<44} {:>14} {:>14}",
+        "", runs[0].hierarchy, runs[1].hierarchy
+    );
+    let row = |t: &mut String, name: &str, f: &dyn Fn(&RunSummary) -> String| {
+        let _ = writeln!(t, "{:<44} {:>14} {:>14}", name, f(runs[0]), f(runs[1]));
+    };
+    row(&mut t, "COG error max x (mm)", &|s| {
+        format!("{:.3}", s.cog_error_max_x_m * 1e3)
+    });
+    row(&mut t, "COG error max y (mm)", &|s| {
+        format!("{:.3}", s.cog_error_max_y_m * 1e3)
+    });
+    row(&mut t, "COG error final x (mm)", &|s| {
+        format!("{:.3}", s.cog_error_final_x_m * 1e3)
+    });
+    row(&mut t, "COG error final y (mm)", &|s| {
+        format!("{:.3}", s.cog_error_final_y_m * 1e3)
+    });
+    row(&mut t, "hand distance to target, start (m)", &|s| {
+        format!("{:.3}", s.hand_distance_start_m)
+    });
+    row(&mut t, "hand distance to target, final (m)", &|s| {
+        format!("{:.3}", s.hand_distance_final_m)
+    });
+    row(&mut t, "hard-limit contacts (cycles)", &|s| {
+        s.hard_limit_contacts.to_string()
+    });
+    row(&mut t, "largest hard-limit penetration", &|s| {
+        format!("{:.2e}", s.hard_limit_max_penetration)
+    });
+    row(&mut t, "support flags: unilateral/CoP/friction", &|s| {
+        let f = &s.support_flags;
+        format!(
+            "{}/{}/{}",
+            f.unilateral_cycles, f.cop_outside_cycles, f.friction_cycles
+        )
+    });
+    row(&mut t, "torque-limited cycles", &|s| {
+        s.torque_limited_cycles.to_string()
+    });
+    row(&mut t, "compute median / max (µs)", &|s| {
+        format!("{:.0}/{:.0}", s.compute_us_median, s.compute_us_max)
+    });
+    for r in runs {
+        let _ = writeln!(t, "{}: joint limits engaged", r.hierarchy);
+        if r.joint_limits_engaged.is_empty() {
+            let _ = writeln!(t, "    none");
+        }
+        for e in &r.joint_limits_engaged {
+            let _ = writeln!(
+                t,
+                "    {:<18} at {:5.2} s, closest to a hard limit {:.3}",
+                e.joint, e.first_s, e.closest_to_limit
+            );
+        }
+        for (l, n) in &r.infeasible_cycles {
+            if *n > 0 {
+                let _ = writeln!(t, "    level {l}: not fully feasible in {n} cycles");
+            }
+        }
+    }
+    t
+}
