@@ -9,7 +9,7 @@
 //! * floating base on supports: n = n_a, Φ = M = U N_s A⁻¹ N_sᵀ Uᵀ, J*_k = J_k A⁻¹ N_sᵀ Uᵀ M⁺,
 //!   c_k = J̇_k v − J_k A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v), and Γ = Σ Γ_k.
 
-use super::eigen::symmetric_eigen;
+use super::eigen::SymmetricEigen;
 use super::linalg::mul_to;
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
@@ -86,8 +86,7 @@ struct Workspace {
     jp_phi: DMatrix<f64>,
     lam_inv: DMatrix<f64>,
     row_scale: DVector<f64>,
-    vecs: DMatrix<f64>,
-    vals: Vec<f64>,
+    eig: SymmetricEigen,
     lam: DMatrix<f64>,
     lam_jp: DMatrix<f64>,
     rhs: DVector<f64>,
@@ -147,8 +146,7 @@ impl Hierarchy {
                 jp_phi: DMatrix::zeros(m, n),
                 lam_inv: DMatrix::zeros(m, m),
                 row_scale: DVector::zeros(m),
-                vecs: DMatrix::zeros(m, m),
-                vals: vec![0.0; m],
+                eig: SymmetricEigen::new(m),
                 lam: DMatrix::zeros(m, m),
                 lam_jp: DMatrix::zeros(m, n),
                 rhs: DVector::zeros(m),
@@ -310,12 +308,12 @@ fn level_torque(
         }
     }
     // Eigen-decomposition (Eq. 22) and Λ = S U_r Σ_r⁻¹ U_rᵀ S with a smooth fade (Eq. 23).
-    symmetric_eigen(&mut ws.lam_inv, m, &mut ws.vecs, &mut ws.vals);
+    ws.eig.decompose(&mut ws.lam_inv, m);
     let (lo, hi) = (fade.lo, fade.hi);
     let mut rank = 0;
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
     for i in 0..m {
-        let s = ws.vals[i];
+        let s = ws.eig.values[i];
         vmin = vmin.min(s);
         vmax = vmax.max(s);
         let w = if s >= hi {
@@ -327,7 +325,7 @@ fn level_torque(
             let t = (s - lo) / (hi - lo);
             t * t * (3.0 - 2.0 * t)
         };
-        ws.vals[i] = if w > 0.0 { w / s } else { 0.0 };
+        ws.eig.values[i] = if w > 0.0 { w / s } else { 0.0 };
         report.eigenvalues[i] = s;
     }
     sort_ascending(&mut report.eigenvalues[..m]);
@@ -342,7 +340,7 @@ fn level_torque(
         for c in 0..=r {
             let mut s = 0.0;
             for i in 0..m {
-                s += ws.vecs[(r, i)] * ws.vals[i] * ws.vecs[(c, i)];
+                s += ws.eig.vectors[(r, i)] * ws.eig.values[i] * ws.eig.vectors[(c, i)];
             }
             let s = s * ws.row_scale[r] * ws.row_scale[c];
             ws.lam[(r, c)] = s;
