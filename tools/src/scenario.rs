@@ -42,11 +42,23 @@ struct PaperArgs {
     duration: f64,
     /// Right-hand target in world coordinates, m (default: the behavior files' target,
     /// low in front of the robot and beyond its reach).
-    #[arg(long, value_delimiter = ',', num_args = 3, value_name = "X,Y,Z")]
-    target: Option<Vec<f64>>,
+    #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    target: Option<[f64; 3]>,
     /// Control period and plant step, s.
     #[arg(long, default_value_t = 1e-3)]
     dt: f64,
+}
+
+/// "x,y,z" → three finite numbers.
+pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("'{x}': {e}")))
+        .collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!("expected three finite numbers X,Y,Z, got '{s}'")),
+    }
 }
 
 pub fn run(args: ScenarioArgs) -> Result<()> {
@@ -74,6 +86,8 @@ struct RunSummary {
     hard_limit_contacts: u64,
     hard_limit_max_penetration: f64,
     torque_limited_cycles: u64,
+    /// Cycles where even the top levels needed more than the efforts: the sum was clipped.
+    torque_clipped_cycles: u64,
     /// Cycles with some level not fully feasible, per level name.
     infeasible_cycles: Vec<(String, u64)>,
     support_flags: SupportSummary,
@@ -114,11 +128,6 @@ fn paper(a: PaperArgs) -> Result<()> {
     }
     if !(a.dt > 0.0 && a.dt <= 0.01) {
         bail!("--dt must be in (0, 0.01] s");
-    }
-    if let Some(t) = &a.target {
-        if t.iter().any(|x| !x.is_finite()) {
-            bail!("--target must be three finite numbers");
-        }
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output directory {}", a.out.display()))?;
@@ -226,7 +235,7 @@ fn run_one(
     let mut infeasible = vec![0u64; level_names.len()];
     let mut compute = Vec::with_capacity(cycles as usize);
     let (mut cog_max, mut nan) = ([0.0f64; 2], false);
-    let mut limited = 0u64;
+    let (mut limited, mut clipped) = (0u64, 0u64);
     let mut hand_start = f64::NAN;
     let mut cog_final = [0.0; 2];
     let mut hand_final = 0.0;
@@ -262,6 +271,7 @@ fn run_one(
             infeasible[l] += r.infeasible as u64;
         }
         limited += (h.saturation.joints_over > 0) as u64;
+        clipped += h.saturation.clipped as u64;
         let jlc = &h.primitives[jlc_i];
         for j in 0..na {
             if jlc.active[j] && first_engaged[j].is_nan() {
@@ -350,6 +360,7 @@ fn run_one(
         hard_limit_contacts: counters.total_hard_stops(),
         hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
         torque_limited_cycles: limited,
+        torque_clipped_cycles: clipped,
         infeasible_cycles: level_names.into_iter().zip(infeasible).collect(),
         support_flags: supports,
         max_support_drift_m: plant.max_support_drift(),
@@ -474,8 +485,8 @@ fn table(runs: &[&RunSummary]) -> String {
             f.unilateral_cycles, f.cop_outside_cycles, f.friction_cycles
         )
     });
-    row(&mut t, "torque-limited cycles", &|s| {
-        s.torque_limited_cycles.to_string()
+    row(&mut t, "torque-limited / clipped cycles", &|s| {
+        format!("{}/{}", s.torque_limited_cycles, s.torque_clipped_cycles)
     });
     row(&mut t, "compute median / max (µs)", &|s| {
         format!("{:.0}/{:.0}", s.compute_us_median, s.compute_us_max)

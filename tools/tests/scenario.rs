@@ -1,0 +1,102 @@
+//! `wbc scenario paper-sec5`: both hierarchies run, every output is written, and the result
+//! has the paper's shape: COG first holds the COG within 2 mm while the hand stops short of
+//! a target beyond reach, the shared level lets the COG drift more, no hard limit touched.
+
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn paper_sec5_reproduces_the_shape_of_the_paper() {
+    let out = std::env::temp_dir().join(format!("wbc-sec5-{}", std::process::id()));
+    let run = Command::new(env!("CARGO_BIN_EXE_wbc"))
+        .args(["scenario", "paper-sec5", "--duration", "4", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains("COG error max x (mm)"), "{stdout}");
+    for f in [
+        "summary.json",
+        "eq29.csv",
+        "eq31.csv",
+        "eq29.png",
+        "eq31.png",
+        "cog_error.png",
+        "eq29_filmstrip.png",
+        "eq31_filmstrip.png",
+    ] {
+        let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 1000, "{f} missing or empty");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary.as_array().unwrap();
+    let get = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    let (eq29, eq31) = (&runs[0], &runs[1]);
+    assert_eq!(
+        (eq29["hierarchy"].as_str(), eq31["hierarchy"].as_str()),
+        (Some("eq29"), Some("eq31"))
+    );
+    for r in runs {
+        assert_eq!(r["cycles"].as_u64(), Some(4000));
+        assert_eq!(r["nan"].as_bool(), Some(false));
+        assert_eq!(
+            r["hard_limit_contacts"].as_u64(),
+            Some(0),
+            "a hard limit was touched"
+        );
+        assert!(get(r, "hand_distance_final_m") < 0.5 * get(r, "hand_distance_start_m"));
+        // Beyond reach: the hand stops short.
+        assert!(get(r, "hand_distance_final_m") > 0.05);
+        let engaged: Vec<&str> = r["joint_limits_engaged"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["joint"].as_str().unwrap())
+            .collect();
+        for j in ["hip_pitch", "knee", "elbow"] {
+            assert!(
+                engaged.iter().any(|e| e.ends_with(j)),
+                "no {j} limit engaged: {engaged:?}"
+            );
+        }
+        let csv =
+            std::fs::read_to_string(out.join(format!("{}.csv", r["hierarchy"].as_str().unwrap())))
+                .unwrap();
+        assert_eq!(csv.lines().count(), 4001);
+    }
+    let cog = |r| get(r, "cog_error_max_x_m").max(get(r, "cog_error_max_y_m"));
+    assert!(cog(eq31) < 2e-3, "COG first: {} m", cog(eq31));
+    assert!(
+        cog(eq29) > 10.0 * cog(eq31),
+        "shared {} vs COG first {}",
+        cog(eq29),
+        cog(eq31)
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_arguments_are_one_error_line() {
+    for args in [
+        &["scenario", "paper-sec5", "--duration", "-1"][..],
+        &["scenario", "paper-sec5", "--target", "1,2"][..],
+        &["scenario", "paper-sec5", "--target", "1,nan,2"][..],
+        &["scenario", "paper-sec5", "--out", "/proc/forbidden/x"][..],
+    ] {
+        let run = Command::new(env!("CARGO_BIN_EXE_wbc"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!run.status.success(), "{args:?} accepted");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains("error"), "{args:?}: {err}");
+    }
+    assert!(!Path::new("/proc/forbidden").exists());
+}
