@@ -338,3 +338,37 @@ fn torque_limits_scale_the_lowest_level_first() {
         assert!(tau[j].abs() <= model.limits[j].effort + 1e-12);
     }
 }
+
+/// The per-cycle diagnostics carry each primitive's error and each level's feasibility.
+#[test]
+fn diagnostics_report_errors_and_feasibility() {
+    let mut sim = Sim::humanoid();
+    let mut law = WholeBody::new(
+        &sim.model,
+        paper_sec5(&sim.model, PaperOrder::CogFirst).unwrap(),
+        DT,
+    );
+    let mut ctl = Data::new(&sim.model);
+    sim.step(&mut law, &mut ctl);
+    let mut d = shm_types::Diagnostics::ZERO;
+    law.diagnostics(&mut d);
+    let h = law.hierarchy();
+    assert_eq!((d.n_tasks, d.n_levels), (4, 4));
+    let hand = h.find("hand").unwrap();
+    let frame = sim.model.frame_id("r_palm").unwrap();
+    let x = controller::model::kinematics::frame_placement(&sim.model, &ctl, frame).trans;
+    let goal = nalgebra::Vector3::from_column_slice(&h.primitives[hand].goal);
+    assert!((d.task_error[hand] - (goal - x).norm()).abs() < 1e-12);
+    let cog = h.find("cog").unwrap();
+    let c = &h.primitives[cog].goal;
+    let e = ((c[0] - ctl.com[0]).powi(2) + (c[1] - ctl.com[1]).powi(2)).sqrt();
+    assert!((d.task_error[cog] - e).abs() < 1e-12);
+    for (l, r) in h.reports.iter().enumerate() {
+        assert_eq!(
+            (d.level_rank[l], d.level_dim[l]),
+            (r.rank as u32, r.rows as u32)
+        );
+    }
+    // The posture level has 24 rows but only what the supports and levels above leave.
+    assert!(d.level_rank[3] < d.level_dim[3]);
+}

@@ -106,6 +106,36 @@ impl WholeBody {
         &self.behavior.hierarchy
     }
 
+    /// Norm of each primitive's error (goal − x) in the last cycle, behavior order; 0 for a
+    /// disabled primitive or a joint-limit constraint with no joint in its zone.
+    pub fn task_errors(&self, out: &mut [f64]) {
+        out.fill(0.0);
+        let h = &self.behavior.hierarchy;
+        for (l, level) in h.levels.iter().enumerate() {
+            let task = &h.tasks[l];
+            let mut row = 0;
+            for &p in level {
+                let prim = &h.primitives[p];
+                if !prim.enabled {
+                    continue;
+                }
+                let rows = match prim.kind {
+                    super::PrimitiveKind::JointLimits { .. } => {
+                        prim.active.iter().filter(|&&a| a).count()
+                    }
+                    super::PrimitiveKind::Posture => prim.goal.len(),
+                    _ => prim.goal.len().min(3),
+                };
+                let end = (row + rows).min(task.rows);
+                let e2: f64 = (row..end).map(|r| task.error[r] * task.error[r]).sum();
+                if let Some(o) = out.get_mut(p) {
+                    *o = e2.sqrt();
+                }
+                row = end;
+            }
+        }
+    }
+
     /// A blend is in progress.
     pub fn blending(&self) -> bool {
         self.switched || self.blend_left > 0
@@ -275,5 +305,20 @@ impl Law for WholeBody {
         tau.copy_from_slice(self.torque.as_slice());
         self.cycles += 1;
         Ok(())
+    }
+
+    fn diagnostics(&self, out: &mut shm_types::Diagnostics) {
+        let h = &self.behavior.hierarchy;
+        let n = h.primitives.len().min(out.task_error.len());
+        self.task_errors(&mut out.task_error[..n]);
+        out.n_tasks = n as u32;
+        let levels = h.reports.len().min(out.level_rank.len());
+        out.n_levels = levels as u32;
+        for (l, r) in h.reports.iter().take(levels).enumerate() {
+            out.level_rank[l] = r.rank as u32;
+            out.level_dim[l] = r.rows as u32;
+            out.level_condition[l] = r.condition;
+            out.level_min_eigenvalue[l] = if r.rows > 0 { r.eigenvalues[0] } else { 0.0 };
+        }
     }
 }
