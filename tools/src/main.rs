@@ -5,6 +5,8 @@ mod hgrm;
 mod latency;
 mod model_cmd;
 mod plot;
+mod plot_cmd;
+mod record;
 mod scenario;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +32,10 @@ enum Command {
     Scenario(scenario::ScenarioArgs),
     /// Measure loop latency and jitter side by side with the iceoryx2 and OS floors.
     Latency(latency::LatencyArgs),
+    /// Record state, command and diagnostics of a running loop as CSV.
+    Record(record::RecordArgs),
+    /// Turn a recording into PNG plots and a stick-figure filmstrip.
+    Plot(plot_cmd::PlotArgs),
 }
 
 fn main() {
@@ -39,6 +45,8 @@ fn main() {
         Command::Control(args) => control_cmd::run(args),
         Command::Latency(args) => latency::run(args),
         Command::Scenario(args) => scenario::run(args),
+        Command::Record(args) => record::run(args),
+        Command::Plot(args) => plot_cmd::run(args),
     };
     if let Err(e) = result {
         eprintln!("wbc: error: {e:#}");
