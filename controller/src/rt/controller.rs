@@ -127,6 +127,8 @@ const POLL: Duration = Duration::from_millis(5);
 /// The controller's handshake is re-published this often (a restarted driver may have
 /// missed it).
 const HANDSHAKE_EVERY_NS: u64 = 200_000_000;
+/// Handshake re-publications (50 ms apart) before exiting on a refused driver.
+const REFUSAL_LINGER_ROUNDS: usize = 6;
 /// Dead-node scan interval of the monitor thread.
 const MONITOR_EVERY: Duration = Duration::from_millis(100);
 
@@ -170,12 +172,19 @@ fn poll_handshakes(
             continue;
         }
         let robot = decode_name(&hs.robot_name).unwrap_or("?").to_string();
-        own.check_peer(hs)
-            .map_err(|mismatch| ControllerError::Refused {
-                robot: robot.clone(),
+        if let Err(mismatch) = own.check_peer(hs) {
+            // Linger so the driver still reads our handshake and reports its side too
+            // (a dead publisher's samples vanish with it).
+            for _ in 0..REFUSAL_LINGER_ROUNDS {
+                link.publish_handshake(own)?;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            return Err(ControllerError::Refused {
+                robot,
                 session: hs.session,
                 mismatch,
-            })?;
+            });
+        }
         let period = hs.period_ns.max(1);
         let lockstep = hs.flags & handshake_flags::LOCKSTEP != 0;
         accepted = Some(Peer {

@@ -386,17 +386,34 @@ impl<Tx: Debug + ZeroCopySend + Copy + 'static, Rx: Debug + ZeroCopySend + Copy 
         }
     }
 
-    /// Blocks on the peer's wake-up event for at most `timeout` (microsecond resolution:
-    /// the socket's receive timeout, not an epoll tick), then drains pending wake-ups.
+    /// Blocks until the peer's wake-up event fires or `timeout` passes, then drains the
+    /// pending wake-ups. ppoll on the listener's socket: nanosecond timeout on an hrtimer
+    /// (the socket's own receive timeout counts in scheduler ticks, and 0 would mean never).
     #[inline]
     pub fn wait_wakeup(&self, timeout: Duration) -> Result<(), IpcError> {
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map(|_| ())
-            .map_err(|e| IpcError::Transfer {
-                what: "wait",
-                detail: format!("{e:?}"),
-            })
+        // SAFETY: the descriptor stays valid for the listener's lifetime; we only poll it.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd {
+            fd,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if rc < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(IpcError::Transfer {
+                    what: "wait",
+                    detail: e.to_string(),
+                });
+            }
+        }
+        self.drain_wakeups()
     }
 
     /// Drains pending wake-ups without blocking (a WaitSet user must, or it wakes again).

@@ -53,6 +53,9 @@ impl RtArgs {
     /// Applies the options to the calling thread (call it from the RT thread).
     pub fn apply(&self) -> RtSetup {
         let mut report = Vec::new();
+        // Timed waits end within 1 µs of their deadline instead of the default 50 µs slack.
+        // SAFETY: plain prctl on the calling thread.
+        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1000 as libc::c_ulong) };
         if let Some(cpu) = self.cpu {
             let ok = core_affinity::get_core_ids()
                 .and_then(|ids| ids.into_iter().find(|c| c.id == cpu))
