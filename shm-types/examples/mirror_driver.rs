@@ -51,9 +51,11 @@ fn parse_options() -> Result<Options, String> {
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
         if flag == "--help" || flag == "-h" {
-            return Err("mirror_driver [--domain NAME] [--period-us US] [--cycles N (0: until SIGINT)] \
+            return Err(
+                "mirror_driver [--domain NAME] [--period-us US] [--cycles N (0: until SIGINT)] \
                         [--inertia KG_M2]"
-                .into());
+                    .into(),
+            );
         }
         let value = args.next().ok_or(format!("{flag} needs a value"))?;
         let bad = format!("{flag}: '{value}' is not a number");
@@ -77,8 +79,10 @@ fn pubsub<T: std::fmt::Debug + ZeroCopySend>(
     node: &Node<Ipc>,
     name: &str,
     history: usize,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, Box<dyn std::error::Error>>
-{
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    Box<dyn std::error::Error>,
+> {
     // The contract's QoS: iceoryx2 refuses to open a service with incompatible settings.
     Ok(node
         .service_builder(&name.try_into()?)
@@ -109,13 +113,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .config(&config)
         .create::<Ipc>()?;
 
-    let state_tx: Publisher<Ipc, State, ()> = pubsub(&node, service::STATE, 0)?.publisher_builder().create()?;
+    let state_tx: Publisher<Ipc, State, ()> = pubsub(&node, service::STATE, 0)?
+        .publisher_builder()
+        .create()?;
     let cmd_rx: Subscriber<Ipc, Command, ()> = pubsub(&node, service::COMMAND, 0)?
         .subscriber_builder()
         .buffer_size(qos::BUFFER)
         .create()?;
     let hs_tx: Publisher<Ipc, Handshake, ()> =
-        pubsub(&node, service::DRIVER_HANDSHAKE, qos::HANDSHAKE_HISTORY)?.publisher_builder().create()?;
+        pubsub(&node, service::DRIVER_HANDSHAKE, qos::HANDSHAKE_HISTORY)?
+            .publisher_builder()
+            .create()?;
     let hs_rx: Subscriber<Ipc, Handshake, ()> =
         pubsub(&node, service::CONTROLLER_HANDSHAKE, qos::HANDSHAKE_HISTORY)?
             .subscriber_builder()
@@ -132,7 +140,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         .create()?;
 
     // Mirror the controller's joints: wait for its handshake.
-    eprintln!("mirror-driver: waiting for a controller in domain '{}'", o.domain);
+    eprintln!(
+        "mirror-driver: waiting for a controller in domain '{}'",
+        o.domain
+    );
     let controller = loop {
         if let Some(s) = hs_rx.receive()? {
             break *s.payload();
@@ -148,7 +159,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     own.flags = controller.flags & handshake_flags::FLOATING_BASE;
     own.check_peer(&controller)?;
     hs_tx.send_copy(own)?;
-    eprintln!("mirror-driver: mirroring {dof} joints at {} us", o.period_us);
+    eprintln!(
+        "mirror-driver: mirroring {dof} joints at {} us",
+        o.period_us
+    );
 
     let dt = period_ns as f64 * 1e-9;
     let mut state = State {
@@ -164,7 +178,10 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut k = 0u64;
     while o.cycles == 0 || k < o.cycles {
         // Pace on absolute times; node.wait also returns Err on SIGINT/SIGTERM.
-        if node.wait(Duration::from_nanos(next.saturating_sub(now_ns()))).is_err() {
+        if node
+            .wait(Duration::from_nanos(next.saturating_sub(now_ns())))
+            .is_err()
+        {
             break;
         }
         let release = next;
@@ -209,11 +226,17 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         // The mirror's only physics: unit-inertia double integrators.
-        for j in 0..dof {
-            state.v[j] += dt * tau[j] / o.inertia;
-            state.q[j] += dt * state.v[j];
-            state.tau_applied[j] = tau[j];
+        for ((q, v), t) in state
+            .q
+            .iter_mut()
+            .zip(state.v.iter_mut())
+            .zip(&tau)
+            .take(dof)
+        {
+            *v += dt * t / o.inertia;
+            *q += dt * *v;
         }
+        state.tau_applied[..dof].copy_from_slice(&tau[..dof]);
         k += 1;
     }
     state.seq = k;

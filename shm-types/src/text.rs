@@ -24,7 +24,11 @@ impl fmt::Display for NameError {
             NameError::ContainsNul(name) => write!(f, "name {name:?} contains a NUL byte"),
             NameError::NotUtf8 => write!(f, "name field is not UTF-8"),
             NameError::TooManyJoints(n) => {
-                write!(f, "{n} joints, the messages carry at most {}", crate::MAX_DOF)
+                write!(
+                    f,
+                    "{n} joints, the messages carry at most {}",
+                    crate::MAX_DOF
+                )
             }
         }
     }

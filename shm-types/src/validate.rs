@@ -1,6 +1,8 @@
 //! Checks a receiver runs before trusting a message.
 
-use crate::{decode_name, handshake_flags, mode, role, Command, Handshake, State, MAX_DOF, PROTOCOL_VERSION};
+use crate::{
+    decode_name, handshake_flags, mode, role, Command, Handshake, State, MAX_DOF, PROTOCOL_VERSION,
+};
 use core::fmt;
 
 /// Why a received state or command cannot be used. Carries no heap data, so an RT loop
@@ -23,7 +25,9 @@ impl fmt::Display for InvalidMessage {
             InvalidMessage::DofMismatch { got, expected } => {
                 write!(f, "dof is {got}, the handshake said {expected}")
             }
-            InvalidMessage::NotFinite { field, index } => write!(f, "{field}[{index}] is not finite"),
+            InvalidMessage::NotFinite { field, index } => {
+                write!(f, "{field}[{index}] is not finite")
+            }
             InvalidMessage::BadQuaternion { norm } => {
                 write!(f, "base quaternion has norm {norm}, expected 1")
             }
@@ -59,7 +63,11 @@ impl State {
         check_finite("v", &self.v[..n])?;
         check_finite("base_pose", &self.base_pose)?;
         check_finite("base_twist", &self.base_twist)?;
-        let norm = self.base_pose[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+        let norm = self.base_pose[3..7]
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
         if (norm - 1.0).abs() > QUATERNION_TOLERANCE {
             return Err(InvalidMessage::BadQuaternion { norm });
         }
@@ -110,8 +118,7 @@ impl Handshake {
     /// dof, base kind, joint names in order, and period when both give one.
     pub fn check_peer(&self, peer: &Handshake) -> Result<(), HandshakeMismatch> {
         let mut d = Vec::new();
-        if peer.protocol_version != PROTOCOL_VERSION || self.protocol_version != PROTOCOL_VERSION
-        {
+        if peer.protocol_version != PROTOCOL_VERSION || self.protocol_version != PROTOCOL_VERSION {
             d.push(format!(
                 "protocol version: peer {}, ours {}",
                 peer.protocol_version, self.protocol_version

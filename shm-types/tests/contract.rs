@@ -26,7 +26,14 @@ fn fields_tile_each_message_without_hidden_padding() {
         for f in m.fields {
             assert_eq!(f.offset, offset, "{}.{} offset", m.rust_name, f.name);
             let ty = f.ty.trim_matches('`');
-            assert_eq!(spelled_size(ty), f.size, "{}.{} spelled {}", m.rust_name, f.name, ty);
+            assert_eq!(
+                spelled_size(ty),
+                f.size,
+                "{}.{} spelled {}",
+                m.rust_name,
+                f.name,
+                ty
+            );
             offset += f.size;
         }
         assert_eq!(offset, m.size, "{} has trailing padding", m.rust_name);
@@ -53,14 +60,18 @@ fn type_names_are_stable() {
 #[test]
 fn readme_tables_match_the_code() {
     let readme = include_str!("../README.md");
-    for m in messages() {
-        let table = m.markdown();
-        assert!(
-            readme.contains(&table),
-            "README.md is out of date; the table of {} must read:\n\n{table}",
-            m.rust_name
-        );
-    }
+    let all: Vec<String> = messages().iter().map(Message::markdown).collect();
+    let stale: Vec<&str> = messages()
+        .iter()
+        .zip(&all)
+        .filter(|(_, t)| !readme.contains(t.as_str()))
+        .map(|(m, _)| m.rust_name)
+        .collect();
+    assert!(
+        stale.is_empty(),
+        "README.md is out of date for {stale:?}; its tables must read:\n\n{}",
+        all.join("\n")
+    );
 }
 
 fn good_state(dof: u32) -> State {
@@ -74,13 +85,19 @@ fn state_validation_names_the_bad_field() {
     assert_eq!(good_state(3).validate(3), Ok(()));
     assert_eq!(
         good_state(3).validate(4),
-        Err(InvalidMessage::DofMismatch { got: 3, expected: 4 })
+        Err(InvalidMessage::DofMismatch {
+            got: 3,
+            expected: 4
+        })
     );
     let mut s = good_state(3);
     s.v[2] = f64::NAN;
     assert_eq!(
         s.validate(3),
-        Err(InvalidMessage::NotFinite { field: "v", index: 2 })
+        Err(InvalidMessage::NotFinite {
+            field: "v",
+            index: 2
+        })
     );
     // Entries past dof are not looked at.
     let mut s = good_state(3);
@@ -88,7 +105,10 @@ fn state_validation_names_the_bad_field() {
     assert_eq!(s.validate(3), Ok(()));
     let mut s = good_state(3);
     s.base_pose[6] = 0.9;
-    assert!(matches!(s.validate(3), Err(InvalidMessage::BadQuaternion { .. })));
+    assert!(matches!(
+        s.validate(3),
+        Err(InvalidMessage::BadQuaternion { .. })
+    ));
     let mut s = good_state(MAX_DOF as u32 + 1);
     s.dof = MAX_DOF as u32 + 1;
     assert!(s.validate(MAX_DOF as u32 + 1).is_err());
@@ -102,16 +122,31 @@ fn command_validation() {
     c.tau[1] = f64::INFINITY;
     assert_eq!(
         c.validate(2),
-        Err(InvalidMessage::NotFinite { field: "tau", index: 1 })
+        Err(InvalidMessage::NotFinite {
+            field: "tau",
+            index: 1
+        })
     );
     c.mode = mode::SAFE;
-    assert_eq!(c.validate(2), Ok(()), "a safe command's torques are ignored");
+    assert_eq!(
+        c.validate(2),
+        Ok(()),
+        "a safe command's torques are ignored"
+    );
     c.mode = 7;
     assert_eq!(c.validate(2), Err(InvalidMessage::UnknownMode(7)));
 }
 
 fn handshake(role: u32, joints: &[&str], period_ns: u64) -> Handshake {
-    Handshake::new(role, "robot", joints, handshake_flags::FLOATING_BASE, period_ns, 42).unwrap()
+    Handshake::new(
+        role,
+        "robot",
+        joints,
+        handshake_flags::FLOATING_BASE,
+        period_ns,
+        42,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -134,13 +169,19 @@ fn handshake_mismatch_says_what_differs() {
     assert!(err.contains("dof: peer 2, ours 3"), "{err}");
     assert!(err.contains("joint 1: peer 'x', ours 'b'"), "{err}");
     assert!(err.contains("joint 2: peer (none), ours 'c'"), "{err}");
-    assert!(err.contains("period: peer 2000000 ns, ours 1000000 ns"), "{err}");
+    assert!(
+        err.contains("period: peer 2000000 ns, ours 1000000 ns"),
+        "{err}"
+    );
 
     let err = c
         .check_peer(&handshake(role::CONTROLLER, &["a", "b", "c"], 0))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("role: peer is controller, we are controller"), "{err}");
+    assert!(
+        err.contains("role: peer is controller, we are controller"),
+        "{err}"
+    );
 
     let mut old = handshake(role::DRIVER, &["a", "b", "c"], 0);
     old.protocol_version = PROTOCOL_VERSION + 1;

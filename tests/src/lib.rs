@@ -81,7 +81,9 @@ impl TestDomain {
 }
 
 fn remove_matching(dir: &Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in entries.flatten() {
         let path = e.path();
         let matches = e.file_name().to_string_lossy().starts_with(prefix);
@@ -107,7 +109,10 @@ pub struct Proc {
     readers: Vec<std::thread::JoinHandle<()>>,
 }
 
-fn collect(stream: impl Read + Send + 'static, lines: Arc<Mutex<Vec<String>>>) -> std::thread::JoinHandle<()> {
+fn collect(
+    stream: impl Read + Send + 'static,
+    lines: Arc<Mutex<Vec<String>>>,
+) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(stream).lines().map_while(|l| l.ok()) {
             if let Ok(mut v) = lines.lock() {
@@ -122,7 +127,10 @@ impl Proc {
     pub fn start(binary: &str, domain: &TestDomain, args: &[&str]) -> Result<Proc> {
         let path = crate::binary(binary)?;
         let mut cmd = Command::new(&path);
-        cmd.arg("--domain").arg(&domain.name).arg("--no-mlock").args(args);
+        cmd.arg("--domain")
+            .arg(&domain.name)
+            .arg("--no-mlock")
+            .args(args);
         Proc::spawn(binary, cmd)
     }
 
@@ -188,7 +196,11 @@ impl Proc {
     pub fn signal(&self, sig: i32) -> Result<()> {
         // SAFETY: plain kill(2) on our own child's pid.
         if unsafe { libc::kill(self.pid(), sig) } != 0 {
-            bail!("kill({}, {sig}) failed: {}", self.pid(), std::io::Error::last_os_error());
+            bail!(
+                "kill({}, {sig}) failed: {}",
+                self.pid(),
+                std::io::Error::last_os_error()
+            );
         }
         Ok(())
     }
@@ -204,7 +216,11 @@ impl Proc {
                 return Ok(status);
             }
             if start.elapsed() > timeout {
-                bail!("{} did not exit within {timeout:?}; output:\n{}", self.name, self.output());
+                bail!(
+                    "{} did not exit within {timeout:?}; output:\n{}",
+                    self.name,
+                    self.output()
+                );
             }
             std::thread::sleep(Duration::from_millis(5));
         }

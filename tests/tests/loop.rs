@@ -29,7 +29,12 @@ fn lockstep_run(test: &str, cycles: u64) -> Result<Vec<u8>> {
     assert!(c.terminate()?.success(), "{}", c.output());
     assert_eq!(summary_value(&p.output(), "cycles")?, cycles);
     assert_eq!(summary_value(&p.output(), "misses")?, 0);
-    assert_eq!(summary_value(&c.output(), "normal")?, cycles, "{}", c.output());
+    assert_eq!(
+        summary_value(&c.output(), "normal")?,
+        cycles,
+        "{}",
+        c.output()
+    );
     let bytes = std::fs::read(&log)?;
     let _ = std::fs::remove_file(&log);
     Ok(bytes)
@@ -52,7 +57,14 @@ fn realtime_two_seconds_at_1khz_reports_misses() -> Result<()> {
     let mut p = Proc::start(
         PLANT,
         &d,
-        &["--mode", "realtime", "--period-us", "1000", "--cycles", "2000"],
+        &[
+            "--mode",
+            "realtime",
+            "--period-us",
+            "1000",
+            "--cycles",
+            "2000",
+        ],
     )?;
     assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
     assert!(c.terminate()?.success(), "{}", c.output());
@@ -64,7 +76,10 @@ fn realtime_two_seconds_at_1khz_reports_misses() -> Result<()> {
         eprintln!("{line}");
     }
     assert_eq!(summary_value(&out, "cycles")?, 2000);
-    assert!(misses < 2000, "some commands must have arrived in time:\n{out}");
+    assert!(
+        misses < 2000,
+        "some commands must have arrived in time:\n{out}"
+    );
     assert!(summary_value(&c.output(), "normal")? > 0);
     Ok(())
 }
@@ -175,7 +190,10 @@ fn nan_state_gives_safe_output_and_an_error_line() -> Result<()> {
     let mut p = Proc::start(PLANT, &d, &["--cycles", "1000", "--inject-nan-at", "500"])?;
     assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
     let err = c.wait_for("SAFE at state seq 500", PATIENCE)?;
-    assert!(err.contains("error: invalid state: q[0] is not finite"), "{err}");
+    assert!(
+        err.contains("error: invalid state: q[0] is not finite"),
+        "{err}"
+    );
     c.wait_for("resumed normal control at state seq 501", PATIENCE)?;
     c.wait_for("driver is shutting down", PATIENCE)?;
     assert!(c.terminate()?.success());

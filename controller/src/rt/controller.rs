@@ -438,8 +438,7 @@ pub fn run(
                 tau,
                 ..
             } = &mut c;
-            law.update(model, data, q, v, tau)
-                .map_err(|e| SafeReason::Law(e))
+            law.update(model, data, q, v, tau).map_err(SafeReason::Law)
         };
         match verdict {
             Ok(()) => {

@@ -16,8 +16,7 @@ use controller::rt::stats::Hist;
 use log::StateLog;
 use plant::{JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
 use shm_types::{
-    decode_name, foot, handshake_flags, mode, role, status, Command, Handshake,
-    State, MAX_FEET,
+    decode_name, foot, handshake_flags, mode, role, status, Command, Handshake, State, MAX_FEET,
 };
 use std::path::PathBuf;
 use std::time::Duration;
@@ -204,9 +203,21 @@ impl Driver {
             f.wrench[..3].copy_from_slice(&st.force);
             f.wrench[3..].copy_from_slice(&st.moment);
             f.flags = foot::IN_CONTACT
-                | if st.flags.unilateral { foot::NEGATIVE_NORMAL } else { 0 }
-                | if st.flags.cop_outside { foot::COP_OUTSIDE } else { 0 }
-                | if st.flags.friction { foot::FRICTION_EXCEEDED } else { 0 };
+                | if st.flags.unilateral {
+                    foot::NEGATIVE_NORMAL
+                } else {
+                    0
+                }
+                | if st.flags.cop_outside {
+                    foot::COP_OUTSIDE
+                } else {
+                    0
+                }
+                | if st.flags.friction {
+                    foot::FRICTION_EXCEEDED
+                } else {
+                    0
+                };
         }
         let hard = p.joint_counters().total_hard_stops();
         s.hard_limit_contacts = (hard - self.hard_stops_before) as u32;
@@ -441,8 +452,15 @@ fn real_main() -> anyhow::Result<()> {
     }
     let realtime = args.mode == Mode::Realtime;
     let floating = model.is_floating();
-    let flags = if floating { handshake_flags::FLOATING_BASE } else { 0 }
-        | if realtime { 0 } else { handshake_flags::LOCKSTEP };
+    let flags = if floating {
+        handshake_flags::FLOATING_BASE
+    } else {
+        0
+    } | if realtime {
+        0
+    } else {
+        handshake_flags::LOCKSTEP
+    };
     let own = Handshake::new(
         role::DRIVER,
         &model.name,
@@ -595,7 +613,13 @@ fn real_main() -> anyhow::Result<()> {
         d.plant.joint_counters().total_hard_stops(),
         d.link.missed_wake_deadlines()
     );
-    for h in [&n.wake_lateness, &n.period, &n.round_trip, &n.transport, &n.step] {
+    for h in [
+        &n.wake_lateness,
+        &n.period,
+        &n.round_trip,
+        &n.transport,
+        &n.step,
+    ] {
         eprintln!("{WHO}: {}", h.summary());
     }
     Ok(())
