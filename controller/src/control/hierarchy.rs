@@ -10,10 +10,10 @@
 //!   c_k = J̇_k v − J_k A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v), and Γ = Σ Γ_k.
 
 use super::eigen::SymmetricEigen;
-use super::linalg::mul_to;
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
-use super::support::SupportSpace;
+use super::support::{unit_row, SupportSpace, TorqueRows};
 use crate::model::{cholesky, Data, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -74,23 +74,33 @@ pub struct Hierarchy {
     ws: Workspace,
 }
 
+/// Everything one cycle writes, preallocated. Row-indexed quantities are stored transposed
+/// (one contiguous column per row): every kernel walks columns.
 struct Workspace {
     n: usize,
-    phi: DMatrix<f64>,
-    null: DMatrix<f64>,
+    /// Ψ = N_p Φ (symmetric whatever the fade), so that J_k|p Φ = J*_k Ψ.
+    psi: DMatrix<f64>,
+    /// N_pᵀ.
+    null_t: DMatrix<f64>,
+    /// No level with rows yet: Ψ = Φ and N_p = I.
+    fresh: bool,
     gamma_acc: DVector<f64>,
-    phi_gamma: DVector<f64>,
-    jstar: DMatrix<f64>,
-    c: DVector<f64>,
-    jp: DMatrix<f64>,
-    jp_phi: DMatrix<f64>,
+    rows: TorqueRows,
+    /// J_k|pᵀ and (J_k|p Φ)ᵀ (n × m).
+    jp_t: DMatrix<f64>,
+    jpphi_t: DMatrix<f64>,
     lam_inv: DMatrix<f64>,
     row_scale: DVector<f64>,
     eig: SymmetricEigen,
     lam: DMatrix<f64>,
-    lam_jp: DMatrix<f64>,
+    /// (Λ J_k|p Φ)ᵀ (n × m).
+    g: DMatrix<f64>,
     rhs: DVector<f64>,
     force: DVector<f64>,
+    tmp: DVector<f64>,
+    /// Actuated (torque-space) velocities and N_pᵀ of them after the last level.
+    vel: DVector<f64>,
+    damp: DVector<f64>,
 }
 
 impl Hierarchy {
@@ -136,21 +146,23 @@ impl Hierarchy {
             support,
             ws: Workspace {
                 n,
-                phi: DMatrix::zeros(n, n),
-                null: DMatrix::zeros(n, n),
+                psi: DMatrix::zeros(n, n),
+                null_t: DMatrix::zeros(n, n),
+                fresh: true,
                 gamma_acc: DVector::zeros(n),
-                phi_gamma: DVector::zeros(n),
-                jstar: DMatrix::zeros(m, n),
-                c: DVector::zeros(m),
-                jp: DMatrix::zeros(m, n),
-                jp_phi: DMatrix::zeros(m, n),
+                rows: TorqueRows::new(m, n),
+                jp_t: DMatrix::zeros(n, m),
+                jpphi_t: DMatrix::zeros(n, m),
                 lam_inv: DMatrix::zeros(m, m),
                 row_scale: DVector::zeros(m),
                 eig: SymmetricEigen::new(m),
                 lam: DMatrix::zeros(m, m),
-                lam_jp: DMatrix::zeros(m, n),
+                g: DMatrix::zeros(n, m),
                 rhs: DVector::zeros(m),
                 force: DVector::zeros(m),
+                tmp: DVector::zeros(m),
+                vel: DVector::zeros(n),
+                damp: DVector::zeros(n),
             },
         }
     }
@@ -170,21 +182,26 @@ impl Hierarchy {
     pub fn update(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {
         let ws = &mut self.ws;
         let n = ws.n;
-        // Φ and the base torque.
+        // Ψ = Φ and the base torque.
         match &mut self.support {
             None => {
-                ws.phi.fill_with_identity();
-                cholesky::solve_columns(model, &data.chol_u, &mut ws.phi);
+                ws.psi.fill_with_identity();
+                cholesky::solve_columns(model, &data.chol_u, &mut ws.psi);
                 self.torque.copy_from(&data.nle);
             }
             Some(s) => {
                 s.update(model, data, v);
-                ws.phi.copy_from(&s.m);
+                ws.psi.copy_from(&s.m);
                 self.torque.fill(0.0);
             }
         }
-        ws.null.fill_with_identity();
+        ws.null_t.fill_with_identity();
+        ws.fresh = true;
         ws.gamma_acc.fill(0.0);
+        ws.vel
+            .as_mut_slice()
+            .copy_from_slice(&v[model.base_nv()..model.base_nv() + n]);
+        ws.damp.copy_from(&ws.vel);
         for (l, level) in self.levels.iter().enumerate() {
             let task = &mut self.tasks[l];
             task.rows = 0;
@@ -194,6 +211,9 @@ impl Hierarchy {
                     prim.evaluate(model, data, q, v, task);
                 }
             }
+        }
+        let last = self.tasks.iter().rposition(|t| t.rows > 0);
+        for (l, task) in self.tasks.iter().enumerate() {
             let m = task.rows;
             let report = &mut self.reports[l];
             report.rows = m;
@@ -204,36 +224,24 @@ impl Hierarchy {
                 report.infeasible = false;
                 continue;
             }
-            // J*_k and c_k in torque space.
+            // J*_k, J*_k Φ and c_k in torque space.
             match &mut self.support {
-                None => {
-                    for r in 0..m {
-                        for c in 0..n {
-                            ws.jstar[(r, c)] = task.jacobian[(r, c)];
-                        }
-                        ws.c[r] = task.drift[r];
-                    }
-                }
-                Some(s) => s.project_task(task, &mut ws.jstar, &mut ws.c),
+                None => project_fixed(model, data, task, &mut ws.rows),
+                Some(s) => s.project_task(model, data, task, &mut ws.rows),
             }
             let mut gamma = self.parts.column_mut(l + 1);
-            level_torque(ws, task, report, self.fade, m, gamma.as_mut_slice());
+            let last = Some(l) == last;
+            level_torque(ws, task, report, self.fade, last, gamma.as_mut_slice());
         }
         // Residual null space: damping that no level above can see.
-        let last = self.parts.ncols() - 1;
-        let base_v = model.base_nv();
+        let damp = self.parts.ncols() - 1;
         for r in 0..n {
-            let mut s = 0.0;
-            if self.damping > 0.0 {
-                for c in 0..n {
-                    s += ws.null[(c, r)] * v[base_v + c];
-                }
-            }
-            self.parts[(r, last)] = -self.damping * s;
+            let s = if self.damping > 0.0 { ws.damp[r] } else { 0.0 };
+            self.parts[(r, damp)] = -self.damping * s;
         }
         self.parts.set_column(0, &self.torque);
         self.torque += &ws.gamma_acc;
-        self.torque += self.parts.column(last);
+        self.torque += self.parts.column(damp);
         if !self.effort.is_empty() {
             saturate(
                 &self.parts,
@@ -261,47 +269,63 @@ impl Hierarchy {
     }
 }
 
-/// One level of the recursion (Eq. 15, 16, 20–23, 19) on the rows in `ws.jstar`, `ws.c`.
+/// Fixed base: J* = J, J* Φ = (A⁻¹ Jᵀ)ᵀ by one solve a row, c = J̇ v.
+fn project_fixed(model: &Model, data: &Data, task: &TaskRows, out: &mut TorqueRows) {
+    let nv = model.nv;
+    for r in 0..task.rows {
+        out.unit[r] = unit_row(task, r, 0);
+        out.c[r] = task.drift[r];
+        for (d, x) in col_mut(&mut out.jstar_t, r, nv).iter_mut().enumerate() {
+            *x = task.jacobian[(r, d)];
+        }
+        let jphi = col_mut(&mut out.jphi_t, r, nv);
+        jphi.copy_from_slice(col(&out.jstar_t, r, nv));
+        cholesky::solve(model, &data.chol_u, jphi);
+    }
+}
+
+/// One level of the recursion (Eq. 15, 16, 20–23, 19) on the rows in `ws.rows`. The last
+/// level leaves N_p and Ψ alone: only N_pᵀ v after it is needed (the damping).
 fn level_torque(
     ws: &mut Workspace,
     task: &TaskRows,
     report: &mut LevelReport,
     fade: Fade,
-    m: usize,
+    last: bool,
     gamma: &mut [f64],
 ) {
-    let n = ws.n;
+    let (n, m) = (ws.n, task.rows);
+    let rows = &ws.rows;
     // Row scales from the unprojected level, s_r = 1 / sqrt((J* Φ J*ᵀ)_rr): the analysis
     // runs on S Λ⁻¹ S, which is unit-free (metres and radians may share a level).
     for r in 0..m {
-        let mut d = 0.0;
-        for a in 0..n {
-            let mut t = 0.0;
-            for b in 0..n {
-                t += ws.phi[(a, b)] * ws.jstar[(r, b)];
-            }
-            d += ws.jstar[(r, a)] * t;
-        }
+        let d = dot(col(&rows.jphi_t, r, n), col(&rows.jstar_t, r, n));
         ws.row_scale[r] = if d > 0.0 { 1.0 / d.sqrt() } else { 0.0 };
     }
-    // J_k|p = J*_k N_p (Eq. 15).
-    mul_to(
-        ws.jstar.view((0, 0), (m, n)),
-        ws.null.as_view(),
-        ws.jp.view_mut((0, 0), (m, n)),
-    );
-    mul_to(
-        ws.jp.view((0, 0), (m, n)),
-        ws.phi.as_view(),
-        ws.jp_phi.view_mut((0, 0), (m, n)),
-    );
-    // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16), row-scaled.
+    // J_k|p = J*_k N_p (Eq. 15) and J_k|p Φ = J*_k Ψ. A unit row j (J* = (I − Z Zᵀ)_j)
+    // needs no product: Zᵀ N_p = Zᵀ and Zᵀ Ψ = 0, so J_k|p = (N_p − Z Zᵀ)_j, J_k|p Φ = Ψ_j.
     for r in 0..m {
-        for c in 0..=r {
-            let mut s = 0.0;
-            for k in 0..n {
-                s += ws.jp_phi[(r, k)] * ws.jp[(c, k)];
-            }
+        let js = col(&rows.jstar_t, r, n);
+        let (jp, jpphi) = (col_mut(&mut ws.jp_t, r, n), col_mut(&mut ws.jpphi_t, r, n));
+        if ws.fresh {
+            jp.copy_from_slice(js);
+            jpphi.copy_from_slice(col(&rows.jphi_t, r, n));
+        } else if let Some(j) = rows.unit[r] {
+            jp.copy_from_slice(js);
+            axpy(1.0, col(&ws.null_t, j, n), jp);
+            jp[j] -= 1.0;
+            jpphi.copy_from_slice(col(&ws.psi, j, n));
+        } else {
+            jp.fill(0.0);
+            gemv_acc(1.0, &ws.null_t, n, js, jp);
+            jpphi.fill(0.0);
+            gemv_acc(1.0, &ws.psi, n, js, jpphi);
+        }
+    }
+    // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16), row-scaled.
+    for c in 0..m {
+        for r in c..m {
+            let s = dot(col(&ws.jpphi_t, r, n), col(&ws.jp_t, c, n));
             let s = s * ws.row_scale[r] * ws.row_scale[c];
             ws.lam_inv[(r, c)] = s;
             ws.lam_inv[(c, r)] = s;
@@ -336,51 +360,111 @@ fn level_torque(
         f64::INFINITY
     };
     report.infeasible = rank < m;
-    for r in 0..m {
-        for c in 0..=r {
-            let mut s = 0.0;
-            for i in 0..m {
-                s += ws.eig.vectors[(r, i)] * ws.eig.values[i] * ws.eig.vectors[(c, i)];
-            }
-            let s = s * ws.row_scale[r] * ws.row_scale[c];
-            ws.lam[(r, c)] = s;
-            ws.lam[(c, r)] = s;
-        }
-    }
     // F = Λ (ẍ_ref − c − J* Φ Σ_{i<k} Γ_i): the higher levels' torques compensated.
-    ws.phi_gamma.gemv(1.0, &ws.phi, &ws.gamma_acc, 0.0);
     for r in 0..m {
-        let mut s = task.xddot_ref[r] - ws.c[r];
-        for k in 0..n {
-            s -= ws.jstar[(r, k)] * ws.phi_gamma[k];
-        }
-        ws.rhs[r] = s;
+        let comp = dot(col(&ws.rows.jphi_t, r, n), ws.gamma_acc.as_slice());
+        ws.force[r] = task.xddot_ref[r] - ws.rows.c[r] - comp;
     }
-    for r in 0..m {
-        let mut s = 0.0;
+    if last {
+        apply_lambda(
+            &ws.eig,
+            &ws.row_scale,
+            m,
+            ws.force.as_mut_slice(),
+            ws.tmp.as_mut_slice(),
+        );
+    } else {
+        // Λ = Σ_i (w_i/σ_i) (S u_i)(S u_i)ᵀ, column by column.
         for c in 0..m {
-            s += ws.lam[(r, c)] * ws.rhs[c];
+            let lc = col_mut(&mut ws.lam, c, m);
+            lc.fill(0.0);
+            for i in 0..m {
+                let u = col(&ws.eig.vectors, i, m);
+                axpy(ws.eig.values[i] * u[c], u, lc);
+            }
+            for (r, x) in lc.iter_mut().enumerate() {
+                *x *= ws.row_scale[r] * ws.row_scale[c];
+            }
         }
-        ws.force[r] = s;
+        ws.rhs.as_mut_slice()[..m].copy_from_slice(&ws.force.as_slice()[..m]);
+        ws.force.as_mut_slice()[..m].fill(0.0);
+        gemv_acc(
+            1.0,
+            &ws.lam,
+            m,
+            &ws.rhs.as_slice()[..m],
+            ws.force.as_mut_slice(),
+        );
     }
     // Γ_k = J|pᵀ F (Eq. 20).
-    for k in 0..n {
-        let mut s = 0.0;
+    gamma.fill(0.0);
+    gemv_acc(1.0, &ws.jp_t, n, &ws.force.as_slice()[..m], gamma);
+    axpy(1.0, gamma, ws.gamma_acc.as_mut_slice());
+    if last {
+        // N_pᵀ v after this level: N_pᵀ v − J|pᵀ Λ (J|p Φ v).
         for r in 0..m {
-            s += ws.jp[(r, k)] * ws.force[r];
+            ws.force[r] = dot(col(&ws.jpphi_t, r, n), ws.vel.as_slice());
         }
-        gamma[k] = s;
-        ws.gamma_acc[k] += s;
+        apply_lambda(
+            &ws.eig,
+            &ws.row_scale,
+            m,
+            ws.force.as_mut_slice(),
+            ws.tmp.as_mut_slice(),
+        );
+        ws.damp.fill(0.0);
+        gemv_acc(
+            1.0,
+            &ws.null_t,
+            n,
+            ws.vel.as_slice(),
+            ws.damp.as_mut_slice(),
+        );
+        gemv_acc(
+            -1.0,
+            &ws.jp_t,
+            n,
+            &ws.force.as_slice()[..m],
+            ws.damp.as_mut_slice(),
+        );
+        return;
     }
-    // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19).
-    mul_to(
-        ws.lam.view((0, 0), (m, m)),
-        ws.jp.view((0, 0), (m, n)),
-        ws.lam_jp.view_mut((0, 0), (m, n)),
-    );
-    let jp_phi = ws.jp_phi.view((0, 0), (m, n));
-    let lam_jp = ws.lam_jp.view((0, 0), (m, n));
-    ws.null.gemm_tr(-1.0, &jp_phi, &lam_jp, 1.0);
+    // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19), kept as N_pᵀ ← N_pᵀ − J|pᵀ G ᵀ with G = (Λ J|p Φ)ᵀ,
+    // and Ψ ← Ψ − J|p Φᵀ Gᵀ alike.
+    for c in 0..m {
+        let gc = col_mut(&mut ws.g, c, n);
+        gc.fill(0.0);
+        gemv_acc(1.0, &ws.jpphi_t, n, col(&ws.lam, c, m), gc);
+    }
+    for r in 0..m {
+        for b in 0..n {
+            let gbr = ws.g[(b, r)];
+            axpy(-gbr, col(&ws.jp_t, r, n), col_mut(&mut ws.null_t, b, n));
+            axpy(-gbr, col(&ws.jpphi_t, r, n), col_mut(&mut ws.psi, b, n));
+        }
+    }
+    ws.fresh = false;
+}
+
+/// x ← Λ x = S U W Uᵀ S x on the first `m` entries, without forming Λ (`tmp`: m entries).
+fn apply_lambda(
+    eig: &SymmetricEigen,
+    scale: &DVector<f64>,
+    m: usize,
+    x: &mut [f64],
+    tmp: &mut [f64],
+) {
+    for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
+        *x *= s;
+    }
+    for (i, t) in tmp[..m].iter_mut().enumerate() {
+        *t = eig.values[i] * dot(col(&eig.vectors, i, m), &x[..m]);
+    }
+    x[..m].fill(0.0);
+    gemv_acc(1.0, &eig.vectors, m, &tmp[..m], x);
+    for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
+        *x *= s;
+    }
 }
 
 /// Insertion sort (a handful of values, no allocation).

@@ -11,10 +11,46 @@
 //! they are the torques τ = J_{s,a}ᵀ f with J_{s,b}ᵀ f = 0 (b: base columns, a: actuated), so
 //! with Z an orthonormal basis of them, M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ exactly, by one Cholesky.
 
-use super::linalg::mul_to;
+use super::linalg::{axpy, col, col_mut, dot};
 use super::primitive::TaskRows;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
+
+/// A level's rows seen from the torque space (n columns): J*_k and J*_k Φ, each stored
+/// transposed (one contiguous column per row), the drift c_k, and for each row the joint j
+/// when the row of J_k is the unit row of joint j (posture, joint limits), for which
+/// J*_k = (I − Z Zᵀ)_j and J*_k Φ = Φ_j exactly (fixed base: Z empty).
+pub(crate) struct TorqueRows {
+    pub jstar_t: DMatrix<f64>,
+    pub jphi_t: DMatrix<f64>,
+    pub c: DVector<f64>,
+    pub unit: Vec<Option<usize>>,
+}
+
+impl TorqueRows {
+    pub fn new(capacity: usize, n: usize) -> Self {
+        TorqueRows {
+            jstar_t: DMatrix::zeros(n, capacity),
+            jphi_t: DMatrix::zeros(n, capacity),
+            c: DVector::zeros(capacity),
+            unit: vec![None; capacity],
+        }
+    }
+}
+
+/// `Some(j)` when row `r` of `task` is exactly the unit row of velocity `first + j`.
+pub(crate) fn unit_row(task: &TaskRows, r: usize, first: usize) -> Option<usize> {
+    let mut found = None;
+    for (c, &x) in task.jacobian.row(r).iter().enumerate() {
+        if x != 0.0 {
+            if x != 1.0 || c < first || found.is_some() {
+                return None;
+            }
+            found = Some(c - first);
+        }
+    }
+    found
+}
 
 /// Preallocated support-space quantities for a set of 6-D supports (frames).
 pub struct SupportSpace {
@@ -31,25 +67,26 @@ pub struct SupportSpace {
     lsf: DMatrix<f64>,
     /// X L⁻ᵀ, so that A⁻¹ J_sᵀ Λ_s J_s A⁻¹ = Xs Xsᵀ.
     xs: DMatrix<f64>,
-    /// Φ_s (nv × nv).
-    phi_s: DMatrix<f64>,
-    /// M (na × na) and M⁺.
+    /// Columns of U⁻¹ (A = U Uᵀ) of the actuated joints (nv × na).
+    w: DMatrix<f64>,
+    /// M (na × na), the actuated block of Φ_s.
     pub m: DMatrix<f64>,
-    pub m_plus: DMatrix<f64>,
     /// Internal-force torques, orthonormalised (na × ≤ ms); `rank_null` columns valid.
     z: DMatrix<f64>,
     pub rank_null: usize,
     /// A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v).
     b: DVector<f64>,
     tmp_ms: DVector<f64>,
+    tmp_nv: DVector<f64>,
     jb_gram: DMatrix<f64>,
     pf: DMatrix<f64>,
+    /// Cholesky factor of M + Z Zᵀ: M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ.
     chol_m: DMatrix<f64>,
-    jphi: DMatrix<f64>,
 }
 
 impl SupportSpace {
-    pub fn new(model: &Model, frames: Vec<FrameId>, max_task_rows: usize) -> Self {
+    /// Supports at `frames`. (`_max_task_rows`: kept for the callers; nothing is sized by it.)
+    pub fn new(model: &Model, frames: Vec<FrameId>, _max_task_rows: usize) -> Self {
         let nv = model.nv;
         let na = model.joint_names.len();
         let ms = 6 * frames.len();
@@ -63,17 +100,16 @@ impl SupportSpace {
             x: DMatrix::zeros(nv, ms),
             lsf: DMatrix::zeros(ms, ms),
             xs: DMatrix::zeros(nv, ms),
-            phi_s: DMatrix::zeros(nv, nv),
+            w: DMatrix::zeros(nv, na),
             m: DMatrix::zeros(na, na),
-            m_plus: DMatrix::zeros(na, na),
             z: DMatrix::zeros(na, ms),
             rank_null: 0,
             b: DVector::zeros(nv),
             tmp_ms: DVector::zeros(ms),
+            tmp_nv: DVector::zeros(nv),
             jb_gram: DMatrix::zeros(6, 6),
             pf: DMatrix::zeros(ms, ms),
             chol_m: DMatrix::zeros(na, na),
-            jphi: DMatrix::zeros(max_task_rows.max(1), nv),
         }
     }
 
@@ -89,88 +125,81 @@ impl SupportSpace {
                 self.js_drift[6 * c + 3 + k] = d.ang[k];
             }
         }
-        // X = A⁻¹ J_sᵀ, Λ_s⁻¹ = J_s X.
+        // X = A⁻¹ J_sᵀ, Λ_s⁻¹ = J_s X (lower triangle: all the factorisation reads).
         for r in 0..ms {
             for d in 0..nv {
                 self.x[(d, r)] = self.js[(r, d)];
             }
         }
         cholesky::solve_columns(model, &data.chol_u, &mut self.x);
-        mul_to(self.js.as_view(), self.x.as_view(), self.lsf.as_view_mut());
+        for c in 0..ms {
+            for r in c..ms {
+                let mut s = 0.0;
+                for d in 0..nv {
+                    s += self.js[(r, d)] * self.x[(d, c)];
+                }
+                self.lsf[(r, c)] = s;
+            }
+        }
         // Redundant supports would make this fail; two 6-D feet never do.
         let ok = cholesky::dense_decompose(&mut self.lsf, ms);
         debug_assert!(ok, "support Jacobian rank-deficient");
-        // Xs = X L⁻ᵀ: solve L Xsᵀ = Xᵀ row by row of X.
-        for d in 0..nv {
-            for i in 0..ms {
-                let mut s = self.x[(d, i)];
-                for k in 0..i {
-                    s -= self.lsf[(i, k)] * self.xs[(d, k)];
-                }
-                self.xs[(d, i)] = s / self.lsf[(i, i)];
+        // Xs = X L⁻ᵀ, i.e. Xs Lᵀ = X, column by column.
+        for i in 0..ms {
+            let (done, rest) = self.xs.as_mut_slice().split_at_mut(i * nv);
+            let xi = &mut rest[..nv];
+            xi.copy_from_slice(col(&self.x, i, nv));
+            for k in 0..i {
+                axpy(-self.lsf[(i, k)], &done[k * nv..(k + 1) * nv], xi);
+            }
+            let inv = 1.0 / self.lsf[(i, i)];
+            for x in xi.iter_mut() {
+                *x *= inv;
             }
         }
-        // Φ_s = A⁻¹ − Xs Xsᵀ.
-        self.phi_s.fill_with_identity();
-        cholesky::solve_columns(model, &data.chol_u, &mut self.phi_s);
-        for c in 0..nv {
-            for r in 0..nv {
-                let mut s = 0.0;
+        // M = (A⁻¹)_aa − Xs_a Xs_aᵀ with (A⁻¹)_ij = Σ_r W_ri W_rj (W = U⁻¹ upper triangular:
+        // column j is zero below its diagonal). Lower triangle, then mirrored.
+        for j in 0..na {
+            cholesky::inverse_factor_column(
+                model,
+                &data.chol_u,
+                nb + j,
+                col_mut(&mut self.w, j, nv),
+            );
+        }
+        for j in 0..na {
+            for i in j..na {
+                let top = nb + j + 1;
+                let mut s = dot(col(&self.w, i, top), col(&self.w, j, top));
                 for k in 0..ms {
-                    s += self.xs[(r, k)] * self.xs[(c, k)];
+                    s -= self.xs[(nb + i, k)] * self.xs[(nb + j, k)];
                 }
-                self.phi_s[(r, c)] -= s;
-            }
-        }
-        for c in 0..na {
-            for r in 0..na {
-                self.m[(r, c)] = self.phi_s[(nb + r, nb + c)];
+                self.m[(i, j)] = s;
+                self.m[(j, i)] = s;
             }
         }
         self.internal_forces(nb);
-        // M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ.
-        for c in 0..na {
-            for r in 0..na {
+        // M + Z Zᵀ (lower triangle) and its factor.
+        for j in 0..na {
+            for i in j..na {
                 let mut zz = 0.0;
                 for k in 0..self.rank_null {
-                    zz += self.z[(r, k)] * self.z[(c, k)];
+                    zz += self.z[(i, k)] * self.z[(j, k)];
                 }
-                self.chol_m[(r, c)] = self.m[(r, c)] + zz;
-                self.m_plus[(r, c)] = if r == c { 1.0 } else { 0.0 };
+                self.chol_m[(i, j)] = self.m[(i, j)] + zz;
             }
         }
         let ok = cholesky::dense_decompose(&mut self.chol_m, na);
         debug_assert!(ok, "M + ZZᵀ not positive definite");
-        for c in 0..na {
-            let col = &mut self.m_plus.as_mut_slice()[c * na..(c + 1) * na];
-            cholesky::dense_solve(&self.chol_m, na, col);
-        }
-        for c in 0..na {
-            for r in 0..na {
-                let mut zz = 0.0;
-                for k in 0..self.rank_null {
-                    zz += self.z[(r, k)] * self.z[(c, k)];
-                }
-                self.m_plus[(r, c)] -= zz;
-            }
-        }
         // b = A⁻¹ h − X Λ_s (Xᵀ h − J̇_s v).
         self.b.copy_from(&data.nle);
         cholesky::solve(model, &data.chol_u, self.b.as_mut_slice());
         for i in 0..ms {
-            let mut s = -self.js_drift[i];
-            for d in 0..nv {
-                s += self.x[(d, i)] * data.nle[d];
-            }
-            self.tmp_ms[i] = s;
+            self.tmp_ms[i] = dot(col(&self.x, i, nv), data.nle.as_slice()) - self.js_drift[i];
         }
         cholesky::dense_solve(&self.lsf, ms, self.tmp_ms.as_mut_slice());
-        for d in 0..nv {
-            let mut s = 0.0;
-            for i in 0..ms {
-                s += self.x[(d, i)] * self.tmp_ms[i];
-            }
-            self.b[d] -= s;
+        for i in 0..ms {
+            axpy(-self.tmp_ms[i], col(&self.x, i, nv), self.b.as_mut_slice());
         }
     }
 
@@ -251,32 +280,59 @@ impl SupportSpace {
         }
     }
 
-    /// J*_k = (J_k Φ_s)[:, actuated] M⁺ and c_k = J̇_k v − J_k b, for a level's rows.
-    pub fn project_task(
+    /// J*_k = (J_k Φ_s)[:, actuated] M⁺ and c_k = J̇_k v − J_k b for a level's rows, with
+    /// J*_k Φ = (J_k Φ_s)[:, actuated] (M⁺ M = I − Z Zᵀ and Φ_s[:, actuated] Z = 0).
+    /// J_k Φ_s = J_k A⁻¹ − (J_k Xs) Xsᵀ by one solve a row; Φ_s is never formed.
+    pub(crate) fn project_task(
         &mut self,
+        model: &Model,
+        data: &Data,
         task: &TaskRows,
-        jstar: &mut DMatrix<f64>,
-        c: &mut DVector<f64>,
+        out: &mut TorqueRows,
     ) {
-        let (nv, na) = (self.nv, self.na);
+        let (nv, na, ms) = (self.nv, self.na, self.ms);
         let nb = nv - na;
-        let m = task.rows;
-        mul_to(
-            task.jacobian.view((0, 0), (m, nv)),
-            self.phi_s.as_view(),
-            self.jphi.view_mut((0, 0), (m, nv)),
-        );
-        mul_to(
-            self.jphi.view((0, nb), (m, na)),
-            self.m_plus.as_view(),
-            jstar.view_mut((0, 0), (m, na)),
-        );
-        for r in 0..m {
-            let mut s = task.drift[r];
-            for d in 0..nv {
-                s -= task.jacobian[(r, d)] * self.b[d];
+        let nz = self.rank_null;
+        for r in 0..task.rows {
+            let unit = unit_row(task, r, nb);
+            out.unit[r] = unit;
+            if let Some(j) = unit {
+                // (I − Z Zᵀ)_j, M_j and c = J̇ v − b_j.
+                let js = col_mut(&mut out.jstar_t, r, na);
+                js.fill(0.0);
+                js[j] = 1.0;
+                for k in 0..nz {
+                    axpy(-self.z[(j, k)], col(&self.z, k, na), js);
+                }
+                col_mut(&mut out.jphi_t, r, na).copy_from_slice(col(&self.m, j, na));
+                out.c[r] = task.drift[r] - self.b[nb + j];
+                continue;
             }
-            c[r] = s;
+            let t = self.tmp_nv.as_mut_slice();
+            for (d, x) in t.iter_mut().enumerate() {
+                *x = task.jacobian[(r, d)];
+            }
+            out.c[r] = task.drift[r] - dot(t, self.b.as_slice());
+            for k in 0..ms {
+                self.tmp_ms[k] = dot(col(&self.xs, k, nv), t);
+            }
+            cholesky::solve(model, &data.chol_u, t);
+            let jp = col_mut(&mut out.jphi_t, r, na);
+            jp.copy_from_slice(&t[nb..]);
+            for k in 0..ms {
+                axpy(-self.tmp_ms[k], &col(&self.xs, k, nv)[nb..], jp);
+            }
+            let js = col_mut(&mut out.jstar_t, r, na);
+            js.copy_from_slice(col(&out.jphi_t, r, na));
+            cholesky::dense_solve(&self.chol_m, na, js);
+            for k in 0..nz {
+                let zk = col(&self.z, k, na);
+                axpy(
+                    -dot(zk, col(&out.jphi_t, r, na)),
+                    zk,
+                    col_mut(&mut out.jstar_t, r, na),
+                );
+            }
         }
     }
 }

@@ -85,25 +85,52 @@ pub fn solve_columns(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>)
     }
 }
 
-/// Dense Cholesky in place of the leading `n × n` block of a symmetric positive-definite
-/// matrix: its lower triangle becomes L with M = L Lᵀ. `false` if M is not positive definite.
-pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
-    for j in 0..n {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= m[(j, k)] * m[(j, k)];
+/// x ← U⁻¹ e_k: column k of the inverse factor, nonzero only at k and its ancestors
+/// (A⁻¹ = U⁻ᵀ U⁻¹, so (A⁻¹)_ij = Σ_r (U⁻¹)_ri (U⁻¹)_rj over the common ancestors).
+pub fn inverse_factor_column(model: &Model, chol_u: &DMatrix<f64>, k: usize, x: &mut [f64]) {
+    let n = model.nv;
+    let u = chol_u.as_slice();
+    x[..n].fill(0.0);
+    x[k] = 1.0;
+    // solve_u, visiting only the nonzeros: k, then its ancestors nearest (largest) first.
+    for p in std::iter::once(k).chain(model.ancestors(k).iter().copied()) {
+        let col = &u[p * n..p * n + n];
+        let xp = x[p] / col[p];
+        x[p] = xp;
+        for &r in model.ancestors(p) {
+            x[r] -= col[r] * xp;
         }
+    }
+}
+
+/// Dense Cholesky in place of the leading `n × n` block of a symmetric positive-definite
+/// matrix: its lower triangle becomes L with M = L Lᵀ (the strict upper triangle is not
+/// read). `false` if M is not positive definite.
+pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
+    let ld = m.nrows();
+    let a = m.as_mut_slice();
+    for j in 0..n {
+        // Column j (rows j..n) ← M[j.., j] − Σ_{k<j} L[j.., k] L[j, k], column axpys.
+        let (done, rest) = a.split_at_mut(j * ld);
+        let cj = &mut rest[j..n];
+        for k in 0..j {
+            let ck = &done[k * ld + j..k * ld + n];
+            let ljk = ck[0];
+            if ljk != 0.0 {
+                for (x, y) in cj.iter_mut().zip(ck) {
+                    *x -= ljk * y;
+                }
+            }
+        }
+        let d = cj[0];
         if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();
-        m[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= m[(i, k)] * m[(j, k)];
-            }
-            m[(i, j)] = s / d;
+        cj[0] = d;
+        let inv = 1.0 / d;
+        for x in &mut cj[1..] {
+            *x *= inv;
         }
     }
     true
@@ -111,18 +138,21 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
 
 /// x ← M⁻¹ x with the factor of [`dense_decompose`].
 pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
+    let ld = l.nrows();
+    let a = l.as_slice();
+    // L y = x, column by column: y_i, then the rest of x loses L[i+1.., i] y_i.
     for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= l[(i, k)] * x[k];
+        let c = &a[i * ld + i..i * ld + n];
+        let xi = x[i] / c[0];
+        x[i] = xi;
+        for (y, l) in x[i + 1..n].iter_mut().zip(&c[1..]) {
+            *y -= l * xi;
         }
-        x[i] = s / l[(i, i)];
     }
+    // Lᵀ z = y: z_i = (y_i − L[i+1.., i] · z[i+1..]) / L_ii.
     for i in (0..n).rev() {
-        let mut s = x[i];
-        for k in i + 1..n {
-            s -= l[(k, i)] * x[k];
-        }
-        x[i] = s / l[(i, i)];
+        let c = &a[i * ld + i..i * ld + n];
+        let s: f64 = c[1..].iter().zip(&x[i + 1..n]).map(|(l, z)| l * z).sum();
+        x[i] = (x[i] - s) / c[0];
     }
 }
