@@ -21,10 +21,10 @@ struct Args {
     #[command(flatten)]
     common: CommonArgs,
     /// Joint PD stiffness of the stand-in law (1/s², scaled by the joint-space inertia).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 1000.0)]
     kp: f64,
     /// Joint PD damping of the stand-in law (1/s).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 60.0)]
     kd: f64,
     /// Refuse a driver whose period differs from this (µs); 0 takes the driver's period.
     #[arg(long, default_value_t = 0, value_name = "US")]

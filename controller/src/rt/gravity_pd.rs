@@ -5,8 +5,12 @@ use super::law::{Law, LawError};
 use crate::model::{dynamics, Data, Model};
 use nalgebra::DVector;
 
+/// Fraction of a joint's range kept between the target and either limit.
+const TARGET_MARGIN: f64 = 0.05;
+
 /// τ = [A(q) q̈_d + g(q)]_joints with q̈_d = kp (q_0 − q) − kd q̇ on the joints, zero on the
-/// base; q_0 is the neutral posture clamped into the joint limits.
+/// base; q_0 is the neutral posture kept 5 % of each joint's range away from its limits
+/// (a target on a hard stop would press against it).
 #[derive(Debug, Clone)]
 pub struct GravityPd {
     /// Stiffness, 1/s².
@@ -22,7 +26,10 @@ impl GravityPd {
         let target = model
             .limits
             .iter()
-            .map(|l| 0.0f64.clamp(l.lower, l.upper))
+            .map(|l| {
+                let margin = TARGET_MARGIN * (l.upper - l.lower);
+                0.0f64.clamp(l.lower + margin, l.upper - margin)
+            })
             .collect();
         Self {
             kp,

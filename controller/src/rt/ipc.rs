@@ -259,6 +259,18 @@ pub fn publisher<T: Debug + ZeroCopySend + 'static>(
         .map_err(|e| setup_error(format!("publish on '{name}'"), e))
 }
 
+/// A subscriber of `T` on `service_name` with the contract's QoS, for the side channels.
+pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &str,
+) -> Result<Subscriber<Ipc, T, ()>, IpcError> {
+    open_pubsub::<T>(node, name, 0)?
+        .subscriber_builder()
+        .buffer_size(qos::BUFFER)
+        .create()
+        .map_err(|e| setup_error(format!("subscribe to '{name}'"), e))
+}
+
 /// Opens (or creates) a publish-subscribe service with the contract's QoS.
 fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,

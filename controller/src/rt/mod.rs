@@ -9,3 +9,4 @@ pub mod law;
 pub mod options;
 pub mod signal;
 pub mod stats;
+pub mod behavior_server;

@@ -1,0 +1,420 @@
+//! Live behavior changes from `wbc ctl`, served beside the RT loop. A worker thread owns
+//! the iceoryx2 ports of the behavior service: it turns each [`BehaviorCommand`] into a
+//! [`Change`] (reading and checking behavior files there, never in the loop), hands it to
+//! the loop through a bounded channel, and publishes the loop's verdict as a
+//! [`BehaviorReply`]. The loop applies changes at a cycle boundary ([`Served::update`]) and
+//! hands replaced behaviors back to the worker, which frees them.
+//!
+//! Goal, gain and enable changes allocate nothing in the loop; a move rebuilds the
+//! hierarchy's workspace there (once, at the change).
+
+use super::ipc::{self, Domain, Ipc, IpcError};
+use super::law::{Law, LawError};
+use super::signal::stop_requested;
+use crate::control::{Behavior, Change, WholeBody};
+use crate::model::{Data, Model};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use nalgebra::DVector;
+use shm_types::{behavior, decode_name, BehaviorCommand, BehaviorReply, REPLY_TEXT_LEN};
+use std::fmt::Write as _;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Reply text, written without allocation.
+struct Text {
+    buf: [u8; REPLY_TEXT_LEN],
+    len: usize,
+}
+
+impl Text {
+    fn new() -> Self {
+        Text {
+            buf: [0; REPLY_TEXT_LEN],
+            len: 0,
+        }
+    }
+}
+
+impl std::fmt::Write for Text {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        // Truncate at a character boundary; the last byte stays NUL.
+        let room = REPLY_TEXT_LEN - 1 - self.len;
+        let mut n = s.len().min(room);
+        while !s.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n;
+        Ok(())
+    }
+}
+
+/// What the worker asks of the loop.
+enum Request {
+    Apply { seq: u64, change: Change },
+    Show { seq: u64 },
+}
+
+/// What the loop answers.
+struct Verdict {
+    seq: u64,
+    ok: bool,
+    text: Text,
+}
+
+/// The loop's side: the law and the channels to the worker.
+pub struct Served {
+    pub law: WholeBody,
+    requests: Receiver<Request>,
+    verdicts: SyncSender<Verdict>,
+    retired: SyncSender<Behavior>,
+    stop: Arc<AtomicBool>,
+    worker: Option<JoinHandle<()>>,
+}
+
+/// How many requests may wait for the next cycle boundary.
+const QUEUE: usize = 8;
+/// How often the worker looks for commands.
+const POLL: Duration = Duration::from_millis(2);
+
+impl Served {
+    /// Serve `law` on `domain`'s behavior service; the worker gets its own copy of `model`
+    /// to check behavior files against.
+    pub fn start(domain: &Domain, model: &Model, law: WholeBody) -> Result<Served, IpcError> {
+        let (req_tx, requests) = sync_channel(QUEUE);
+        let (verdicts, verdict_rx) = sync_channel(QUEUE);
+        let (retired, retired_rx) = sync_channel::<Behavior>(QUEUE);
+        let stop = Arc::new(AtomicBool::new(false));
+        // Ports are made in the worker (they are not Send); set-up errors come back here.
+        let (ready_tx, ready_rx) = sync_channel::<Result<(), IpcError>>(1);
+        let (domain, model, flag) = (domain.clone(), model.clone(), stop.clone());
+        let worker = std::thread::Builder::new()
+            .name("wbc-behavior".into())
+            .spawn(move || {
+                let ports = Ports::open(&domain);
+                let ports = match ports {
+                    Ok(p) => {
+                        let _ = ready_tx.send(Ok(()));
+                        p
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                serve(&ports, &model, &req_tx, &verdict_rx, &retired_rx, &flag);
+            })
+            .map_err(|e| IpcError::Transfer {
+                what: "start the behavior worker",
+                detail: e.to_string(),
+            })?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(e),
+            Err(_) => {
+                return Err(IpcError::Transfer {
+                    what: "start the behavior worker",
+                    detail: "it ended before opening its ports".into(),
+                })
+            }
+        }
+        Ok(Served {
+            law,
+            requests,
+            verdicts,
+            retired,
+            stop,
+            worker: Some(worker),
+        })
+    }
+
+    /// Apply what is waiting, at this cycle boundary.
+    fn apply_pending(&mut self, model: &Model) {
+        loop {
+            let request = match self.requests.try_recv() {
+                Ok(r) => r,
+                Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
+            };
+            let mut text = Text::new();
+            let (seq, ok) = match request {
+                Request::Apply { seq, change } => {
+                    let what = describe_change(&change);
+                    match self.law.apply(model, change) {
+                        Ok(old) => {
+                            let _ = write!(text, "applied: {what}");
+                            if let Some(old) = old {
+                                // Freed by the worker, not here.
+                                let _ = self.retired.try_send(old);
+                            }
+                            (seq, true)
+                        }
+                        Err(e) => {
+                            let _ = write!(text, "refused ({what}): {e}");
+                            (seq, false)
+                        }
+                    }
+                }
+                Request::Show { seq } => {
+                    let _ = describe(&self.law, model, &mut text);
+                    (seq, true)
+                }
+            };
+            let _ = self.verdicts.try_send(Verdict { seq, ok, text });
+        }
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+impl Law for Served {
+    fn update(
+        &mut self,
+        model: &Model,
+        data: &mut Data,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        tau: &mut [f64],
+    ) -> Result<(), LawError> {
+        self.apply_pending(model);
+        self.law.update(model, data, q, v, tau)
+    }
+
+    fn diagnostics(&self, out: &mut shm_types::Diagnostics) {
+        self.law.diagnostics(out);
+    }
+}
+
+fn describe_change(c: &Change) -> &'static str {
+    match c {
+        Change::Goal { .. } => "set goal",
+        Change::Gains { .. } => "set gains",
+        Change::Enable { enabled: true, .. } => "enable",
+        Change::Enable { enabled: false, .. } => "disable",
+        Change::Move { insert: false, .. } => "move to level",
+        Change::Move { insert: true, .. } => "move to a new level",
+        Change::Load(_) => "load behavior",
+    }
+}
+
+/// The running hierarchy, one line per level and primitive, with this cycle's feasibility.
+fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result {
+    let b = &law.behavior;
+    let h = &b.hierarchy;
+    writeln!(
+        out,
+        "behavior '{}': {} levels, blend {} s, torque limits {}, {} cycles, {} changes",
+        b.name,
+        h.levels.len(),
+        b.blend,
+        if h.effort.is_empty() { "off" } else { "on" },
+        law.cycles,
+        law.changes
+    )?;
+    if let Some(s) = &h.support {
+        write!(out, "supports:")?;
+        for &f in &s.frames {
+            write!(out, " {}", model.frames[f].name)?;
+        }
+        writeln!(out)?;
+    }
+    let mut errors = [0.0; shm_types::MAX_TASKS];
+    let n = h.primitives.len().min(errors.len());
+    law.task_errors(&mut errors[..n]);
+    for (l, level) in h.levels.iter().enumerate() {
+        let r = &h.reports[l];
+        let state = if r.rows == 0 {
+            "idle"
+        } else if r.infeasible {
+            "INFEASIBLE"
+        } else {
+            "feasible"
+        };
+        writeln!(
+            out,
+            "level {l}: rank {}/{} condition {:.3e} {state}",
+            r.rank, r.rows, r.condition
+        )?;
+        for &p in level {
+            let prim = &h.primitives[p];
+            let g = prim.gains;
+            writeln!(
+                out,
+                "  {:<12} {:<18} kp {} kv {} v_max {}{} error {:.4}",
+                prim.name,
+                kind_name(&prim.kind),
+                g.kp,
+                g.kv,
+                g.v_max,
+                if prim.enabled { "" } else { " DISABLED" },
+                errors.get(p).copied().unwrap_or(0.0)
+            )?;
+        }
+    }
+    Ok(())
+}
+
+fn kind_name(k: &crate::control::PrimitiveKind) -> &'static str {
+    use crate::control::PrimitiveKind as K;
+    match k {
+        K::JointLimits { .. } => "joint_limits",
+        K::Cog { .. } => "cog",
+        K::FramePosition { .. } => "frame_position",
+        K::FrameOrientation { .. } => "frame_orientation",
+        K::Posture => "posture",
+    }
+}
+
+/// The worker's ports.
+struct Ports {
+    commands: Subscriber<Ipc, BehaviorCommand, ()>,
+    replies: Publisher<Ipc, BehaviorReply, ()>,
+    _node: iceoryx2::node::Node<Ipc>,
+}
+
+impl Ports {
+    fn open(domain: &Domain) -> Result<Ports, IpcError> {
+        let node = domain.node("wbc-controller-behavior")?;
+        let commands = ipc::subscriber(&node, shm_types::service::BEHAVIOR)?;
+        let replies = ipc::publisher(&node, shm_types::service::BEHAVIOR_REPLY)?;
+        Ok(Ports {
+            commands,
+            replies,
+            _node: node,
+        })
+    }
+
+    fn reply(&self, seq: u64, ok: bool, text: &[u8]) {
+        let mut r = BehaviorReply::ZERO;
+        r.seq = seq;
+        r.ok = ok as u32;
+        let n = text.len().min(REPLY_TEXT_LEN - 1);
+        r.text[..n].copy_from_slice(&text[..n]);
+        if let Ok(sample) = self.replies.loan_uninit() {
+            let _ = sample.write_payload(r).send();
+        }
+    }
+}
+
+/// Replies kept to answer a repeated command again instead of applying it twice.
+const REMEMBERED: usize = 16;
+
+/// The worker: commands in, changes to the loop, verdicts out, old behaviors freed.
+fn serve(
+    ports: &Ports,
+    model: &Model,
+    to_loop: &SyncSender<Request>,
+    verdicts: &Receiver<Verdict>,
+    retired: &Receiver<Behavior>,
+    stop: &AtomicBool,
+) {
+    // (seq, ok, text) of the last answers, and the commands still waiting for the loop.
+    let mut answered: std::collections::VecDeque<(u64, bool, Vec<u8>)> =
+        std::collections::VecDeque::with_capacity(REMEMBERED);
+    let mut waiting: Vec<u64> = Vec::new();
+    while !stop.load(Ordering::Relaxed) && !stop_requested() {
+        while let Ok(Some(sample)) = ports.commands.receive() {
+            let cmd = *sample.payload();
+            drop(sample);
+            // A client re-sends until it hears back: answer repeats, never apply twice.
+            if let Some((_, ok, text)) = answered.iter().find(|(s, _, _)| *s == cmd.seq) {
+                ports.reply(cmd.seq, *ok, text);
+                continue;
+            }
+            if waiting.contains(&cmd.seq) {
+                continue;
+            }
+            match translate(model, &cmd) {
+                Ok(request) => {
+                    if to_loop.try_send(request).is_err() {
+                        ports.reply(cmd.seq, false, b"refused: the controller is busy (queue full)");
+                    } else {
+                        waiting.push(cmd.seq);
+                    }
+                }
+                Err(message) => {
+                    ports.reply(cmd.seq, false, message.as_bytes());
+                    remember(&mut answered, cmd.seq, false, message.into_bytes());
+                }
+            }
+        }
+        while let Ok(v) = verdicts.try_recv() {
+            let text = &v.text.buf[..v.text.len];
+            ports.reply(v.seq, v.ok, text);
+            waiting.retain(|&s| s != v.seq);
+            remember(&mut answered, v.seq, v.ok, text.to_vec());
+        }
+        while retired.try_recv().is_ok() {}
+        std::thread::sleep(POLL);
+    }
+}
+
+fn remember(
+    answered: &mut std::collections::VecDeque<(u64, bool, Vec<u8>)>,
+    seq: u64,
+    ok: bool,
+    text: Vec<u8>,
+) {
+    if answered.len() == REMEMBERED {
+        answered.pop_front();
+    }
+    answered.push_back((seq, ok, text));
+}
+
+/// A command as a change (or a show), checked as far as it can be without the loop.
+fn translate(model: &Model, c: &BehaviorCommand) -> Result<Request, String> {
+    let seq = c.seq;
+    let name = || {
+        decode_name(&c.primitive)
+            .map(str::to_string)
+            .map_err(|e| format!("refused: bad primitive name: {e}"))
+    };
+    let change = match c.kind {
+        behavior::SET_GOAL => {
+            let n = c.n_values as usize;
+            if n > c.values.len() {
+                return Err(format!("refused: {n} goal values (at most {})", c.values.len()));
+            }
+            Change::Goal {
+                primitive: name()?,
+                goal: c.values[..n].to_vec(),
+            }
+        }
+        behavior::SET_GAINS => {
+            let keep = |x: f64| (!x.is_nan()).then_some(x);
+            Change::Gains {
+                primitive: name()?,
+                kp: keep(c.kp),
+                kv: keep(c.kd),
+                v_max: keep(c.v_max),
+            }
+        }
+        behavior::ENABLE | behavior::DISABLE => Change::Enable {
+            primitive: name()?,
+            enabled: c.kind == behavior::ENABLE,
+        },
+        behavior::MOVE_TO_LEVEL | behavior::INSERT_LEVEL => Change::Move {
+            primitive: name()?,
+            level: c.level as usize,
+            insert: c.kind == behavior::INSERT_LEVEL,
+        },
+        behavior::LOAD => {
+            let path = decode_name(&c.path).map_err(|e| format!("refused: bad path: {e}"))?;
+            let b = Behavior::builtin_or_file(model, path).map_err(|e| format!("refused: {e}"))?;
+            Change::Load(Box::new(b))
+        }
+        behavior::SHOW => return Ok(Request::Show { seq }),
+        k => return Err(format!("refused: unknown command kind {k}")),
+    };
+    Ok(Request::Apply { seq, change })
+}
