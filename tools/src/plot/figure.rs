@@ -28,6 +28,7 @@ pub struct Panel {
     y_label: String,
     lines: Vec<Line>,
     references: Vec<(String, f64)>,
+    hairlines: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -66,6 +67,7 @@ impl Figure {
             y_label: y_label.into(),
             lines: Vec::new(),
             references: Vec::new(),
+            hairlines: false,
         });
         let last = self.panels.len() - 1;
         &mut self.panels[last]
@@ -156,6 +158,13 @@ impl Panel {
         self
     }
 
+    /// Draw this panel's lines 1 px wide instead of 2: for spiky data (timing), where
+    /// plotters' wide lines overshoot sharp peaks far past the chart (plotters issue #549).
+    pub fn hairlines(&mut self) -> &mut Self {
+        self.hairlines = true;
+        self
+    }
+
     fn y_range(&self) -> std::ops::Range<f64> {
         let values = self
             .lines
@@ -189,7 +198,7 @@ impl Panel {
             .draw()
             .drawn()?;
         for (k, line) in self.lines.iter().enumerate() {
-            let style = color(k).stroke_width(2);
+            let style = color(k).stroke_width(if self.hairlines { 1 } else { 2 });
             let mut runs = finite_runs(&line.x, &line.y);
             let first = runs.next().unwrap_or_default();
             chart
