@@ -3,6 +3,8 @@
 //! same change jumps), refused changes leave the loop untouched, and saturation keeps the
 //! higher levels exact by scaling the lower ones.
 
+// Per-joint checks index several parallel arrays with one index.
+#![allow(clippy::needless_range_loop)]
 use controller::control::behavior::{paper_sec5, PaperOrder};
 use controller::control::{
     Behavior, Change, ChangeError, Gains, Hierarchy, Primitive, PrimitiveKind, WholeBody,
@@ -198,7 +200,10 @@ fn refused_changes_leave_the_loop_untouched() {
         for k in 0..60 {
             if bad && k == 30 {
                 let m = &sim.model;
-                let mut e = |c| law.apply(m, c).unwrap_err();
+                let mut e = |c| match law.apply(m, c) {
+                    Ok(_) => panic!("a bad change was applied"),
+                    Err(e) => e,
+                };
                 assert!(matches!(
                     e(Change::Goal {
                         primitive: "hnad".into(),

@@ -34,6 +34,8 @@ pub const PRIMITIVE_NAME_LEN: usize = 32;
 pub const MAX_BEHAVIOR_VALUES: usize = 16;
 /// Bytes of a file path in [`BehaviorCommand`].
 pub const BEHAVIOR_PATH_LEN: usize = 256;
+/// Bytes of text in a [`BehaviorReply`].
+pub const REPLY_TEXT_LEN: usize = 4096;
 
 /// iceoryx2 service names (all under the domain's `global.prefix`).
 pub mod service {
@@ -53,6 +55,8 @@ pub mod service {
     pub const DIAGNOSTICS: &str = "wbc/diagnostics";
     /// Publish-subscribe of [`crate::BehaviorCommand`], tools → controller.
     pub const BEHAVIOR: &str = "wbc/behavior";
+    /// Publish-subscribe of [`crate::BehaviorReply`], controller → tools.
+    pub const BEHAVIOR_REPLY: &str = "wbc/behavior/reply";
 }
 
 /// Quality-of-service settings every participant opens the services with. iceoryx2 treats
@@ -273,8 +277,12 @@ pub mod behavior {
     pub const DISABLE: u32 = 4;
     /// Move `primitive` to priority level `level`.
     pub const MOVE_TO_LEVEL: u32 = 5;
-    /// Load the behavior file `path`.
+    /// Load the behavior file `path` (or a built-in behavior's name).
     pub const LOAD: u32 = 6;
+    /// Move `primitive` into a new level inserted at `level` (0 = top).
+    pub const INSERT_LEVEL: u32 = 7;
+    /// Describe the running hierarchy and each level's feasibility (a reply, no change).
+    pub const SHOW: u32 = 8;
 }
 
 /// A run-time change of the behavior, tools → controller; applied at a cycle boundary.
@@ -404,6 +412,29 @@ impl Diagnostics {
         level_dim: [0; MAX_LEVELS],
         level_condition: [0.0; MAX_LEVELS],
         level_min_eigenvalue: [0.0; MAX_LEVELS],
+    };
+}
+
+/// The controller's answer to one [`BehaviorCommand`], controller → tools.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("wbc::BehaviorReply/v1")]
+pub struct BehaviorReply {
+    /// The `seq` of the command answered.
+    pub seq: u64,
+    /// 1: applied (or shown); 0: refused, the running behavior is untouched.
+    pub ok: u32,
+    pub _reserved: u32,
+    /// What was done or why not; for [`behavior::SHOW`], the hierarchy (UTF-8, NUL-padded).
+    pub text: [u8; REPLY_TEXT_LEN],
+}
+
+impl BehaviorReply {
+    pub const ZERO: BehaviorReply = BehaviorReply {
+        seq: 0,
+        ok: 0,
+        _reserved: 0,
+        text: [0; REPLY_TEXT_LEN],
     };
 }
 

@@ -1,6 +1,7 @@
 //! `wbc`: the user-facing command of the whole-body controller.
 
 mod control_cmd;
+mod ctl;
 mod hgrm;
 mod latency;
 mod model_cmd;
@@ -32,6 +33,9 @@ enum Command {
     Scenario(scenario::ScenarioArgs),
     /// Measure loop latency and jitter side by side with the iceoryx2 and OS floors.
     Latency(latency::LatencyArgs),
+    /// Talk to a running controller: set goals or gains, enable, disable, move primitives,
+    /// load a behavior, show the hierarchy with each level's feasibility.
+    Ctl(ctl::CtlArgs),
     /// Record state, command and diagnostics of a running loop as CSV.
     Record(record::RecordArgs),
     /// Turn a recording into PNG plots and a stick-figure filmstrip.
@@ -45,6 +49,7 @@ fn main() {
         Command::Control(args) => control_cmd::run(args),
         Command::Latency(args) => latency::run(args),
         Command::Scenario(args) => scenario::run(args),
+        Command::Ctl(args) => ctl::run(args),
         Command::Record(args) => record::run(args),
         Command::Plot(args) => plot_cmd::run(args),
     };

@@ -4,6 +4,8 @@
 
 use anyhow::Context;
 use clap::Parser;
+use controller::control::{Behavior, WholeBody};
+use controller::rt::behavior_server::Served;
 use controller::rt::controller::{run, ControllerConfig, ControllerError};
 use controller::rt::gravity_pd::GravityPd;
 use controller::rt::law::Law;
@@ -20,6 +22,15 @@ use std::time::Duration;
 struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    /// The behavior to run: a built-in one (paper-eq31: joint limits | COG | right hand |
+    /// posture; paper-eq29: COG and hand share a level) or a TOML behavior file. `wbc ctl`
+    /// changes it while it runs.
+    #[arg(long, default_value = "paper-eq31", value_name = "NAME|FILE")]
+    behavior: String,
+    /// Run the stand-in law instead of a behavior: gravity compensation and a joint PD
+    /// toward the neutral posture (exact for a fixed base only).
+    #[arg(long)]
+    gravity_pd: bool,
     /// Joint PD stiffness of the stand-in law (1/s², scaled by the joint-space inertia).
     #[arg(long, default_value_t = 1000.0)]
     kp: f64,
@@ -64,8 +75,27 @@ fn real_main() -> anyhow::Result<()> {
     for line in &setup.report {
         eprintln!("wbc-controller: {line}");
     }
-    // The control law: one line to change when another law is selected.
-    let mut law: Box<dyn Law> = Box::new(GravityPd::new(&model, args.kp, args.kd));
+    let mut law: Box<dyn Law> = if args.gravity_pd {
+        Box::new(GravityPd::new(&model, args.kp, args.kd))
+    } else {
+        let behavior = Behavior::builtin_or_file(&model, &args.behavior)?;
+        eprintln!(
+            "wbc-controller: behavior '{}' ({} levels), live changes on the behavior service",
+            behavior.name,
+            behavior.hierarchy.levels.len()
+        );
+        // The blend window is counted in cycles of the expected period.
+        let period = if args.period_us > 0 {
+            args.period_us as f64 * 1e-6
+        } else {
+            1e-3
+        };
+        Box::new(Served::start(
+            &domain,
+            &model,
+            WholeBody::new(&model, behavior, period),
+        )?)
+    };
     let cfg = ControllerConfig {
         spin: args.common.rt.spin,
         period_ns: args.period_us * 1000,

@@ -155,8 +155,13 @@ impl WholeBody {
     }
 
     /// Apply `change` before the next cycle. Goal, gain and enable changes work in place;
-    /// moves and loads build a new hierarchy (they allocate, here, not in the cycle).
-    pub fn apply(&mut self, model: &Model, change: Change) -> Result<(), ChangeError> {
+    /// a move builds a new hierarchy (it allocates, here, not in the cycle); a load returns
+    /// the behavior it replaced, so the caller decides where it is freed.
+    pub fn apply(
+        &mut self,
+        model: &Model,
+        change: Change,
+    ) -> Result<Option<Behavior>, ChangeError> {
         let check = |name: &str, what, value: f64, positive: bool| {
             if value.is_finite() && (!positive || value > 0.0) {
                 Ok(value)
@@ -246,12 +251,14 @@ impl WholeBody {
                 if behavior.torque_limits {
                     behavior.hierarchy.limit_to_efforts(model);
                 }
-                self.behavior = behavior;
+                self.changes += 1;
+                self.switched = true;
+                return Ok(Some(std::mem::replace(&mut self.behavior, behavior)));
             }
         }
         self.changes += 1;
         self.switched = true;
-        Ok(())
+        Ok(None)
     }
 
     /// The same primitives (with their state) in new levels.

@@ -13,9 +13,20 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use toml::Spanned;
 
+impl std::fmt::Display for SpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.line == 0 {
+            write!(f, "{}: {}", self.origin, self.message)
+        } else {
+            write!(f, "{}:{}:{}: {}", self.origin, self.line, self.column, self.message)
+        }
+    }
+}
+
+impl std::error::Error for SpecError {}
+
 /// A behavior file that cannot be used, with where and why.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
-#[error("{origin}:{line}:{column}: {message}")]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SpecError {
     /// File name (or `<string>`).
     pub origin: String,

@@ -337,7 +337,11 @@ fn serve(
             match translate(model, &cmd) {
                 Ok(request) => {
                     if to_loop.try_send(request).is_err() {
-                        ports.reply(cmd.seq, false, b"refused: the controller is busy (queue full)");
+                        ports.reply(
+                            cmd.seq,
+                            false,
+                            b"refused: the controller is busy (queue full)",
+                        );
                     } else {
                         waiting.push(cmd.seq);
                     }
@@ -383,7 +387,10 @@ fn translate(model: &Model, c: &BehaviorCommand) -> Result<Request, String> {
         behavior::SET_GOAL => {
             let n = c.n_values as usize;
             if n > c.values.len() {
-                return Err(format!("refused: {n} goal values (at most {})", c.values.len()));
+                return Err(format!(
+                    "refused: {n} goal values (at most {})",
+                    c.values.len()
+                ));
             }
             Change::Goal {
                 primitive: name()?,

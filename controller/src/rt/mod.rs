@@ -1,6 +1,7 @@
 //! The real-time loop around the control law: iceoryx2 ports, clocks, RT options,
 //! signals, statistics, and the controller's loop itself.
 
+pub mod behavior_server;
 pub mod clock;
 pub mod controller;
 pub mod gravity_pd;
@@ -9,4 +10,3 @@ pub mod law;
 pub mod options;
 pub mod signal;
 pub mod stats;
-pub mod behavior_server;

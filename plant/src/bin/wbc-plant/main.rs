@@ -441,7 +441,14 @@ fn real_main() -> anyhow::Result<()> {
         knobs: knobs(&args)?,
         ..PlantConfig::default()
     };
-    let plant = Plant::new(&model, config).context("building the plant")?;
+    let mut plant = Plant::new(&model, config).context("building the plant")?;
+    if model.is_floating() {
+        // Stand relaxed (knees bent, COM over the soles) rather than on the knee stops.
+        let stance = controller::model::builtin::humanoid_stance(&model);
+        if let Err(e) = plant.reset(&stance, &vec![0.0; model.nv]) {
+            eprintln!("{WHO}: starting from the neutral pose: the stance is not usable: {e}");
+        }
+    }
     let domain = Domain::new(&args.common.domain)?;
     for node in domain.clean_dead_nodes() {
         eprintln!("{WHO}: removed stale resources of dead node {node}");
