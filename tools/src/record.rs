@@ -38,8 +38,9 @@ pub struct RecordArgs {
     /// iceoryx2 domain of the loop (the --domain given to wbc-plant and wbc-controller).
     #[arg(long, default_value = "default", value_name = "NAME")]
     domain: String,
-    /// Stop after this many seconds (wall clock, counted from the first state). Without
-    /// it, and without --cycles, recording runs until Ctrl-C or the driver shuts down.
+    /// Stop after this many seconds (wall clock, counted from the first state). Recording
+    /// also ends at --cycles, on Ctrl-C (SIGINT/SIGTERM), when the driver shuts down, or
+    /// --timeout after the last state.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
     /// Stop after this many cycles (states) are recorded.
@@ -125,6 +126,9 @@ pub struct Robot {
 }
 
 /// Sequence accounting of one stream: every sample should carry the previous `seq` + 1.
+/// A driver publishes every cycle, so a state gap is a loss in the recorder's queue. A
+/// command (or diagnostics) gap is a cycle with no command seen: lost as well, or, in
+/// realtime, never sent (a controller that fell behind answers only the newest state).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SeqReport {
     /// Rows written (one per distinct cycle).
@@ -202,13 +206,15 @@ pub struct Recording {
     /// Diagnostics rows whose task or level count exceeded the columns fixed by the first
     /// row (the behavior grew); their extra entries are not in the CSV.
     pub diagnostics_truncated: u64,
-    /// Units of the columns whose names cannot carry them.
-    pub units: String,
+    /// Units of the columns whose names cannot carry them, and what a gap means.
+    pub notes: String,
 }
 
-const UNITS: &str = "q/v/tau columns of a prismatic joint are in m, m/s and N despite the \
+const NOTES: &str = "q/v/tau columns of a prismatic joint are in m, m/s and N despite the \
     _rad/_rad_s/_Nm names; task errors are m, rad or mixed per primitive; *_ns are \
-    CLOCK_MONOTONIC nanoseconds; status, mode and flags are the bit fields of shm-types";
+    CLOCK_MONOTONIC nanoseconds; status, mode and flags are the bit fields of shm-types. \
+    A state gap is a loss in the recorder's queue; a command or diagnostics gap is a cycle \
+    with no command seen: lost too, or (realtime only) never answered by the controller";
 
 /// Which columns a stream writes: fixed by the handshake and, for diagnostics, the first row.
 #[derive(Debug, Clone, Copy)]
@@ -766,7 +772,8 @@ pub fn run(args: RecordArgs) -> Result<()> {
         if now - idle_since > timeout_ns {
             if first.is_none() {
                 bail!(
-                    "driver '{}' in domain '{}' published no state within {} s",
+                    "driver '{}' in domain '{}' published no state within {} s (it may have \
+                     stopped or died; its handshake outlives it)",
                     robot.robot,
                     domain.name(),
                     args.timeout
@@ -818,7 +825,7 @@ pub fn run(args: RecordArgs) -> Result<()> {
         command: command_r,
         diagnostics: diag_r,
         diagnostics_truncated: truncated,
-        units: UNITS.to_string(),
+        notes: NOTES.to_string(),
     };
     write_json(&args.out.join(RECORDING_JSON), &rec)?;
     print!("{}", summary(&rec, &args.out));
@@ -854,10 +861,23 @@ fn summary(rec: &Recording, dir: &Path) -> String {
             s += &format!("    missing seq {a}..{b}\n");
         }
     }
-    let lost = rec.state.seq.missing + rec.command.seq.missing + rec.diagnostics.seq.missing;
+    let lost = rec.state.seq.missing;
     if lost > 0 {
         s += &format!(
-            "  WARNING: {lost} samples lost (the recorder fell behind its queue; see {RECORDING_JSON})\n"
+            "  WARNING: {lost} states lost: the recorder fell behind its queue of {} (start it \
+             before the loop for a deeper one)\n",
+            rec.state.queue_depth
+        );
+    }
+    let unanswered = rec.command.seq.missing.max(rec.diagnostics.seq.missing);
+    if unanswered > 0 {
+        let why = if rec.robot.lockstep {
+            "lost by the recorder"
+        } else {
+            "lost by the recorder, or never answered by a controller that fell behind"
+        };
+        s += &format!(
+            "  WARNING: {unanswered} cycles without a command or diagnostics seen: {why}\n"
         );
     }
     s += &format!("wrote {}\n", dir.display());

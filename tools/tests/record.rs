@@ -298,6 +298,55 @@ fn lockstep_run_is_recorded_without_gaps_and_plotted() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Attached to a running realtime loop (its services keep their shallow queues), stopped by
+/// Ctrl-C: everything is flushed and every cycle is a row or counted missing.
+#[test]
+fn attached_recording_stops_on_ctrl_c_and_accounts_for_every_cycle() {
+    let (plant, controller) = (loop_binary("wbc-plant"), loop_binary("wbc-controller"));
+    let domain = TestDomain::new("attached");
+    let dir = out_dir("attached");
+    let dir_s = dir.to_str().expect("utf-8 temp dir");
+    let d = domain.0.as_str();
+    let c = Proc::start(&controller, &["--domain", d, "--no-mlock"]);
+    let _p = Proc::start(&plant, &["--domain", d, "--no-mlock", "--mode", "realtime"]);
+    c.wait_for("accepted driver");
+    let wbc_exe = PathBuf::from(env!("CARGO_BIN_EXE_wbc"));
+    let mut rec = Proc::start(&wbc_exe, &["record", "--domain", d, "--out", dir_s]);
+    rec.wait_for("recording to");
+    assert!(rec.output().contains("shallower queue"), "{}", rec.output());
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(rec.child.id() as libc::pid_t, libc::SIGINT) };
+    assert!(rec.wait_exit(), "{}", rec.output());
+
+    let json: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("recording.json")).expect("recording.json written"),
+    )
+    .expect("recording.json parses");
+    assert_eq!(json["stopped_by"], "interrupted (SIGINT/SIGTERM)");
+    assert_eq!(json["lockstep"], false);
+    for stream in ["state", "command", "diagnostics"] {
+        let s = &json[stream];
+        assert_eq!(s["queue_depth"], 4, "{stream}: {s}");
+        assert_eq!(s["restarts"], 0, "{stream}: {s}");
+        let n = |k: &str| s[k].as_u64().unwrap_or_else(|| panic!("{stream}.{k}: {s}"));
+        assert!(n("rows") > 0, "{stream}: {s}");
+        assert_eq!(
+            n("rows") + n("missing"),
+            n("last_seq") - n("first_seq") + 1,
+            "{stream}: {s}"
+        );
+        let file = dir.join(s["file"].as_str().expect("file named"));
+        let seqs = seqs(&file);
+        assert_eq!(seqs.len() as u64, n("rows"), "{stream}");
+        assert!(
+            seqs.windows(2).all(|w| w[0] < w[1]),
+            "{stream}: seq increases"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn record_without_a_driver_says_so() {
     let domain = TestDomain::new("nodriver");
@@ -344,7 +393,7 @@ fn plot_of_a_missing_or_corrupt_recording_is_one_clear_error() {
         "duration_s": 0.0, "plant_time_s": [0.0, 0.0],
         "joint_names": ["j1", "j2", "j3", "j4", "j5", "j6", "j7"],
         "state": stream("state.csv"), "command": stream("command.csv"),
-        "diagnostics": stream("diagnostics.csv"), "diagnostics_truncated": 0, "units": ""
+        "diagnostics": stream("diagnostics.csv"), "diagnostics_truncated": 0, "notes": ""
     });
     std::fs::write(dir.join("recording.json"), rec.to_string()).expect("write");
     std::fs::write(dir.join("state.csv"), "seq,t_s\n0,0.0\n1\n").expect("write");
