@@ -165,64 +165,93 @@ fn command(request: &Request, seq: u64) -> Result<BehaviorCommand> {
     Ok(c)
 }
 
-/// Send one request and wait for the controller's answer; `Ok(text)` when applied.
-pub fn request(domain: &str, req: &RequestSpec, timeout: Duration) -> Result<String> {
-    ipc::init_logging();
-    let domain = Domain::new(domain)?;
-    let node = domain.node(&format!("wbc-ctl-{}", std::process::id()))?;
-    let tx: Publisher<Ipc, BehaviorCommand, ()> = ipc::publisher(&node, service::BEHAVIOR)?;
-    let rx: Subscriber<Ipc, BehaviorReply, ()> = ipc::subscriber(&node, service::BEHAVIOR_REPLY)?;
-    let seq = ipc::new_session();
-    let cmd = command(&req.0, seq)?;
-    let start = Instant::now();
-    let mut last_send: Option<Instant> = None;
-    loop {
-        // Re-send until answered: the controller answers a repeat without applying it twice.
-        if last_send.is_none_or(|t| t.elapsed() > Duration::from_millis(100)) {
-            let sample = tx
-                .loan_uninit()
-                .map_err(|e| anyhow!("cannot send the request: {e:?}"))?;
-            sample
-                .write_payload(cmd)
-                .send()
-                .map_err(|e| anyhow!("cannot send the request: {e:?}"))?;
-            last_send = Some(Instant::now());
-        }
-        while let Some(sample) = rx
-            .receive()
-            .map_err(|e| anyhow!("cannot read the answer: {e:?}"))?
-        {
-            let reply = sample.payload();
-            if reply.seq != seq {
-                continue;
+/// A connection to a controller's behavior service.
+pub struct Client {
+    domain: String,
+    tx: Publisher<Ipc, BehaviorCommand, ()>,
+    rx: Subscriber<Ipc, BehaviorReply, ()>,
+    _node: iceoryx2::node::Node<Ipc>,
+}
+
+impl Client {
+    pub fn new(domain: &str) -> Result<Client> {
+        ipc::init_logging();
+        let d = Domain::new(domain)?;
+        let node = d.node(&format!("wbc-ctl-{}", std::process::id()))?;
+        Ok(Client {
+            domain: domain.to_string(),
+            tx: ipc::publisher(&node, service::BEHAVIOR)?,
+            rx: ipc::subscriber(&node, service::BEHAVIOR_REPLY)?,
+            _node: node,
+        })
+    }
+
+    /// Send one request and wait for the answer; `Ok(text)` when applied.
+    pub fn request(&self, req: &RequestSpec, timeout: Duration) -> Result<String> {
+        let seq = ipc::new_session();
+        let cmd = command(&req.0, seq)?;
+        let start = Instant::now();
+        let mut last_send: Option<Instant> = None;
+        loop {
+            // Re-send until answered: a repeat is answered, never applied twice.
+            if last_send.is_none_or(|t| t.elapsed() > Duration::from_millis(100)) {
+                let sample = self
+                    .tx
+                    .loan_uninit()
+                    .map_err(|e| anyhow!("cannot send the request: {e:?}"))?;
+                sample
+                    .write_payload(cmd)
+                    .send()
+                    .map_err(|e| anyhow!("cannot send the request: {e:?}"))?;
+                last_send = Some(Instant::now());
             }
-            let text = decode_name(&reply.text)
-                .unwrap_or("(the answer is not UTF-8)")
-                .trim_end()
-                .to_string();
-            return if reply.ok == 1 {
-                Ok(text)
-            } else {
-                Err(anyhow!("{text}"))
-            };
+            while let Some(sample) = self
+                .rx
+                .receive()
+                .map_err(|e| anyhow!("cannot read the answer: {e:?}"))?
+            {
+                let reply = sample.payload();
+                if reply.seq != seq {
+                    continue;
+                }
+                let text = decode_name(&reply.text)
+                    .unwrap_or("(the answer is not UTF-8)")
+                    .trim_end()
+                    .to_string();
+                return if reply.ok == 1 {
+                    Ok(text)
+                } else {
+                    Err(anyhow!("{text}"))
+                };
+            }
+            if start.elapsed() > timeout {
+                bail!(
+                    "no answer from a controller in domain '{}' within {:?} (is wbc-controller \
+                     running there with a behavior?)",
+                    self.domain,
+                    timeout
+                );
+            }
+            std::thread::sleep(Duration::from_millis(1));
         }
-        if start.elapsed() > timeout {
-            bail!(
-                "no answer from a controller in domain '{}' within {:?} (is wbc-controller \
-                 running there with --behavior?)",
-                domain.name(),
-                timeout
-            );
-        }
-        std::thread::sleep(Duration::from_millis(2));
     }
 }
 
 /// A parsed request.
 pub struct RequestSpec(Request);
 
+impl RequestSpec {
+    /// Set a primitive's goal.
+    pub fn set_goal(primitive: &str, values: &[f64]) -> Self {
+        RequestSpec(Request::SetGoal {
+            primitive: primitive.to_string(),
+            values: values.to_vec(),
+        })
+    }
+}
+
 pub fn run(args: CtlArgs) -> Result<()> {
-    let text = request(&args.domain, &RequestSpec(args.request), args.timeout)?;
+    let text = Client::new(&args.domain)?.request(&RequestSpec(args.request), args.timeout)?;
     println!("{text}");
     Ok(())
 }

@@ -2,6 +2,7 @@
 
 mod control_cmd;
 mod ctl;
+mod demo;
 mod hgrm;
 mod latency;
 mod model_cmd;
@@ -25,6 +26,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job: plant and controller as separate processes at 1 kHz on the built-in
+    /// humanoid, the right hand driven along a path, a live status line, plots at the end.
+    Demo(demo::DemoArgs),
     /// Inspect a robot model, print its dynamics as JSON, or benchmark its algorithms.
     Model(model_cmd::ModelArgs),
     /// Benchmark the control law.
@@ -45,6 +49,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(args) => demo::run(args),
         Command::Model(args) => model_cmd::run(args),
         Command::Control(args) => control_cmd::run(args),
         Command::Latency(args) => latency::run(args),
