@@ -1,9 +1,22 @@
 //! Eigen-decomposition of a small symmetric matrix without allocation, for the feasibility
 //! analysis of Eq. 22–23: Householder reduction to tridiagonal form, then implicit QR steps
-//! with Wilkinson shifts (Golub & Van Loan, Alg. 8.3.1 and 8.3.3), eigenvectors accumulated.
-//! About a fifth of the work of cyclic Jacobi at the sizes of a posture level (24 rows).
+//! with Wilkinson shifts (Golub & Van Loan, Alg. 8.3.1 and 8.3.3).
+//!
+//! The eigenvectors U = Q G₁ G₂ … (Q the Householder product, Gᵢ the QR rotations) are either
+//! accumulated ([`SymmetricEigen::decompose`]) or kept implicit
+//! ([`SymmetricEigen::decompose_values`]): the reflectors and a log of the rotations, enough to
+//! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
+use super::linalg::dot;
 use nalgebra::DMatrix;
+
+/// One Givens rotation of the QR steps, acting on entries `k`, `k + 1`.
+#[derive(Clone, Copy, Debug)]
+struct Rotation {
+    k: usize,
+    c: f64,
+    s: f64,
+}
 
 /// Preallocated workspace for matrices of up to `capacity` rows.
 #[derive(Clone, Debug)]
@@ -13,18 +26,38 @@ pub struct SymmetricEigen {
     /// Eigenvalues, first `n` entries (not sorted).
     pub values: Vec<f64>,
     off: Vec<f64>,
-    v: Vec<f64>,
+    /// Householder vectors: reflector k in column k, rows k + 1..n (zero: no reflection).
+    house: DMatrix<f64>,
     w: Vec<f64>,
+    /// The tridiagonal before the QR steps (to restart them when the log overflows).
+    diag0: Vec<f64>,
+    off0: Vec<f64>,
+    /// Rotations of the QR steps in order (implicit mode), never grown past its capacity.
+    log: Vec<Rotation>,
+    /// Size of the last decomposition and whether U was accumulated into `vectors`.
+    n: usize,
+    explicit: bool,
 }
 
 impl SymmetricEigen {
     pub fn new(capacity: usize) -> Self {
+        // The QR steps typically take one to two sweeps per eigenvalue (≈ n² rotations);
+        // beyond 8 n² the decomposition falls back to accumulating U.
+        Self::with_log(capacity, 8 * capacity * capacity)
+    }
+
+    fn with_log(capacity: usize, log: usize) -> Self {
         SymmetricEigen {
             vectors: DMatrix::zeros(capacity, capacity),
             values: vec![0.0; capacity],
             off: vec![0.0; capacity],
-            v: vec![0.0; capacity],
+            house: DMatrix::zeros(capacity, capacity),
             w: vec![0.0; capacity],
+            diag0: vec![0.0; capacity],
+            off0: vec![0.0; capacity],
+            log: Vec::with_capacity(log),
+            n: 0,
+            explicit: true,
         }
     }
 
@@ -32,85 +65,211 @@ impl SymmetricEigen {
     /// `a = V diag(values) Vᵀ` with V the leading block of `vectors`, orthonormal.
     pub fn decompose(&mut self, a: &mut DMatrix<f64>, n: usize) {
         self.tridiagonalize(a, n);
-        self.tridiagonal_qr(n);
+        self.accumulate_q(n);
+        self.tridiagonal_qr(n, true);
+        self.explicit = true;
     }
 
-    /// A = Q T Qᵀ: T's diagonal into `values`, sub-diagonal into `off`, Q into `vectors`.
-    fn tridiagonalize(&mut self, a: &mut DMatrix<f64>, n: usize) {
-        let q = &mut self.vectors;
-        for i in 0..n {
-            for j in 0..n {
-                q[(i, j)] = if i == j { 1.0 } else { 0.0 };
+    /// Like [`SymmetricEigen::decompose`] but leaves `vectors` alone: U is applied with
+    /// [`SymmetricEigen::to_eigenbasis`] and [`SymmetricEigen::from_eigenbasis`].
+    pub fn decompose_values(&mut self, a: &mut DMatrix<f64>, n: usize) {
+        self.tridiagonalize(a, n);
+        self.diag0[..n].copy_from_slice(&self.values[..n]);
+        self.off0[..n].copy_from_slice(&self.off[..n]);
+        self.explicit = !self.tridiagonal_qr(n, false);
+        if self.explicit {
+            // The log overflowed: restart the QR steps, accumulating U.
+            self.values[..n].copy_from_slice(&self.diag0[..n]);
+            self.off[..n].copy_from_slice(&self.off0[..n]);
+            self.accumulate_q(n);
+            self.tridiagonal_qr(n, true);
+        }
+    }
+
+    /// x ← Uᵀ x for the last decomposition, on two vectors at once (a pair per entry, the
+    /// first `n` entries; `tmp` alike).
+    pub fn to_eigenbasis(&self, x: &mut [[f64; 2]], tmp: &mut [[f64; 2]]) {
+        let n = self.n;
+        if self.explicit {
+            let ld = self.vectors.nrows();
+            let v = self.vectors.as_slice();
+            for (i, t) in tmp[..n].iter_mut().enumerate() {
+                *t = [0.0; 2];
+                for (x, u) in x[..n].iter().zip(&v[i * ld..i * ld + n]) {
+                    t[0] += u * x[0];
+                    t[1] += u * x[1];
+                }
+            }
+            x[..n].copy_from_slice(&tmp[..n]);
+            return;
+        }
+        for k in 0..n.saturating_sub(2) {
+            self.reflect(k, x);
+        }
+        for g in &self.log {
+            let (a, b) = (x[g.k], x[g.k + 1]);
+            for l in 0..2 {
+                x[g.k][l] = g.c * a[l] + g.s * b[l];
+                x[g.k + 1][l] = g.c * b[l] - g.s * a[l];
             }
         }
-        let (v, w) = (&mut self.v, &mut self.w);
+    }
+
+    /// x ← U x for the last decomposition, on two vectors at once (as
+    /// [`SymmetricEigen::to_eigenbasis`]).
+    pub fn from_eigenbasis(&self, x: &mut [[f64; 2]], tmp: &mut [[f64; 2]]) {
+        let n = self.n;
+        if self.explicit {
+            let ld = self.vectors.nrows();
+            let v = self.vectors.as_slice();
+            tmp[..n].fill([0.0; 2]);
+            for (i, xi) in x[..n].iter().enumerate() {
+                for (t, u) in tmp[..n].iter_mut().zip(&v[i * ld..i * ld + n]) {
+                    t[0] += xi[0] * u;
+                    t[1] += xi[1] * u;
+                }
+            }
+            x[..n].copy_from_slice(&tmp[..n]);
+            return;
+        }
+        for g in self.log.iter().rev() {
+            let (a, b) = (x[g.k], x[g.k + 1]);
+            for l in 0..2 {
+                x[g.k][l] = g.c * a[l] - g.s * b[l];
+                x[g.k + 1][l] = g.s * a[l] + g.c * b[l];
+            }
+        }
+        for k in (0..n.saturating_sub(2)).rev() {
+            self.reflect(k, x);
+        }
+    }
+
+    /// x ← H_k x with H_k = I − 2 v vᵀ, v in column k of `house`, on both vectors.
+    fn reflect(&self, k: usize, x: &mut [[f64; 2]]) {
+        let n = self.n;
+        let ld = self.house.nrows();
+        let v = &self.house.as_slice()[k * ld + k + 1..k * ld + n];
+        let mut t = [0.0; 2];
+        for (x, v) in x[k + 1..n].iter().zip(v) {
+            t[0] += v * x[0];
+            t[1] += v * x[1];
+        }
+        for (x, v) in x[k + 1..n].iter_mut().zip(v) {
+            x[0] -= 2.0 * t[0] * v;
+            x[1] -= 2.0 * t[1] * v;
+        }
+    }
+
+    /// A = Q T Qᵀ: T's diagonal into `values`, sub-diagonal into `off`, the reflectors of Q
+    /// into `house`.
+    fn tridiagonalize(&mut self, a: &mut DMatrix<f64>, n: usize) {
+        self.n = n;
+        let lda = a.nrows();
+        let a = a.as_mut_slice();
+        let ldh = self.house.nrows();
+        let house = self.house.as_mut_slice();
+        let w = &mut self.w;
         for k in 0..n.saturating_sub(2) {
             // Householder H = I − 2 v vᵀ with H a[k+1.., k] = α e₁.
-            let norm2: f64 = (k + 1..n).map(|i| a[(i, k)] * a[(i, k)]).sum();
-            let x0 = a[(k + 1, k)];
+            let ak = &a[k * lda + k + 1..k * lda + n];
+            let norm2 = dot(ak, ak);
+            let x0 = ak[0];
             let alpha = if x0 >= 0.0 {
                 -norm2.sqrt()
             } else {
                 norm2.sqrt()
             };
             let vnorm2 = norm2 - x0 * x0 + (x0 - alpha) * (x0 - alpha);
+            let v = &mut house[k * ldh + k + 1..k * ldh + n];
+            self.off[k] = a[k * lda + k + 1];
             if vnorm2 <= f64::MIN_POSITIVE {
+                v.fill(0.0);
                 continue;
             }
+            self.off[k] = alpha;
             let inv = 1.0 / vnorm2.sqrt();
-            for i in k + 1..n {
-                v[i] = a[(i, k)] * inv;
+            for (v, x) in v.iter_mut().zip(ak) {
+                *v = x * inv;
             }
-            v[k + 1] = (x0 - alpha) * inv;
-            // Trailing block ← H A H = A − 2 v wᵀ − 2 w vᵀ with p = A v, w = p − (vᵀp) v.
-            let mut vp = 0.0;
-            for j in k + 1..n {
-                let mut s = 0.0;
-                for i in k + 1..n {
-                    s += a[(i, j)] * v[i];
+            v[0] = (x0 - alpha) * inv;
+            // Trailing block ← H A H = A − 2 v wᵀ − 2 w vᵀ with p = A v, w = p − (vᵀp) v
+            // (lower triangle only: the rest is never read).
+            let m = n - k - 1;
+            // p = A v from the lower triangle, column by column (dot below, axpy beside).
+            w[..m].fill(0.0);
+            for j in 0..m {
+                let cj = &a[(k + 1 + j) * lda + k + 1 + j..(k + 1 + j) * lda + n];
+                w[j] += dot(cj, &v[j..]);
+                let vj = v[j];
+                for (wi, x) in w[j + 1..m].iter_mut().zip(&cj[1..]) {
+                    *wi += vj * x;
                 }
-                w[j] = s;
-                vp += s * v[j];
             }
-            for i in k + 1..n {
-                w[i] -= vp * v[i];
+            let vp = dot(&w[..m], v);
+            for j in 0..m {
+                w[j] -= vp * v[j];
             }
-            for j in k + 1..n {
+            for j in 0..m {
                 let (vj, wj) = (2.0 * v[j], 2.0 * w[j]);
-                for i in k + 1..n {
-                    a[(i, j)] -= v[i] * wj + w[i] * vj;
-                }
-            }
-            a[(k + 1, k)] = alpha;
-            a[(k, k + 1)] = alpha;
-            for i in k + 2..n {
-                a[(i, k)] = 0.0;
-                a[(k, i)] = 0.0;
-            }
-            // Q ← Q H.
-            for r in 0..n {
-                let mut t = 0.0;
-                for i in k + 1..n {
-                    t += q[(r, i)] * v[i];
-                }
-                let t = 2.0 * t;
-                for i in k + 1..n {
-                    q[(r, i)] -= t * v[i];
+                let cj = &mut a[(k + 1 + j) * lda + k + 1..(k + 1 + j) * lda + n];
+                for ((x, vi), wi) in cj[j..].iter_mut().zip(&v[j..]).zip(&w[j..m]) {
+                    *x -= vi * wj + wi * vj;
                 }
             }
         }
         for i in 0..n {
-            self.values[i] = a[(i, i)];
-            self.off[i] = if i + 1 < n { a[(i + 1, i)] } else { 0.0 };
+            self.values[i] = a[i * lda + i];
+        }
+        if n >= 2 {
+            self.off[n - 2] = a[(n - 2) * lda + n - 1];
+        }
+        if n >= 1 {
+            self.off[n - 1] = 0.0;
+        }
+    }
+
+    /// `vectors` ← Q = H₀ H₁ … by backward accumulation (each reflector touches a trailing
+    /// block only, column by column).
+    fn accumulate_q(&mut self, n: usize) {
+        let ld = self.vectors.nrows();
+        let ldh = self.house.nrows();
+        let q = self.vectors.as_mut_slice();
+        for j in 0..n {
+            q[j * ld..j * ld + n].fill(0.0);
+            q[j * ld + j] = 1.0;
+        }
+        let house = self.house.as_slice();
+        for k in (0..n.saturating_sub(2)).rev() {
+            let v = &house[k * ldh + k + 1..k * ldh + n];
+            for j in k + 1..n {
+                let c = &mut q[j * ld + k + 1..j * ld + n];
+                let t = 2.0 * dot(v, c);
+                if t != 0.0 {
+                    for (x, v) in c.iter_mut().zip(v) {
+                        *x -= t * v;
+                    }
+                }
+            }
         }
     }
 
     /// Diagonalise the tridiagonal (values, off) by implicit shifted QR steps, rotating the
-    /// columns of `vectors` along.
-    fn tridiagonal_qr(&mut self, n: usize) {
-        let (d, e, z) = (&mut self.values, &mut self.off, &mut self.vectors);
-        let negligible =
-            |e: f64, a: f64, b: f64| e.abs() <= f64::EPSILON * (a.abs() + b.abs()) || e == 0.0;
+    /// columns of `vectors` along (`accumulate`) or logging the rotations. `false` when the
+    /// log is full (nothing accumulated then).
+    fn tridiagonal_qr(&mut self, n: usize, accumulate: bool) -> bool {
+        let (d, e) = (&mut self.values, &mut self.off);
+        let ld = self.vectors.nrows();
+        let z = self.vectors.as_mut_slice();
+        let log = &mut self.log;
+        log.clear();
+        // Householder reduction already limits the accuracy to ε‖A‖ absolute, so an
+        // off-diagonal below ε‖T‖ (Gershgorin bound) is as good as zero: a cluster of
+        // numerically zero eigenvalues (the directions higher levels took) deflates at once.
+        let norm = (0..n)
+            .map(|i| d[i].abs() + e[i].abs() + if i > 0 { e[i - 1].abs() } else { 0.0 })
+            .fold(0.0, f64::max);
+        let tol = f64::EPSILON * norm;
+        let negligible = |e: f64, _a: f64, _b: f64| e.abs() <= tol;
         let mut hi = n.saturating_sub(1);
         let mut iterations = 0;
         while hi > 0 && iterations < 64 * n {
@@ -124,6 +283,9 @@ impl SymmetricEigen {
                 lo -= 1;
             }
             iterations += 1;
+            if !accumulate && log.capacity() - log.len() < hi - lo {
+                return false;
+            }
             // Wilkinson shift from the trailing 2 × 2 block.
             let delta = 0.5 * (d[hi - 1] - d[hi]);
             let b2 = e[hi - 1] * e[hi - 1];
@@ -131,8 +293,14 @@ impl SymmetricEigen {
             let mu = d[hi] - b2 / (delta + sign * (delta * delta + b2).sqrt());
             let (mut x, mut y) = (d[lo] - mu, e[lo]);
             for k in lo..hi {
-                // Rotation G with Gᵀ (x, y) = (r, 0).
-                let r = x.hypot(y);
+                // Rotation G with Gᵀ (x, y) = (r, 0); x, y are O(‖A‖), so x² + y² neither
+                // overflows nor underflows unless both are below 1e-154 (then: hypot).
+                let r2 = x * x + y * y;
+                let r = if r2 >= f64::MIN_POSITIVE {
+                    r2.sqrt()
+                } else {
+                    x.hypot(y)
+                };
                 let (c, s) = if r == 0.0 { (1.0, 0.0) } else { (x / r, y / r) };
                 if k > lo {
                     e[k - 1] = r;
@@ -147,13 +315,21 @@ impl SymmetricEigen {
                     y = s * e[k + 1];
                     e[k + 1] *= c;
                 }
-                for i in 0..n {
-                    let (zk, zk1) = (z[(i, k)], z[(i, k + 1)]);
-                    z[(i, k)] = c * zk + s * zk1;
-                    z[(i, k + 1)] = c * zk1 - s * zk;
+                if accumulate {
+                    let (left, right) = z.split_at_mut((k + 1) * ld);
+                    let zk = &mut left[k * ld..k * ld + n];
+                    let zk1 = &mut right[..n];
+                    for (p, q) in zk.iter_mut().zip(zk1.iter_mut()) {
+                        let (u, w) = (*p, *q);
+                        *p = c * u + s * w;
+                        *q = c * w - s * u;
+                    }
+                } else {
+                    log.push(Rotation { k, c, s });
                 }
             }
         }
+        true
     }
 }
 
@@ -178,6 +354,59 @@ mod tests {
             "V not orthonormal"
         );
         eig.values[..n].to_vec()
+    }
+
+    /// The implicit U of `decompose_values` (log or, when it overflows, the fallback)
+    /// rebuilds A x = U diag(values) Uᵀ x, and U is orthonormal (‖U x‖ = ‖x‖).
+    fn check_implicit(m: &DMatrix<f64>, eig: &mut SymmetricEigen) {
+        let n = m.nrows();
+        let mut a = DMatrix::zeros(eig.vectors.nrows(), eig.vectors.nrows());
+        a.view_mut((0, 0), (n, n)).copy_from(m);
+        eig.decompose_values(&mut a, n);
+        let mut tmp = vec![[0.0; 2]; n];
+        let scale = m.amax().max(1e-300);
+        for j in 0..n {
+            // Two vectors: A x for the first, ‖U y‖ = ‖y‖ for the second.
+            let mut x: Vec<[f64; 2]> = (0..n).map(|i| [0.0, (i as f64 + 0.5).sin()]).collect();
+            x[j][0] = 1.0;
+            x[(j + 1) % n][0] -= 0.5;
+            let first = DVector::from_fn(n, |i, _| x[i][0]);
+            let want = m * &first;
+            let norm = (0..n).map(|i| x[i][1] * x[i][1]).sum::<f64>().sqrt();
+            eig.to_eigenbasis(&mut x, &mut tmp);
+            for (x, v) in x.iter_mut().zip(&eig.values) {
+                x[0] *= v;
+            }
+            eig.from_eigenbasis(&mut x, &mut tmp);
+            let err = (DVector::from_fn(n, |i, _| x[i][0]) - want).amax();
+            assert!(err < 1e-13 * scale, "n = {n}: A x off by {err}");
+            let after = (0..n).map(|i| x[i][1] * x[i][1]).sum::<f64>().sqrt();
+            assert!((after - norm).abs() < 1e-13 * norm, "U not orthonormal");
+        }
+    }
+
+    #[test]
+    fn implicit_vectors_and_their_fallback() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut logged = SymmetricEigen::new(24);
+        let mut tiny_log = SymmetricEigen::with_log(24, 3);
+        for n in 1..=24 {
+            let b = DMatrix::from_fn(n, n, |_, _| rnd());
+            let m = &b * b.transpose();
+            check_implicit(&m, &mut logged);
+            assert!(!logged.explicit, "n = {n}: the log overflowed");
+            check_implicit(&m, &mut tiny_log);
+            // A first sweep of n − 1 > 3 rotations cannot be logged.
+            assert!(tiny_log.explicit || n <= 4, "n = {n}: no fallback");
+        }
+        check_implicit(&DMatrix::zeros(6, 6), &mut logged);
+        check_implicit(&DMatrix::identity(24, 24), &mut logged);
     }
 
     #[test]

@@ -97,7 +97,9 @@ struct Workspace {
     g: DMatrix<f64>,
     rhs: DVector<f64>,
     force: DVector<f64>,
-    tmp: DVector<f64>,
+    /// The last level's two vectors through Λ (a pair per row) and scratch.
+    pairs: Vec<[f64; 2]>,
+    pairs_tmp: Vec<[f64; 2]>,
     /// Actuated (torque-space) velocities and N_pᵀ of them after the last level.
     vel: DVector<f64>,
     damp: DVector<f64>,
@@ -160,7 +162,8 @@ impl Hierarchy {
                 g: DMatrix::zeros(n, m),
                 rhs: DVector::zeros(m),
                 force: DVector::zeros(m),
-                tmp: DVector::zeros(m),
+                pairs: vec![[0.0; 2]; m],
+                pairs_tmp: vec![[0.0; 2]; m],
                 vel: DVector::zeros(n),
                 damp: DVector::zeros(n),
             },
@@ -332,7 +335,12 @@ fn level_torque(
         }
     }
     // Eigen-decomposition (Eq. 22) and Λ = S U_r Σ_r⁻¹ U_rᵀ S with a smooth fade (Eq. 23).
-    ws.eig.decompose(&mut ws.lam_inv, m);
+    // The last level applies Λ to two vectors only: U stays implicit there.
+    if last {
+        ws.eig.decompose_values(&mut ws.lam_inv, m);
+    } else {
+        ws.eig.decompose(&mut ws.lam_inv, m);
+    }
     let (lo, hi) = (fade.lo, fade.hi);
     let mut rank = 0;
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
@@ -366,13 +374,24 @@ fn level_torque(
         ws.force[r] = task.xddot_ref[r] - ws.rows.c[r] - comp;
     }
     if last {
-        apply_lambda(
-            &ws.eig,
-            &ws.row_scale,
-            m,
-            ws.force.as_mut_slice(),
-            ws.tmp.as_mut_slice(),
+        // With the damped velocity's term J|p Φ v alongside (N_pᵀ v after this level is
+        // N_pᵀ v − J|pᵀ Λ J|p Φ v), both through Λ at once.
+        for r in 0..m {
+            ws.pairs[r] = [ws.force[r], dot(col(&ws.jpphi_t, r, n), ws.vel.as_slice())];
+        }
+        apply_lambda(&ws.eig, &ws.row_scale, m, &mut ws.pairs, &mut ws.pairs_tmp);
+        ws.damp.fill(0.0);
+        gemv_acc(
+            1.0,
+            &ws.null_t,
+            n,
+            ws.vel.as_slice(),
+            ws.damp.as_mut_slice(),
         );
+        for r in 0..m {
+            ws.force[r] = ws.pairs[r][0];
+            axpy(-ws.pairs[r][1], col(&ws.jp_t, r, n), ws.damp.as_mut_slice());
+        }
     } else {
         // Λ = Σ_i (w_i/σ_i) (S u_i)(S u_i)ᵀ, column by column.
         for c in 0..m {
@@ -388,45 +407,14 @@ fn level_torque(
         }
         ws.rhs.as_mut_slice()[..m].copy_from_slice(&ws.force.as_slice()[..m]);
         ws.force.as_mut_slice()[..m].fill(0.0);
-        gemv_acc(
-            1.0,
-            &ws.lam,
-            m,
-            &ws.rhs.as_slice()[..m],
-            ws.force.as_mut_slice(),
-        );
+        let rhs = &ws.rhs.as_slice()[..m];
+        gemv_acc(1.0, &ws.lam, m, rhs, ws.force.as_mut_slice());
     }
     // Γ_k = J|pᵀ F (Eq. 20).
     gamma.fill(0.0);
     gemv_acc(1.0, &ws.jp_t, n, &ws.force.as_slice()[..m], gamma);
     axpy(1.0, gamma, ws.gamma_acc.as_mut_slice());
     if last {
-        // N_pᵀ v after this level: N_pᵀ v − J|pᵀ Λ (J|p Φ v).
-        for r in 0..m {
-            ws.force[r] = dot(col(&ws.jpphi_t, r, n), ws.vel.as_slice());
-        }
-        apply_lambda(
-            &ws.eig,
-            &ws.row_scale,
-            m,
-            ws.force.as_mut_slice(),
-            ws.tmp.as_mut_slice(),
-        );
-        ws.damp.fill(0.0);
-        gemv_acc(
-            1.0,
-            &ws.null_t,
-            n,
-            ws.vel.as_slice(),
-            ws.damp.as_mut_slice(),
-        );
-        gemv_acc(
-            -1.0,
-            &ws.jp_t,
-            n,
-            &ws.force.as_slice()[..m],
-            ws.damp.as_mut_slice(),
-        );
         return;
     }
     // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19), kept as N_pᵀ ← N_pᵀ − J|pᵀ G ᵀ with G = (Λ J|p Φ)ᵀ,
@@ -446,24 +434,25 @@ fn level_torque(
     ws.fresh = false;
 }
 
-/// x ← Λ x = S U W Uᵀ S x on the first `m` entries, without forming Λ (`tmp`: m entries).
+/// x ← Λ x = S U W Uᵀ S x on two vectors at once (a pair per row, the first `m`), without
+/// forming Λ.
 fn apply_lambda(
     eig: &SymmetricEigen,
     scale: &DVector<f64>,
     m: usize,
-    x: &mut [f64],
-    tmp: &mut [f64],
+    x: &mut [[f64; 2]],
+    tmp: &mut [[f64; 2]],
 ) {
     for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
-        *x *= s;
+        *x = [x[0] * s, x[1] * s];
     }
-    for (i, t) in tmp[..m].iter_mut().enumerate() {
-        *t = eig.values[i] * dot(col(&eig.vectors, i, m), &x[..m]);
+    eig.to_eigenbasis(x, tmp);
+    for (x, w) in x[..m].iter_mut().zip(&eig.values) {
+        *x = [x[0] * w, x[1] * w];
     }
-    x[..m].fill(0.0);
-    gemv_acc(1.0, &eig.vectors, m, &tmp[..m], x);
+    eig.from_eigenbasis(x, tmp);
     for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
-        *x *= s;
+        *x = [x[0] * s, x[1] * s];
     }
 }
 
