@@ -10,7 +10,9 @@ use controller::rt::controller::{run, ControllerConfig, ControllerError};
 use controller::rt::gravity_pd::GravityPd;
 use controller::rt::law::Law;
 use controller::rt::options::CommonArgs;
+use controller::rt::stats::{write_dump, Dump};
 use controller::rt::{ipc, signal};
+use std::path::PathBuf;
 use std::time::Duration;
 
 #[derive(Debug, Parser)]
@@ -50,6 +52,10 @@ struct Args {
     /// Give up when no driver handshake arrives within this many seconds.
     #[arg(long, default_value_t = 30.0, value_name = "S")]
     handshake_timeout_s: f64,
+    /// At exit, write the counters and lossless histograms (compute, state age, wake-up
+    /// lateness, cycle period, period jitter; ns) to this JSON file, as `wbc latency` reads.
+    #[arg(long, value_name = "FILE")]
+    stats_out: Option<PathBuf>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -112,6 +118,16 @@ fn real_main() -> anyhow::Result<()> {
     let stats = run(&domain, &model, law.as_mut(), &cfg)?;
     for line in stats.report() {
         eprintln!("wbc-controller: {line}");
+    }
+    if let Some(path) = &args.stats_out {
+        let dump = Dump {
+            process: "wbc-controller",
+            rt_setup: &setup.report,
+            counters: &stats.counters(),
+            hists: &stats.histograms(),
+        };
+        write_dump(path, &dump)
+            .with_context(|| format!("writing the statistics to {}", path.display()))?;
     }
     Ok(())
 }

@@ -46,26 +46,122 @@ pub struct ControllerStats {
     pub stale: u64,
     /// States received again (a lockstep driver re-sends): answered without recomputing.
     pub repeats: u64,
+    /// States that never reached the loop: gaps in the seq of one driver's states.
+    pub lost: u64,
+    /// States with a seq below the previous one of the same driver (answered as usual).
+    pub out_of_order: u64,
+    /// Seq of the current driver's first state and of its latest in-order state.
+    pub first_seq: u64,
+    pub last_seq: u64,
     /// Transitions into the safe output.
     pub safe_episodes: u64,
     /// Driver handshakes accepted (1 + restarts).
     pub drivers: u64,
+    /// Taking the state → command published.
     pub compute: Hist,
+    /// State stamp → taken, when the law starts.
     pub state_age: Hist,
+    /// State stamp (when the state is due to wake the controller) → the controller's
+    /// thread running after its wait (busy-poll: the poll that found it). 0 when the
+    /// thread was already awake.
+    pub wake_lateness: Hist,
+    /// Wake-up to wake-up for consecutive states (seq k−1 then k).
+    pub cycle_period: Hist,
+    /// |cycle_period − the driver's period|.
+    pub period_jitter: Hist,
+    /// Driver session of `first_seq`/`last_seq`, and the wake-up of `last_seq`.
+    seq_session: Option<u64>,
+    last_woke_ns: u64,
 }
 
 impl ControllerStats {
+    fn new() -> Self {
+        ControllerStats {
+            cycles: 0,
+            normal: 0,
+            safe: 0,
+            invalid: 0,
+            stale: 0,
+            repeats: 0,
+            lost: 0,
+            out_of_order: 0,
+            first_seq: 0,
+            last_seq: 0,
+            safe_episodes: 0,
+            drivers: 0,
+            compute: Hist::new("compute"),
+            state_age: Hist::new("state_age"),
+            wake_lateness: Hist::new("wake_lateness"),
+            cycle_period: Hist::new("cycle_period"),
+            period_jitter: Hist::new("period_jitter"),
+            seq_session: None,
+            last_woke_ns: 0,
+        }
+    }
+
     /// Summary lines printed at exit.
     pub fn report(&self) -> Vec<String> {
         vec![
             format!(
-                "summary cycles={} normal={} safe={} invalid={} stale={} repeats={} safe_episodes={} drivers={}",
+                "summary cycles={} normal={} safe={} invalid={} stale={} repeats={} lost={} out_of_order={} safe_episodes={} drivers={}",
                 self.cycles, self.normal, self.safe, self.invalid, self.stale, self.repeats,
-                self.safe_episodes, self.drivers
+                self.lost, self.out_of_order, self.safe_episodes, self.drivers
             ),
             self.compute.summary(),
             self.state_age.summary(),
+            self.wake_lateness.summary(),
+            self.cycle_period.summary(),
+            self.period_jitter.summary(),
         ]
+    }
+
+    /// Every counter by name, as dumped for `wbc latency` (`duplicated` = repeats).
+    pub fn counters(&self) -> [(&'static str, u64); 12] {
+        [
+            ("cycles", self.cycles),
+            ("normal", self.normal),
+            ("safe", self.safe),
+            ("invalid", self.invalid),
+            ("stale", self.stale),
+            ("duplicated", self.repeats),
+            ("lost", self.lost),
+            ("out_of_order", self.out_of_order),
+            ("first_seq", self.first_seq),
+            ("last_seq", self.last_seq),
+            ("safe_episodes", self.safe_episodes),
+            ("drivers", self.drivers),
+        ]
+    }
+
+    pub fn histograms(&self) -> [&Hist; 5] {
+        [
+            &self.compute,
+            &self.state_age,
+            &self.wake_lateness,
+            &self.cycle_period,
+            &self.period_jitter,
+        ]
+    }
+
+    /// Accounts for a new (not repeated) state `seq` of driver `session` woken at
+    /// `woke_ns`; `period_ns` is the driver's period.
+    fn sequence(&mut self, session: u64, seq: u64, woke_ns: u64, period_ns: u64) {
+        if self.seq_session != Some(session) {
+            self.seq_session = Some(session);
+            self.first_seq = seq;
+        } else if seq <= self.last_seq {
+            self.out_of_order += 1;
+            return;
+        } else {
+            self.lost += seq - self.last_seq - 1;
+            if seq == self.last_seq + 1 {
+                let interval = woke_ns.saturating_sub(self.last_woke_ns);
+                self.cycle_period.record(interval);
+                self.period_jitter.record(interval.abs_diff(period_ns));
+            }
+        }
+        self.last_seq = seq;
+        self.last_woke_ns = woke_ns;
     }
 }
 
@@ -91,6 +187,7 @@ pub enum ControllerError {
 struct Peer {
     session: u64,
     dof: u32,
+    period_ns: u64,
     lockstep: bool,
     stale_ns: u64,
     missing_ns: u64,
@@ -190,6 +287,7 @@ fn poll_handshakes(
         accepted = Some(Peer {
             session: hs.session,
             dof: hs.dof,
+            period_ns: hs.period_ns,
             lockstep,
             stale_ns: cfg.stale_ns.unwrap_or(period),
             missing_ns: cfg.missing_ns.unwrap_or((10 * period).max(10_000_000)),
@@ -306,18 +404,7 @@ pub fn run(
         cmd: Command::ZERO,
         diag: Diagnostics::ZERO,
         safe: None,
-        stats: ControllerStats {
-            cycles: 0,
-            normal: 0,
-            safe: 0,
-            invalid: 0,
-            stale: 0,
-            repeats: 0,
-            safe_episodes: 0,
-            drivers: 0,
-            compute: Hist::new("controller_compute"),
-            state_age: Hist::new("state_age_at_take"),
-        },
+        stats: ControllerStats::new(),
     };
     c.cmd.session = session;
     c.cmd.dof = na as u32;
@@ -350,6 +437,7 @@ pub fn run(
         }
 
         let mut deadline_missed = false;
+        let mut woke = None;
         if !cfg.spin {
             let r = waitset
                 .wait_and_process_once_with_timeout(
@@ -365,6 +453,7 @@ pub fn run(
                     what: "WaitSet wait",
                     detail: format!("{e:?}"),
                 })?;
+            woke = Some(now_ns());
             if matches!(
                 r,
                 WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
@@ -375,6 +464,7 @@ pub fn run(
         }
         let got = link.receive_latest(&mut state)?;
         let taken = now_ns();
+        let woke = woke.unwrap_or(taken);
 
         if monitor.cleaned() != dead_seen {
             dead_seen = monitor.cleaned();
@@ -460,9 +550,14 @@ pub fn run(
         let done = now_ns();
         c.cmd.stamp_ns = done;
         link.send(&c.cmd)?;
+        c.stats
+            .sequence(state.session, state.seq, woke, peer.period_ns);
         last_answered = Some((state.session, state.seq));
         c.stats.compute.record(done - taken);
         c.stats.state_age.record(age);
+        c.stats
+            .wake_lateness
+            .record(woke.saturating_sub(state.stamp_ns));
 
         c.diag.seq = state.seq;
         c.diag.compute_ns = done - taken;
@@ -487,4 +582,38 @@ fn send_safe(link: &ControllerLink, c: &mut Cycle) -> Result<(), IpcError> {
     c.cmd.tau.fill(0.0);
     c.cmd.stamp_ns = now_ns();
     link.send(&c.cmd)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sequence_accounting() {
+        let mut s = ControllerStats::new();
+        let ms = 1_000_000;
+        // Driver A: 5, 6, 9 (7 and 8 lost), 8 (out of order), 10.
+        for (seq, t) in [
+            (5, 0),
+            (6, ms),
+            (9, 4 * ms),
+            (8, 5 * ms),
+            (10, 5 * ms + ms / 2),
+        ] {
+            s.sequence(1, seq, t, ms);
+        }
+        assert_eq!(
+            (s.first_seq, s.last_seq, s.lost, s.out_of_order),
+            (5, 10, 2, 1)
+        );
+        // Periods only between consecutive seqs: 5→6 (1 ms) and 9→10 (1.5 ms).
+        assert_eq!(s.cycle_period.len(), 2);
+        assert_eq!(s.period_jitter.len(), 2);
+        assert!(s.period_jitter.quantile(1.0).abs_diff(ms / 2) < 1000);
+        // A restarted driver starts a new span; no period across the restart.
+        s.sequence(2, 0, 10 * ms, ms);
+        s.sequence(2, 1, 11 * ms, ms);
+        assert_eq!((s.first_seq, s.last_seq, s.lost), (0, 1, 2));
+        assert_eq!(s.cycle_period.len(), 3);
+    }
 }

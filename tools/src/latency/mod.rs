@@ -1,12 +1,14 @@
-//! `wbc latency`: latency and jitter of the plant–controller loop, measured side by side
-//! with its floors in one run: a raw iceoryx2 ping-pong over the same ports, cores and wait
-//! strategy ([`floor`]) and cyclictest at the same period, priority and core
-//! ([`cyclictest`]). Phases run one after the other so they never disturb each other:
+//! `wbc latency`: latency and jitter of the plant–controller loop ([`ours`]), measured
+//! side by side with its floors in one run: a raw iceoryx2 ping-pong over the same ports,
+//! cores and wait strategy ([`floor`]) and cyclictest at the same period, priority and
+//! core ([`cyclictest`]). Phases run one after the other so they never disturb each other:
 //! ours, then the ping-pong, then cyclictest. Outputs: a table (stdout and `table.txt`),
-//! ours/floor ratios, one `.hgrm` per histogram, `summary.json` and `latency.png`.
+//! ours/floor ratios, sequence accounting, one `.hgrm` per histogram, `summary.json` and
+//! `latency.png`.
 
 mod cyclictest;
 mod floor;
+mod ours;
 mod report;
 mod stats;
 
@@ -51,9 +53,14 @@ pub struct LatencyArgs {
     /// Robot URDF for plant and controller (default: the built-in humanoid).
     #[arg(long, value_name = "FILE")]
     urdf: Option<PathBuf>,
-    /// Behavior TOML for the controller (default: the controller's own).
-    #[arg(long, value_name = "FILE")]
-    behavior: Option<PathBuf>,
+    /// The controller's behavior: a built-in name (paper-eq31, paper-eq29) or a TOML
+    /// file (default: the controller's own, paper-eq31).
+    #[arg(long, value_name = "NAME|FILE")]
+    behavior: Option<String>,
+    /// Run the controller's stand-in law (gravity compensation + joint PD) instead of a
+    /// behavior.
+    #[arg(long, conflicts_with = "behavior")]
+    gravity_pd: bool,
     /// Directory for the outputs (created).
     #[arg(long, default_value = "latency-out", value_name = "DIR")]
     out: PathBuf,
@@ -132,6 +139,11 @@ pub fn run(args: LatencyArgs) -> Result<()> {
             "fifo": args.fifo,
             "wait": if args.spin { "spin" } else { "event" },
             "dma_latency": args.dma_latency,
+            "behavior": if args.gravity_pd {
+                "gravity-pd".to_string()
+            } else {
+                args.behavior.clone().unwrap_or_else(|| "paper-eq31".into())
+            },
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         }),
         ..Report::default()
@@ -156,7 +168,7 @@ pub fn run(args: LatencyArgs) -> Result<()> {
             continue;
         }
         let outcome = match phase {
-            "ours" => measure_ours(&args, &format!("wbclat{tag}"), &mut report),
+            "ours" => ours::measure(&args, &format!("wbclat{tag}"), &mut report),
             "pingpong" => measure_pingpong(&args, &format!("wbclat{tag}f"), &mut report),
             _ => measure_cyclictest(&args, &mut report),
         };
@@ -171,6 +183,7 @@ pub fn run(args: LatencyArgs) -> Result<()> {
     report.write(&args.out)?;
     println!("{}", report.table());
     print!("{}", report.ratio_table());
+    print!("{}", report.accounting_table());
     for (phase, why) in &report.skipped {
         println!("skipped {phase}: {why}");
     }
@@ -325,98 +338,13 @@ fn log_file(dir: &Path, name: &str) -> Result<Stdio> {
     Ok(Stdio::from(f))
 }
 
+/// Names of our loop's processes, prefixes of their histograms and counters.
+const ROLE_PLANT: &str = "plant";
+const ROLE_CONTROLLER: &str = "controller";
+
 fn sibling(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot locate the wbc executable")?;
     Ok(exe.with_file_name(name))
-}
-
-/// Our loop: `wbc-plant --mode realtime` and `wbc-controller` in a fresh domain, each
-/// dumping its statistics at exit to `--stats-out` (format: [`stats`]).
-fn measure_ours(args: &LatencyArgs, domain: &str, report: &mut Report) -> Result<()> {
-    let (plant_exe, controller_exe) = (sibling("wbc-plant")?, sibling("wbc-controller")?);
-    for exe in [&plant_exe, &controller_exe] {
-        if !exe.is_file() {
-            report.skipped.insert(
-                "ours".into(),
-                format!(
-                    "{} not found (build the workspace: cargo build --release)",
-                    exe.display()
-                ),
-            );
-            return Ok(());
-        }
-    }
-    let period = args.period_us.to_string();
-    let mut procs = Vec::new();
-    for (role, exe, cpu) in [
-        ("plant", &plant_exe, args.cpu_plant),
-        ("controller", &controller_exe, args.cpu_controller),
-    ] {
-        let stats_path = args.out.join(format!("{role}.stats.json"));
-        let _ = std::fs::remove_file(&stats_path);
-        let mut cmd = Command::new(exe);
-        if role == "plant" {
-            cmd.args(["--mode", "realtime"]);
-        }
-        cmd.args(["--domain", domain, "--period-us", &period])
-            .arg("--stats-out")
-            .arg(&stats_path);
-        let rt = args.rt(cpu);
-        if let Some(cpu) = rt.cpu {
-            cmd.arg(format!("--cpu={cpu}"));
-        }
-        if let Some(prio) = rt.fifo {
-            cmd.arg(format!("--fifo={prio}"));
-        }
-        for (on, flag) in [(rt.spin, "--spin"), (rt.dma_latency, "--dma-latency")] {
-            if on {
-                cmd.arg(flag);
-            }
-        }
-        if let Some(urdf) = &args.urdf {
-            cmd.arg("--urdf").arg(urdf);
-        }
-        if let (Some(b), "controller") = (&args.behavior, role) {
-            cmd.arg("--behavior").arg(b);
-        }
-        report
-            .commands
-            .insert(role.into(), format!("{cmd:?}").replace('"', ""));
-        let child = cmd
-            .stdout(log_file(&args.out, role)?)
-            .stderr(log_file(&args.out, &format!("{role}.err"))?)
-            .spawn()
-            .with_context(|| format!("cannot start {}", exe.display()))?;
-        let rss = RssWatch::new(child.id());
-        procs.push((role, child, stats_path, rss));
-    }
-    let mut early_exit = None;
-    supervise("ours (plant + controller)", args.duration, || {
-        for (role, child, _, rss) in procs.iter_mut() {
-            rss.sample();
-            if let Ok(Some(status)) = child.try_wait() {
-                early_exit = Some(format!(
-                    "{role} exited early ({status}); see {role}.err.log"
-                ));
-                return true;
-            }
-        }
-        false
-    });
-    for (role, mut child, stats_path, rss) in procs {
-        report.rss_kib.insert(role.into(), rss.range());
-        stop_child(&mut child, Duration::from_secs(5))?;
-        let s = stats::read(&stats_path)?;
-        for (name, h) in s.histograms {
-            report.histograms.push((format!("{role}.{name}"), h));
-        }
-        report.counters.insert(role.into(), s.counters);
-    }
-    remove_domain(domain);
-    if let Some(why) = early_exit {
-        bail!(why);
-    }
-    Ok(())
 }
 
 /// The iceoryx2 ping-pong floor: pong child on the controller's core, ping thread on the

@@ -82,6 +82,14 @@ fn quantiles_us(h: &Histogram<u64>) -> Vec<(&'static str, f64)> {
 }
 
 impl Report {
+    /// Sample count of histogram `name`, if measured.
+    pub fn histogram_len(&self, name: &str) -> Option<u64> {
+        self.histograms
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, h)| h.len())
+    }
+
     pub fn histogram(&self, name: &str) -> Option<&Histogram<u64>> {
         self.histograms
             .iter()
@@ -153,6 +161,14 @@ impl Report {
         t
     }
 
+    /// One line per sequence-accounting check.
+    pub fn accounting_table(&self) -> String {
+        self.accounting
+            .iter()
+            .map(|(check, ok)| format!("{} {check}\n", if *ok { "ok    " } else { "FAILED" }))
+            .collect()
+    }
+
     pub fn summary(&self) -> Value {
         let mut hists = Map::new();
         for (name, h) in &self.histograms {
@@ -211,10 +227,11 @@ impl Report {
             let path = dir.join(hgrm_file(name));
             hgrm::save(&path, h).with_context(|| format!("cannot write {}", path.display()))?;
         }
+        // Latencies only: cycle periods sit at the period and would flatten the rest.
         let curves: Vec<(&str, &Histogram<u64>)> = self
             .histograms
             .iter()
-            .filter(|(_, h)| !h.is_empty())
+            .filter(|(n, h)| !h.is_empty() && !n.ends_with(".cycle_period"))
             .map(|(n, h)| (n.as_str(), h))
             .collect();
         if curves.is_empty() {
@@ -227,7 +244,12 @@ impl Report {
         ) {
             self.skipped.insert("plot".into(), format!("{e:#}"));
         }
-        let table = format!("{}\n{}", self.table(), self.ratio_table());
+        let table = format!(
+            "{}\n{}{}",
+            self.table(),
+            self.ratio_table(),
+            self.accounting_table()
+        );
         std::fs::write(dir.join("table.txt"), table).context("cannot write table.txt")?;
         let json = serde_json::to_string_pretty(&self.summary())?;
         std::fs::write(dir.join("summary.json"), json + "\n")

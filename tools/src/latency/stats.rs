@@ -1,9 +1,10 @@
-//! The statistics `wbc-plant` and `wbc-controller` dump at exit (`--stats-out FILE`), as
-//! `wbc latency` reads them: JSON with named counters and lossless histograms,
+//! The statistics `wbc-plant` and `wbc-controller` dump at exit (`--stats-out FILE`,
+//! written by `controller::rt::stats::write_dump`), as `wbc latency` reads them: JSON with
+//! the real-time setup, named counters and lossless histograms,
 //!
 //! ```json
-//! {"process": "wbc-plant", "pid": 1234,
-//!  "counters": {"cycles": 30000, "deadline_misses": 2, "lost": 0, "duplicated": 0},
+//! {"process": "wbc-plant", "pid": 1234, "rt_setup": ["pinned to CPU 0", ...],
+//!  "counters": {"cycles": 30000, "deadline_misses": 2, "lost_commands": 0, ...},
 //!  "histograms": {"round_trip": {"unit": "ns", "buckets": [[value_ns, count], ...]}}}
 //! ```
 //!
@@ -19,6 +20,8 @@ use std::path::Path;
 #[derive(Debug, Deserialize)]
 struct Dump {
     #[serde(default)]
+    rt_setup: Vec<String>,
+    #[serde(default)]
     counters: BTreeMap<String, u64>,
     #[serde(default)]
     histograms: BTreeMap<String, DumpHistogram>,
@@ -33,6 +36,7 @@ struct DumpHistogram {
 /// One process's counters and histograms (ns).
 #[derive(Debug)]
 pub struct ProcessStats {
+    pub rt_setup: Vec<String>,
     pub counters: BTreeMap<String, u64>,
     pub histograms: Vec<(String, Histogram<u64>)>,
 }
@@ -52,6 +56,7 @@ pub fn parse(text: &str) -> Result<ProcessStats> {
         histograms.push((name, h));
     }
     Ok(ProcessStats {
+        rt_setup: dump.rt_setup,
         counters: dump.counters,
         histograms,
     })
@@ -79,12 +84,13 @@ mod tests {
             .map(|v| format!("[{},{}]", v.value_iterated_to(), v.count_at_value()))
             .collect();
         let text = format!(
-            r#"{{"process":"wbc-plant","pid":1,"counters":{{"cycles":4}},
+            r#"{{"process":"wbc-plant","pid":1,"rt_setup":["wait: busy-poll"],"counters":{{"cycles":4}},
                "histograms":{{"round_trip":{{"unit":"ns","buckets":[{}]}}}}}}"#,
             buckets.join(",")
         );
         let s = parse(&text).unwrap();
         assert_eq!(s.counters["cycles"], 4);
+        assert_eq!(s.rt_setup, ["wait: busy-poll"]);
         let (name, back) = &s.histograms[0];
         assert_eq!(name, "round_trip");
         assert_eq!(back.len(), 4);

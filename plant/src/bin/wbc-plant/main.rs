@@ -4,6 +4,7 @@
 //! pacing, a per-cycle deadline budget, misses counted).
 
 mod log;
+mod stats;
 
 use anyhow::{bail, Context};
 use clap::{Parser, ValueEnum};
@@ -12,12 +13,12 @@ use controller::rt::clock::{now_ns, Pacer};
 use controller::rt::ipc::{self, DeadNodeMonitor, Domain, DriverLink};
 use controller::rt::options::CommonArgs;
 use controller::rt::signal::{install_termination_handler, stop_requested};
-use controller::rt::stats::Hist;
 use log::StateLog;
 use plant::{JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
 use shm_types::{
     decode_name, foot, handshake_flags, mode, role, status, Command, Handshake, State, MAX_FEET,
 };
+use stats::Counters;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -98,6 +99,12 @@ struct Args {
     /// Fault injection for tests: State[K] carries a NaN joint position.
     #[arg(long, value_name = "K")]
     inject_nan_at: Option<u64>,
+    /// At exit, write the counters (states, answered, deadline misses, late/lost/duplicated
+    /// commands, skipped periods, schedule error, ...) and lossless histograms (round trip,
+    /// round trip minus the controller's compute, wake-up lateness, cycle period, period
+    /// jitter, physics step; ns) to this JSON file, as `wbc latency` reads.
+    #[arg(long, value_name = "FILE")]
+    stats_out: Option<PathBuf>,
 }
 
 /// What the plant applies over one cycle.
@@ -106,24 +113,6 @@ enum Applied {
     Command,
     Hold,
     Damping,
-}
-
-/// Everything counted during a run.
-struct Counters {
-    cycles: u64,
-    misses: u64,
-    consecutive_misses: u64,
-    skipped_periods: u64,
-    invalid_commands: u64,
-    stale_commands: u64,
-    foreign_commands: u64,
-    resends: u64,
-    controllers: u64,
-    wake_lateness: Hist,
-    period: Hist,
-    round_trip: Hist,
-    transport: Hist,
-    step: Hist,
 }
 
 /// The driver: plant, ports, torque buffers, and what it knows of its controller.
@@ -273,9 +262,11 @@ impl Driver {
     /// Takes queued commands; true when one answers the current state (it is in `self.cmd`).
     fn take_command(&mut self) -> anyhow::Result<bool> {
         let mut c = Command::ZERO;
-        if self.link.receive_latest(&mut c)? == 0 {
+        let n = self.link.receive_latest(&mut c)? as u64;
+        if n == 0 {
             return Ok(false);
         }
+        self.n.overtaken_commands += n - 1;
         if Some(c.session) != self.controller {
             // A new controller's first command can overtake our reading of its handshake.
             self.handshakes()?;
@@ -285,7 +276,7 @@ impl Driver {
             }
         }
         if c.seq != self.state.seq || c.state_stamp_ns != self.state.stamp_ns {
-            self.n.stale_commands += 1;
+            self.n.stale(c.seq, self.state.seq);
             return Ok(false);
         }
         if let Err(e) = c.validate(self.state.dof) {
@@ -295,9 +286,8 @@ impl Driver {
         }
         let seen = now_ns();
         let rtt = seen.saturating_sub(c.state_stamp_ns);
-        self.n.round_trip.record(rtt);
         let compute = c.stamp_ns.saturating_sub(c.state_received_ns);
-        self.n.transport.record(rtt.saturating_sub(compute));
+        self.n.answer(c.seq, rtt, compute);
         self.cmd = c;
         Ok(true)
     }
@@ -391,6 +381,7 @@ impl Driver {
                 Applied::Damping
             }
         } else {
+            self.n.no_controller += 1;
             Applied::Damping
         };
         if applied == Applied::Damping {
@@ -498,22 +489,7 @@ fn real_main() -> anyhow::Result<()> {
         floating,
         damping: args.damping,
         hard_stops_before: 0,
-        n: Counters {
-            cycles: 0,
-            misses: 0,
-            consecutive_misses: 0,
-            skipped_periods: 0,
-            invalid_commands: 0,
-            stale_commands: 0,
-            foreign_commands: 0,
-            resends: 0,
-            controllers: 0,
-            wake_lateness: Hist::new("plant_wakeup_lateness"),
-            period: Hist::new("plant_cycle_period"),
-            round_trip: Hist::new("state_to_command_round_trip"),
-            transport: Hist::new("round_trip_minus_controller_compute"),
-            step: Hist::new("plant_physics_step"),
-        },
+        n: Counters::new(period_ns),
     };
     let mut log = args
         .log
@@ -529,7 +505,6 @@ fn real_main() -> anyhow::Result<()> {
     );
 
     let mut pacer = Pacer::new(period_ns);
-    let mut last_release = 0u64;
     let mut k = 0u64;
     let mut applied_status = 0;
     while !stop_requested() && args.cycles.is_none_or(|n| k < n) {
@@ -541,13 +516,8 @@ fn real_main() -> anyhow::Result<()> {
         }
         let got = if realtime {
             let tick = pacer.wait();
-            d.n.wake_lateness.record(tick.woke_ns - tick.release_ns);
-            if last_release != 0 {
-                d.n.period.record(tick.release_ns - last_release);
-            }
-            last_release = tick.release_ns;
+            d.n.wake(tick.release_ns, tick.woke_ns, tick.skipped);
             if tick.skipped > 0 {
-                d.n.skipped_periods += tick.skipped;
                 eprintln!(
                     "{WHO}: overrun: woke {:.1} ms late at state seq {k}, skipped {} periods",
                     (tick.woke_ns - tick.release_ns + tick.skipped * period_ns) as f64 / 1e6,
@@ -556,13 +526,16 @@ fn real_main() -> anyhow::Result<()> {
             }
             d.handshakes()?;
             d.publish()?;
+            d.n.states += 1;
             d.await_until(tick.release_ns + budget_ns, args.common.rt.spin)?
         } else {
             d.handshakes()?;
             d.publish()?;
+            d.n.states += 1;
             d.await_lockstep(args.common.rt.spin)?
         };
         if stop_requested() && !got {
+            d.n.unanswered_at_stop += 1;
             break;
         }
         let applied = d.choose(got, realtime, args.hold_cycles);
@@ -575,7 +548,7 @@ fn real_main() -> anyhow::Result<()> {
         d.plant
             .step(&d.tau)
             .with_context(|| format!("stepping the plant at cycle {k}"))?;
-        d.n.step.record(now_ns() - t0);
+        d.n.physics_step.record(now_ns() - t0);
         k += 1;
         d.n.cycles = k;
         if let Some(log) = log.as_mut() {
@@ -606,28 +579,16 @@ fn real_main() -> anyhow::Result<()> {
             );
         }
     }
-    let n = &d.n;
-    eprintln!(
-        "{WHO}: summary cycles={} misses={} skipped_periods={} invalid_commands={} stale_commands={} foreign_commands={} resends={} controllers={} hard_limit_events={} wake_deadline_misses={}",
-        n.cycles,
-        n.misses,
-        n.skipped_periods,
-        n.invalid_commands,
-        n.stale_commands,
-        n.foreign_commands,
-        n.resends,
-        n.controllers,
+    let (hard, wake_misses) = (
         d.plant.joint_counters().total_hard_stops(),
-        d.link.missed_wake_deadlines()
+        d.link.missed_wake_deadlines(),
     );
-    for h in [
-        &n.wake_lateness,
-        &n.period,
-        &n.round_trip,
-        &n.transport,
-        &n.step,
-    ] {
-        eprintln!("{WHO}: {}", h.summary());
+    for line in d.n.report(hard, wake_misses) {
+        eprintln!("{WHO}: {line}");
+    }
+    if let Some(path) = &args.stats_out {
+        d.n.dump(path, &setup.report, hard, wake_misses)
+            .with_context(|| format!("writing the statistics to {}", path.display()))?;
     }
     Ok(())
 }
