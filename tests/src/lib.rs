@@ -2,7 +2,7 @@
 //! test in its own iceoryx2 domain, and reap them.
 //!
 //! Binaries are found next to the test executable (`target/<profile>/`); the first use
-//! builds them with the same cargo and profile (`cargo build -p plant -p controller
+//! builds them with the same cargo and profile (`cargo build -p plant -p controller -p tools
 //! --bins`, and the mirror driver example), so `cargo test -p e2e` is enough.
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -32,7 +32,7 @@ fn build_binaries() {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let profile: &[&str] = if release { &["--release"] } else { &[] };
         for extra in [
-            &["-p", "plant", "-p", "controller", "--bins"][..],
+            &["-p", "plant", "-p", "controller", "-p", "tools", "--bins"][..],
             &["-p", "shm-types", "--example", "mirror_driver"][..],
         ] {
             let status = Command::new(&cargo)

@@ -39,13 +39,13 @@ enum Request {
     SetGains {
         primitive: String,
         /// Proportional gain (1/s²).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         kp: Option<f64>,
         /// Derivative gain (1/s).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         kv: Option<f64>,
         /// Saturation of the desired velocity (units of the primitive per second).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         v_max: Option<f64>,
     },
     /// Enable a primitive.

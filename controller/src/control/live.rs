@@ -127,7 +127,7 @@ impl WholeBody {
                     _ => prim.goal.len().min(3),
                 };
                 let end = (row + rows).min(task.rows);
-                let e2: f64 = (row..end).map(|r| task.error[r] * task.error[r]).sum();
+                let e2 = (row..end).fold(0.0, |a, r| a + task.error[r] * task.error[r]);
                 if let Some(o) = out.get_mut(p) {
                     *o = e2.sqrt();
                 }
