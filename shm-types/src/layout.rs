@@ -1,7 +1,7 @@
 //! Byte layout of every message, from `offset_of!`: the source of the tables in
 //! `README.md` (a test fails when the README drifts from the code).
 
-use crate::{BehaviorCommand, Command, Diagnostics, FootContact, Handshake, State};
+use crate::{BehaviorCommand, BehaviorReply, Command, Diagnostics, FootContact, Handshake, State};
 use core::mem::{offset_of, size_of};
 
 /// One field of a message.
@@ -56,7 +56,7 @@ macro_rules! message {
 }
 
 /// Every message of the contract, in README order.
-pub fn messages() -> [Message; 6] {
+pub fn messages() -> [Message; 7] {
     [
         message!(State, "wbc::State/v1", [
             seq, "u64", "cycle k, from 0, +1 per cycle";
@@ -129,6 +129,12 @@ pub fn messages() -> [Message; 6] {
             values, "[f64; 16]", "goal";
             primitive, "[u8; 32]", "primitive name, UTF-8, NUL-padded";
             path, "[u8; 256]", "behavior file, UTF-8, NUL-padded";
+        ]),
+        message!(BehaviorReply, "wbc::BehaviorReply/v1", [
+            seq, "u64", "seq of the command answered";
+            ok, "u32", "1 applied or shown, 0 refused";
+            _reserved, "u32", "zero";
+            text, "[u8; 4096]", "what was done or why not, or the hierarchy (SHOW); UTF-8, NUL-padded";
         ]),
     ]
 }

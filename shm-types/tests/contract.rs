@@ -51,6 +51,7 @@ fn type_names_are_stable() {
             Handshake::type_name(),
             Diagnostics::type_name(),
             BehaviorCommand::type_name(),
+            BehaviorReply::type_name(),
         ]
     };
     let tables: Vec<&str> = messages().iter().map(|m: &Message| m.type_name).collect();
