@@ -52,9 +52,10 @@ pub struct RecordArgs {
     timeout: f64,
     /// Queue depth per stream: how many samples the recorder may fall behind the loop
     /// without losing any. Effective only when the recorder starts before the loop and so
-    /// creates the services (the driver's state publisher then reserves about
-    /// 8 × N × 1.8 kB of shared memory); a running loop keeps the depth it created them
-    /// with (4), and recording.json says which depth each stream got.
+    /// creates the services (the driver's state publisher then maps about 8 × N × 1.8 kB
+    /// of shared memory, which a driver under mlockall must be allowed to lock); a running
+    /// loop keeps the depth it created them with (4), and recording.json says which depth
+    /// each stream got.
     #[arg(long, default_value_t = 2048, value_name = "N")]
     buffer: usize,
 }
@@ -463,7 +464,8 @@ impl<T: Row> Stream<T> {
         Ok(())
     }
 
-    fn finish(mut self, depth: usize) -> Result<(StreamReport, u64)> {
+    /// Flushes the CSV; the stream's part of recording.json and its truncated rows.
+    fn finish(mut self) -> Result<(StreamReport, u64)> {
         self.out
             .flush()
             .with_context(|| format!("writing {}", self.path.display()))?;
@@ -475,13 +477,14 @@ impl<T: Row> Stream<T> {
         Ok((
             StreamReport {
                 file,
-                queue_depth: depth,
+                queue_depth: self.depth(),
                 seq: self.seq,
             },
             self.truncated,
         ))
     }
 
+    /// Samples the subscriber queues before it overflows.
     fn depth(&self) -> usize {
         self.sub.buffer_size()
     }
@@ -810,9 +813,9 @@ pub fn run(args: RecordArgs) -> Result<()> {
         wait(&waitset, &listener)?;
     }
 
-    let (state_r, _) = states.finish(depths[0])?;
-    let (command_r, _) = commands.finish(depths[1])?;
-    let (diag_r, truncated) = diags.finish(depths[2])?;
+    let (state_r, _) = states.finish()?;
+    let (command_r, _) = commands.finish()?;
+    let (diag_r, truncated) = diags.finish()?;
     let (t0, p0) = first.unwrap_or(last);
     let rec = Recording {
         domain: domain.name().to_string(),
