@@ -298,8 +298,20 @@ pub fn run(a: DemoArgs) -> Result<()> {
     // Recorder first (it must see the first state), then controller, then plant.
     let plant_log = out.join("plant.log");
     let controller_log = out.join("controller.log");
-    let mut recorder = spawn("wbc record", &wbc, &record_args, &out.join("record.log"))?;
-    std::thread::sleep(Duration::from_millis(300));
+    let record_log = out.join("record.log");
+    let mut recorder = spawn("wbc record", &wbc, &record_args, &record_log)?;
+    // Its subscribers must exist before the first state: it says so when they do.
+    let t = Instant::now();
+    loop {
+        let log = std::fs::read_to_string(&record_log).unwrap_or_default();
+        if log.contains("waiting for a driver") {
+            break;
+        }
+        if !recorder.running() || t.elapsed() > Duration::from_secs(20) {
+            bail!("the recorder did not start: see {}", record_log.display());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let mut controller = spawn(
         "wbc-controller",
         &controller_bin,

@@ -25,10 +25,11 @@ struct Args {
     #[command(flatten)]
     common: CommonArgs,
     /// The behavior to run: a built-in one (paper-eq31: joint limits | COG | right hand |
-    /// posture; paper-eq29: COG and hand share a level) or a TOML behavior file. `wbc ctl`
-    /// changes it while it runs.
-    #[arg(long, default_value = "paper-eq31", value_name = "NAME|FILE")]
-    behavior: String,
+    /// posture; paper-eq29: COG and hand share a level; hold: joint limits | posture held
+    /// where it started) or a TOML behavior file. Default: paper-eq31 on a floating base,
+    /// hold on a fixed base. `wbc ctl` changes it while it runs.
+    #[arg(long, value_name = "NAME|FILE")]
+    behavior: Option<String>,
     /// Run the stand-in law instead of a behavior: gravity compensation and a joint PD
     /// toward the neutral posture (exact for a fixed base only).
     #[arg(long)]
@@ -84,7 +85,11 @@ fn real_main() -> anyhow::Result<()> {
     let mut law: Box<dyn Law> = if args.gravity_pd {
         Box::new(GravityPd::new(&model, args.kp, args.kd))
     } else {
-        let behavior = Behavior::builtin_or_file(&model, &args.behavior)?;
+        let name = args
+            .behavior
+            .as_deref()
+            .unwrap_or(controller::control::behavior::default_name(&model));
+        let behavior = Behavior::builtin_or_file(&model, name)?;
         eprintln!(
             "wbc-controller: behavior '{}' ({} levels), live changes on the behavior service",
             behavior.name,

@@ -57,8 +57,25 @@ pub const PAPER_EQ29: &str = include_str!("../../behaviors/paper_eq29.toml");
 /// The paper's Eq. 31 hierarchy as a file.
 pub const PAPER_EQ31: &str = include_str!("../../behaviors/paper_eq31.toml");
 
+/// Joint limits above a posture holding the first cycle's configuration (fixed base).
+pub const HOLD: &str = include_str!("../../behaviors/hold.toml");
+
 /// Built-in behaviors by name.
-pub const BUILTIN: [(&str, &str); 2] = [("paper-eq29", PAPER_EQ29), ("paper-eq31", PAPER_EQ31)];
+pub const BUILTIN: [(&str, &str); 3] = [
+    ("paper-eq29", PAPER_EQ29),
+    ("paper-eq31", PAPER_EQ31),
+    ("hold", HOLD),
+];
+
+/// The behavior a controller runs when none is named: the paper's Eq. 31 on a floating
+/// base, holding still on a fixed base.
+pub fn default_name(model: &Model) -> &'static str {
+    if model.is_floating() {
+        "paper-eq31"
+    } else {
+        "hold"
+    }
+}
 
 /// The paper's Section 5 behavior on `model` (which needs the frames `l_sole`, `r_sole` and
 /// `r_palm`): joint limits on top, the COG over the feet centre, the right hand to the
