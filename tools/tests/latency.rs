@@ -1,5 +1,6 @@
-//! `wbc latency` end to end: a short run of both floors, then every output is checked for
-//! existence and consistency. No latency value is asserted.
+//! `wbc latency` end to end: a short run of our loop and both floors, then every output is
+//! checked for existence and consistency: sample counts against the counters, sequence
+//! accounting, files that parse. No latency value is asserted.
 
 #[path = "../src/hgrm.rs"]
 mod hgrm;
@@ -53,17 +54,109 @@ fn check_hgrm_files(dir: &Path, s: &Value) {
     }
 }
 
+fn count(s: &Value, histogram: &str) -> u64 {
+    s["histograms"][histogram]["count"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("histogram {histogram} in the summary"))
+}
+
+fn counter(s: &Value, source: &str, name: &str) -> u64 {
+    s["counters"][source][name]
+        .as_u64()
+        .unwrap_or_else(|| panic!("counter {source}.{name} in the summary"))
+}
+
+/// Our loop's histograms hold one sample per event they time, and its sequence
+/// accounting adds up, read from the summary's raw counters (not from wbc's own checks).
+fn check_ours(s: &Value) {
+    let states = counter(s, "plant", "states");
+    let answered = counter(s, "plant", "answered");
+    assert!(
+        states > 0 && answered > 0,
+        "the loop ran: {}",
+        s["counters"]
+    );
+    // Every state the plant sent: answered in time, missed, or nobody owed an answer.
+    assert_eq!(
+        states,
+        answered
+            + counter(s, "plant", "deadline_misses")
+            + counter(s, "plant", "no_controller")
+            + counter(s, "plant", "unanswered_at_stop")
+    );
+    // Every miss was answered late or never (or overtaken before it was read).
+    assert_eq!(
+        counter(s, "plant", "deadline_misses"),
+        counter(s, "plant", "late_commands") + counter(s, "plant", "lost_commands")
+    );
+    assert_eq!(count(s, "plant.round_trip"), answered);
+    assert_eq!(count(s, "plant.round_trip_excl_compute"), answered);
+    assert_eq!(count(s, "plant.wake_lateness"), states);
+    assert_eq!(count(s, "plant.cycle_period"), states - 1);
+    assert_eq!(count(s, "plant.period_jitter"), states - 1);
+    assert_eq!(
+        count(s, "plant.physics_step"),
+        counter(s, "plant", "cycles")
+    );
+    assert_eq!(counter(s, "plant", "schedule_error_ns"), 0);
+
+    let cycles = counter(s, "controller", "cycles");
+    for h in ["compute", "state_age", "wake_lateness"] {
+        assert_eq!(count(s, &format!("controller.{h}")), cycles, "{h}");
+    }
+    assert!(count(s, "controller.cycle_period") < cycles);
+    assert_eq!(counter(s, "controller", "drivers"), 1);
+    let (first, last) = (
+        counter(s, "controller", "first_seq"),
+        counter(s, "controller", "last_seq"),
+    );
+    // The controller's states span first..=last seq, the gaps counted lost.
+    assert_eq!(
+        cycles - counter(s, "controller", "out_of_order") + counter(s, "controller", "lost"),
+        last - first + 1
+    );
+    assert!(last <= counter(s, "plant", "cycles"));
+    assert!(answered <= cycles);
+    assert_eq!(
+        counter(s, "controller", "normal") + counter(s, "controller", "safe"),
+        cycles
+    );
+
+    let accounting = s["accounting"].as_object().expect("accounting");
+    let ours = accounting
+        .keys()
+        .filter(|k| !k.starts_with("floor"))
+        .count();
+    assert_eq!(ours, 8, "{accounting:?}");
+    for (check, ok) in accounting {
+        assert_eq!(ok, true, "accounting: {check}");
+    }
+    for role in ["plant", "controller"] {
+        assert!(
+            s["rss_kib"][role]["end"].as_u64().is_some_and(|k| k > 0),
+            "{role} RSS"
+        );
+        assert!(
+            !s["rt_setup"][role].as_array().expect("rt_setup").is_empty(),
+            "{role} rt setup"
+        );
+    }
+}
+
 #[test]
-fn floors_only_run_writes_every_output() {
-    let dir = out_dir("floors");
+fn full_run_writes_every_output() {
+    let dir = out_dir("full");
     let dir_s = dir.to_str().unwrap();
     let (out, pid) = wbc(&[
         "latency",
-        "--no-ours",
         "--duration",
+        "3s",
+        "--floor-duration",
         "2s",
         "--period-us",
         "1000",
+        "--behavior",
+        "paper-eq31",
         "--out",
         dir_s,
     ]);
@@ -72,7 +165,29 @@ fn floors_only_run_writes_every_output() {
     assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
     let s = summary(&dir);
     assert_eq!(s["interrupted"], false);
-    assert_eq!(s["skipped"]["ours"], "disabled by flag");
+    assert!(
+        s["skipped"].get("ours").is_none(),
+        "ours ran: {}",
+        s["skipped"]
+    );
+    check_ours(&s);
+    assert!(s["commands"]["controller"]
+        .as_str()
+        .unwrap()
+        .contains("--behavior paper-eq31"));
+    assert!(s["commands"]["plant"]
+        .as_str()
+        .unwrap()
+        .contains("--mode realtime"));
+    for f in ["plant.stats.json", "controller.stats.json"] {
+        let text = std::fs::read_to_string(dir.join(f)).unwrap_or_else(|_| panic!("{f}"));
+        let v: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{f}: {e}"));
+        assert!(v["histograms"].as_object().is_some_and(|h| !h.is_empty()));
+    }
+    let ratios = s["ratios"].as_array().expect("ratios");
+    assert!(ratios
+        .iter()
+        .any(|r| r["ours"] == "plant.round_trip_excl_compute" && r["floor"] == "floor.round_trip"));
 
     // The ping-pong: one state per period; every one answered or counted lost.
     let floor = &s["counters"]["floor"];
@@ -90,6 +205,10 @@ fn floors_only_run_writes_every_output() {
     assert!(
         (1998..=2001).contains(&(sent + skipped)),
         "sent {sent} skipped {skipped}"
+    );
+    assert!(
+        stdout.contains("ok     plant: states = answered"),
+        "{stdout}"
     );
 
     // cyclictest: measured with its sample count, or skipped saying why.
@@ -119,14 +238,16 @@ fn floors_only_run_writes_every_output() {
         let len = std::fs::metadata(dir.join(f)).map(|m| m.len()).unwrap_or(0);
         assert!(len > 100, "{f} missing or empty");
     }
-    assert!(
-        stdout.contains("floor.round_trip"),
-        "the table is printed:\n{stdout}"
-    );
-    assert!(
-        stderr.contains("floor: iceoryx2 ping-pong"),
-        "a progress line:\n{stderr}"
-    );
+    for row in [
+        "floor.round_trip",
+        "plant.round_trip_excl_compute",
+        "controller.wake_lateness",
+    ] {
+        assert!(stdout.contains(row), "the table is printed:\n{stdout}");
+    }
+    for phase in ["ours (plant + controller)", "floor: iceoryx2 ping-pong"] {
+        assert!(stderr.contains(phase), "a progress line:\n{stderr}");
+    }
 
     // Both domains were cleaned up: no iceoryx2 shared memory left behind.
     let prefix = format!("wbc_wbclat{pid}");
@@ -150,8 +271,7 @@ fn ctrl_c_ends_early_and_still_writes_everything() {
     let child = Command::new(env!("CARGO_BIN_EXE_wbc"))
         .args([
             "latency",
-            "--no-ours",
-            "--no-cyclictest",
+            "--gravity-pd",
             "--spin",
             "--duration",
             "60s",
@@ -163,11 +283,17 @@ fn ctrl_c_ends_early_and_still_writes_everything() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("wbc starts");
-    // Interrupt once the ping-pong is measuring (its progress line says so).
-    std::thread::sleep(std::time::Duration::from_secs(3));
+    // Interrupt once our loop runs: the plant has accepted the controller, plus a moment.
+    let plant_log = dir.join("plant.err.log");
+    let connected = (0..200).any(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        std::fs::read_to_string(&plant_log).is_ok_and(|t| t.contains("accepted controller"))
+    });
+    std::thread::sleep(std::time::Duration::from_millis(500));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
     let out = child.wait_with_output().expect("wbc ends");
+    assert!(connected, "{}", String::from_utf8_lossy(&out.stderr));
     assert!(
         out.status.success(),
         "{}",
@@ -176,15 +302,17 @@ fn ctrl_c_ends_early_and_still_writes_everything() {
     let s = summary(&dir);
     assert_eq!(s["interrupted"], true);
     assert_eq!(s["config"]["wait"], "spin");
-    let n = s["histograms"]["floor.round_trip"]["count"]
-        .as_u64()
-        .unwrap();
-    assert!(n > 0 && n < 60_000, "round trips {n}");
-    let floor = &s["counters"]["floor"];
-    assert_eq!(
-        n + floor["lost"].as_u64().unwrap(),
-        floor["sent"].as_u64().unwrap()
-    );
+    assert_eq!(s["config"]["behavior"], "gravity-pd");
+    assert!(s["commands"]["controller"]
+        .as_str()
+        .unwrap()
+        .contains("--gravity-pd"));
+    // What ours measured until the interrupt is all there; the floors never started.
+    check_ours(&s);
+    assert!(count(&s, "plant.wake_lateness") < 60_000);
+    for phase in ["pingpong", "cyclictest"] {
+        assert_eq!(s["skipped"][phase], "interrupted (Ctrl-C)");
+    }
     check_hgrm_files(&dir, &s);
     let _ = std::fs::remove_dir_all(&dir);
 }

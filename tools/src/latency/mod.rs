@@ -280,6 +280,11 @@ impl RssWatch {
         if !due || self.started.elapsed() < Duration::from_secs(1) {
             return;
         }
+        self.read_now();
+    }
+
+    /// Read /proc now (the last reading, before the process is stopped).
+    fn read_now(&mut self) {
         self.read_at = Some(Instant::now());
         if let Some(kib) = rss_kib(self.pid) {
             self.first.get_or_insert(kib);
@@ -287,6 +292,8 @@ impl RssWatch {
         }
     }
 
+    /// [start, end]: one second after the start (or the end, for shorter runs) and the
+    /// last reading.
     fn range(&self) -> [Option<u64>; 2] {
         [self.first, self.last]
     }
@@ -392,6 +399,7 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
     let result = ping
         .join()
         .map_err(|_| anyhow::anyhow!("the ping thread panicked"));
+    rss.read_now();
     stop_child(&mut pong, Duration::from_secs(3))?;
     remove_domain(domain);
     report.rt_setup.insert(

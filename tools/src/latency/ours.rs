@@ -63,7 +63,8 @@ pub fn measure(args: &LatencyArgs, domain: &str, report: &mut Report) -> Result<
     // The plant first: its final state tells the controller it is going.
     let mut counters = BTreeMap::new();
     let mut failure = None;
-    for (role, mut child, stats_path, rss) in procs {
+    for (role, mut child, stats_path, mut rss) in procs {
+        rss.read_now();
         report.rss_kib.insert(role.into(), rss.range());
         stop_child(&mut child, Duration::from_secs(5))?;
         match stats::read(&stats_path) {

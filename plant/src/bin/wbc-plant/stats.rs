@@ -92,7 +92,7 @@ impl Counters {
             self.period_jitter
                 .record(interval.abs_diff(self.schedule.period_ns));
         }
-        self.schedule.wake(release_ns, woke_ns, lateness);
+        self.schedule.wake(release_ns, woke_ns, lateness, skipped);
     }
 
     /// A command that answers state `seq` in time, `rtt_ns` after the state's stamp, of
@@ -137,7 +137,7 @@ impl Counters {
             self.foreign_commands,
             self.resends,
             self.controllers,
-            self.schedule.error_ns(self.states, self.skipped_periods),
+            self.schedule.error_ns(),
         )];
         lines.extend(self.histograms().iter().map(|h| h.summary()));
         lines
@@ -182,10 +182,7 @@ impl Counters {
             ("controllers", self.controllers),
             ("hard_limit_events", hard_limit_events),
             ("wake_deadline_misses", wake_deadline_misses),
-            (
-                "schedule_error_ns",
-                s.error_ns(self.states, self.skipped_periods),
-            ),
+            ("schedule_error_ns", s.error_ns()),
             ("lateness_windows", s.windows),
             ("lateness_first_window_mean_ns", s.first_window().mean()),
             ("lateness_last_window_mean_ns", s.last_complete().mean()),
@@ -221,6 +218,9 @@ pub struct Schedule {
     period_ns: u64,
     first_release_ns: Option<u64>,
     last_release_ns: u64,
+    /// Wake-ups, and periods skipped after the first of them.
+    wakes: u64,
+    skipped: u64,
     last_woke_ns: Option<u64>,
     first: Window,
     current: Window,
@@ -236,6 +236,8 @@ impl Schedule {
             period_ns,
             first_release_ns: None,
             last_release_ns: 0,
+            wakes: 0,
+            skipped: 0,
             last_woke_ns: None,
             first: Window::default(),
             current: Window::default(),
@@ -245,7 +247,12 @@ impl Schedule {
         }
     }
 
-    fn wake(&mut self, release_ns: u64, woke_ns: u64, lateness_ns: u64) {
+    fn wake(&mut self, release_ns: u64, woke_ns: u64, lateness_ns: u64, skipped: u64) {
+        // Periods skipped before the first release are not between releases.
+        if self.first_release_ns.is_some() {
+            self.skipped += skipped;
+        }
+        self.wakes += 1;
         let first = *self.first_release_ns.get_or_insert(release_ns);
         self.last_release_ns = release_ns;
         self.last_woke_ns = Some(woke_ns);
@@ -281,14 +288,14 @@ impl Schedule {
         }
     }
 
-    /// |(last − first release) − (releases − 1)·period| for `states` wake-ups and
-    /// `skipped` overrun periods: 0 when every release sat on the t₀ + n·period grid and
-    /// every period was either run or counted as skipped.
-    pub fn error_ns(&self, states: u64, skipped: u64) -> u64 {
+    /// |(last − first release) − (releases − 1)·period| where releases = wake-ups +
+    /// periods skipped between them: 0 when every release sat on the t₀ + n·period grid
+    /// and every period between the first and the last was either run or counted skipped.
+    pub fn error_ns(&self) -> u64 {
         let Some(first) = self.first_release_ns else {
             return 0;
         };
-        let releases = states + skipped;
+        let releases = self.wakes + self.skipped;
         (self.last_release_ns - first).abs_diff(releases.saturating_sub(1) * self.period_ns)
     }
 }
@@ -302,12 +309,17 @@ mod tests {
     #[test]
     fn schedule_grid_and_windows() {
         let mut c = Counters::new(MS);
-        // 25 s at 1 kHz, one overrun of 3 periods at 12 s, lateness 10 µs then 30 µs.
+        // 25 s at 1 kHz, 2 periods skipped before the first release (not part of the
+        // grid), one overrun of 3 periods at 12 s, lateness 10 µs then 30 µs.
         let mut release = 5 * MS;
         let mut states = 0;
         while release < 5 * MS + 25_000 * MS {
-            let skipped = u64::from(release == 5 * MS + 12_000 * MS);
-            if skipped > 0 {
+            let skipped = match release {
+                r if r == 5 * MS => 2,
+                r if r == 5 * MS + 12_000 * MS => 3,
+                _ => 0,
+            };
+            if skipped == 3 {
                 release += 3 * MS;
             }
             let late = if release < 10_005 * MS {
@@ -315,13 +327,16 @@ mod tests {
             } else {
                 30_000
             };
-            c.wake(release, release + late, 3 * skipped);
+            c.wake(release, release + late, skipped);
             states += 1;
             release += MS;
         }
-        assert_eq!(c.skipped_periods, 3);
-        assert_eq!(c.schedule.error_ns(states, c.skipped_periods), 0);
-        assert_ne!(c.schedule.error_ns(states + 1, c.skipped_periods), 0);
+        assert_eq!(c.skipped_periods, 5);
+        assert_eq!(c.schedule.skipped, 3);
+        assert_eq!(c.schedule.error_ns(), 0);
+        c.schedule.skipped += 1;
+        assert_eq!(c.schedule.error_ns(), MS);
+        c.schedule.skipped -= 1;
         assert_eq!(c.schedule.windows, 2);
         assert_eq!(c.schedule.first_window().mean(), 10_000);
         assert_eq!(c.schedule.last_complete().mean(), 30_000);
