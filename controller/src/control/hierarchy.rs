@@ -93,8 +93,9 @@ struct Workspace {
     row_scale: DVector<f64>,
     eig: SymmetricEigen,
     lam: DMatrix<f64>,
-    /// (Λ J_k|p Φ)ᵀ (n × m).
+    /// (Λ J_k|p Φ)ᵀ (n × m) and one of its rows.
     g: DMatrix<f64>,
+    g_row: Vec<f64>,
     rhs: DVector<f64>,
     force: DVector<f64>,
     /// The last level's two vectors through Λ (a pair per row) and scratch.
@@ -160,6 +161,7 @@ impl Hierarchy {
                 eig: SymmetricEigen::new(m),
                 lam: DMatrix::zeros(m, m),
                 g: DMatrix::zeros(n, m),
+                g_row: vec![0.0; m],
                 rhs: DVector::zeros(m),
                 force: DVector::zeros(m),
                 pairs: vec![[0.0; 2]; m],
@@ -230,7 +232,7 @@ impl Hierarchy {
             // J*_k, J*_k Φ and c_k in torque space.
             match &mut self.support {
                 None => project_fixed(model, data, task, &mut ws.rows),
-                Some(s) => s.project_task(model, data, task, &mut ws.rows),
+                Some(s) => s.project_task(task, &mut ws.rows),
             }
             let mut gamma = self.parts.column_mut(l + 1);
             let last = Some(l) == last;
@@ -424,12 +426,13 @@ fn level_torque(
         gc.fill(0.0);
         gemv_acc(1.0, &ws.jpphi_t, n, col(&ws.lam, c, m), gc);
     }
-    for r in 0..m {
-        for b in 0..n {
-            let gbr = ws.g[(b, r)];
-            axpy(-gbr, col(&ws.jp_t, r, n), col_mut(&mut ws.null_t, b, n));
-            axpy(-gbr, col(&ws.jpphi_t, r, n), col_mut(&mut ws.psi, b, n));
+    for b in 0..n {
+        for (r, x) in ws.g_row[..m].iter_mut().enumerate() {
+            *x = ws.g[(b, r)];
         }
+        let gb = &ws.g_row[..m];
+        gemv_acc(-1.0, &ws.jp_t, n, gb, col_mut(&mut ws.null_t, b, n));
+        gemv_acc(-1.0, &ws.jpphi_t, n, gb, col_mut(&mut ws.psi, b, n));
     }
     ws.fresh = false;
 }

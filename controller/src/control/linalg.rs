@@ -4,33 +4,7 @@
 
 use nalgebra::DMatrix;
 
-/// Σ aᵢ bᵢ over the shorter of the two, in four partial sums (so the compiler can use SIMD).
-#[inline]
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut s = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
-        }
-    }
-    let mut t = (s[0] + s[2]) + (s[1] + s[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        t += x * y;
-    }
-    t
-}
-
-/// y ← y + α x (over the shorter of the two).
-#[inline]
-pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += alpha * x;
-    }
-}
+pub(crate) use crate::model::cholesky::{axpy, dot};
 
 /// Column `c` of `m`, its first `rows` entries.
 #[inline]
@@ -46,12 +20,51 @@ pub fn col_mut(m: &mut DMatrix<f64>, c: usize, rows: usize) -> &mut [f64] {
     &mut m.as_mut_slice()[c * n..c * n + rows]
 }
 
-/// y ← y + α A x for the leading `rows × x.len()` block of `a` (a sum of column axpys).
+/// y ← y + α A x for the leading `rows × x.len()` block of `a`.
 #[inline]
 pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
-    for (c, &xc) in x.iter().enumerate() {
-        if xc != 0.0 {
-            axpy(alpha * xc, col(a, c, rows), &mut y[..rows]);
+    gemv_acc_at(alpha, a, 0, rows, x, y);
+}
+
+/// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`:
+/// eight entries of y at a time stay in registers while the columns stream by.
+#[inline]
+pub fn gemv_acc_at(
+    alpha: f64,
+    a: &DMatrix<f64>,
+    row0: usize,
+    rows: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    let ld = a.nrows();
+    let a = &a.as_slice()[row0..];
+    let y = &mut y[..rows];
+    let mut i = 0;
+    while i + 8 <= rows {
+        let mut acc = [0.0; 8];
+        for (c, &xc) in x.iter().enumerate() {
+            let ac = &a[c * ld + i..c * ld + i + 8];
+            for k in 0..8 {
+                acc[k] += xc * ac[k];
+            }
+        }
+        for (y, s) in y[i..i + 8].iter_mut().zip(acc) {
+            *y += alpha * s;
+        }
+        i += 8;
+    }
+    if i < rows {
+        let mut acc = [0.0; 8];
+        let r = rows - i;
+        for (c, &xc) in x.iter().enumerate() {
+            let ac = &a[c * ld + i..c * ld + rows];
+            for (s, v) in acc[..r].iter_mut().zip(ac) {
+                *s += xc * v;
+            }
+        }
+        for (y, s) in y[i..].iter_mut().zip(acc) {
+            *y += alpha * s;
         }
     }
 }

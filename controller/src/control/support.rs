@@ -11,7 +11,7 @@
 //! they are the torques τ = J_{s,a}ᵀ f with J_{s,b}ᵀ f = 0 (b: base columns, a: actuated), so
 //! with Z an orthonormal basis of them, M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ exactly, by one Cholesky.
 
-use super::linalg::{axpy, col, col_mut, dot};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_acc_at};
 use super::primitive::TaskRows;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
@@ -52,7 +52,9 @@ pub(crate) fn unit_row(task: &TaskRows, r: usize, first: usize) -> Option<usize>
     found
 }
 
-/// Preallocated support-space quantities for a set of 6-D supports (frames).
+/// Preallocated support-space quantities for a set of 6-D supports (frames). Matrices whose
+/// rows are right-hand sides of the tree solves are kept with a velocity per column (so the
+/// entries of one velocity are contiguous): Xᵀ, Xsᵀ, W_aᵀ.
 pub struct SupportSpace {
     pub frames: Vec<FrameId>,
     nv: usize,
@@ -61,14 +63,17 @@ pub struct SupportSpace {
     /// J_s (ms × nv) and J̇_s v.
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
-    /// X = A⁻¹ J_sᵀ (nv × ms).
+    /// Xᵀ = J_s A⁻¹ (ms × nv), X = A⁻¹ J_sᵀ and J_sᵀ (nv × ms).
+    xt: DMatrix<f64>,
     x: DMatrix<f64>,
-    /// Cholesky factor of Λ_s⁻¹.
+    jst: DMatrix<f64>,
+    /// Cholesky factor L of Λ_s⁻¹ = J_s X.
     lsf: DMatrix<f64>,
-    /// X L⁻ᵀ, so that A⁻¹ J_sᵀ Λ_s J_s A⁻¹ = Xs Xsᵀ.
+    /// Xs = X L⁻ᵀ (nv × ms), so that A⁻¹ J_sᵀ Λ_s J_s A⁻¹ = Xs Xsᵀ, and Xsᵀ.
     xs: DMatrix<f64>,
-    /// Columns of U⁻¹ (A = U Uᵀ) of the actuated joints (nv × na).
-    w: DMatrix<f64>,
+    xst: DMatrix<f64>,
+    /// E Φ_s (na × nv): the actuated rows of Φ_s (E = [0 I] selects them).
+    ephi: DMatrix<f64>,
     /// M (na × na), the actuated block of Φ_s.
     pub m: DMatrix<f64>,
     /// Internal-force torques, orthonormalised (na × ≤ ms); `rank_null` columns valid.
@@ -78,8 +83,9 @@ pub struct SupportSpace {
     b: DVector<f64>,
     tmp_ms: DVector<f64>,
     tmp_nv: DVector<f64>,
-    jb_gram: DMatrix<f64>,
-    pf: DMatrix<f64>,
+    /// Householder QR of the base block J_b (ms × nb) and the basis of null(J_bᵀ) it gives.
+    qr: DMatrix<f64>,
+    wrench_null: DMatrix<f64>,
     /// Cholesky factor of M + Z Zᵀ: M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ.
     chol_m: DMatrix<f64>,
 }
@@ -97,18 +103,21 @@ impl SupportSpace {
             ms,
             js: DMatrix::zeros(ms, nv),
             js_drift: DVector::zeros(ms),
+            xt: DMatrix::zeros(ms, nv),
             x: DMatrix::zeros(nv, ms),
-            lsf: DMatrix::zeros(ms, ms),
+            jst: DMatrix::zeros(nv, ms),
             xs: DMatrix::zeros(nv, ms),
-            w: DMatrix::zeros(nv, na),
+            lsf: DMatrix::zeros(ms, ms),
+            xst: DMatrix::zeros(ms, nv),
+            ephi: DMatrix::zeros(na, nv),
             m: DMatrix::zeros(na, na),
             z: DMatrix::zeros(na, ms),
             rank_null: 0,
             b: DVector::zeros(nv),
             tmp_ms: DVector::zeros(ms),
             tmp_nv: DVector::zeros(nv),
-            jb_gram: DMatrix::zeros(6, 6),
-            pf: DMatrix::zeros(ms, ms),
+            qr: DMatrix::zeros(ms, 6),
+            wrench_null: DMatrix::zeros(ms, ms),
             chol_m: DMatrix::zeros(na, na),
         }
     }
@@ -125,26 +134,21 @@ impl SupportSpace {
                 self.js_drift[6 * c + 3 + k] = d.ang[k];
             }
         }
-        // X = A⁻¹ J_sᵀ, Λ_s⁻¹ = J_s X (lower triangle: all the factorisation reads).
-        for r in 0..ms {
-            for d in 0..nv {
-                self.x[(d, r)] = self.js[(r, d)];
-            }
-        }
-        cholesky::solve_columns(model, &data.chol_u, &mut self.x);
-        for c in 0..ms {
-            for r in c..ms {
-                let mut s = 0.0;
-                for d in 0..nv {
-                    s += self.js[(r, d)] * self.x[(d, c)];
-                }
-                self.lsf[(r, c)] = s;
+        // Xᵀ = J_s A⁻¹ (all ms right-hand sides in one tree solve), X and J_sᵀ by columns,
+        // Λ_s⁻¹ = J_s X by dots (lower triangle: all the factorisation reads).
+        self.xt.copy_from(&self.js);
+        cholesky::solve_rows(model, &data.chol_u, &mut self.xt, ms);
+        self.xt.transpose_to(&mut self.x);
+        self.js.transpose_to(&mut self.jst);
+        for j in 0..ms {
+            for i in j..ms {
+                self.lsf[(i, j)] = dot(col(&self.jst, i, nv), col(&self.x, j, nv));
             }
         }
         // Redundant supports would make this fail; two 6-D feet never do.
         let ok = cholesky::dense_decompose(&mut self.lsf, ms);
         debug_assert!(ok, "support Jacobian rank-deficient");
-        // Xs = X L⁻ᵀ, i.e. Xs Lᵀ = X, column by column.
+        // Xs = X L⁻ᵀ (Xs Lᵀ = X, a column at a time), and Xsᵀ for the dots below.
         for i in 0..ms {
             let (done, rest) = self.xs.as_mut_slice().split_at_mut(i * nv);
             let xi = &mut rest[..nv];
@@ -157,36 +161,32 @@ impl SupportSpace {
                 *x *= inv;
             }
         }
-        // M = (A⁻¹)_aa − Xs_a Xs_aᵀ with (A⁻¹)_ij = Σ_r W_ri W_rj (W = U⁻¹ upper triangular:
-        // column j is zero below its diagonal). Lower triangle, then mirrored.
+        self.xs.transpose_to(&mut self.xst);
+        // E Φ_s = E A⁻¹ − Xs_a Xsᵀ: the actuated unit rows through one tree solve, then per
+        // velocity d a gemv with row d of Xs. M is its actuated block (lower triangle mirrored).
+        self.ephi.fill(0.0);
         for j in 0..na {
-            cholesky::inverse_factor_column(
-                model,
-                &data.chol_u,
-                nb + j,
-                col_mut(&mut self.w, j, nv),
-            );
+            self.ephi[(j, nb + j)] = 1.0;
+        }
+        cholesky::solve_rows(model, &data.chol_u, &mut self.ephi, na);
+        for d in 0..nv {
+            let xsd = col(&self.xst, d, ms);
+            gemv_acc_at(-1.0, &self.xs, nb, na, xsd, col_mut(&mut self.ephi, d, na));
         }
         for j in 0..na {
             for i in j..na {
-                let top = nb + j + 1;
-                let mut s = dot(col(&self.w, i, top), col(&self.w, j, top));
-                for k in 0..ms {
-                    s -= self.xs[(nb + i, k)] * self.xs[(nb + j, k)];
-                }
+                let s = self.ephi[(i, nb + j)];
                 self.m[(i, j)] = s;
                 self.m[(j, i)] = s;
             }
         }
         self.internal_forces(nb);
         // M + Z Zᵀ (lower triangle) and its factor.
-        for j in 0..na {
-            for i in j..na {
-                let mut zz = 0.0;
-                for k in 0..self.rank_null {
-                    zz += self.z[(i, k)] * self.z[(j, k)];
-                }
-                self.chol_m[(i, j)] = self.m[(i, j)] + zz;
+        self.chol_m.copy_from(&self.m);
+        for k in 0..self.rank_null {
+            let zk = col(&self.z, k, na);
+            for (j, &zjk) in zk.iter().enumerate() {
+                axpy(zjk, &zk[j..], &mut col_mut(&mut self.chol_m, j, na)[j..]);
             }
         }
         let ok = cholesky::dense_decompose(&mut self.chol_m, na);
@@ -194,65 +194,74 @@ impl SupportSpace {
         // b = A⁻¹ h − X Λ_s (Xᵀ h − J̇_s v).
         self.b.copy_from(&data.nle);
         cholesky::solve(model, &data.chol_u, self.b.as_mut_slice());
-        for i in 0..ms {
-            self.tmp_ms[i] = dot(col(&self.x, i, nv), data.nle.as_slice()) - self.js_drift[i];
+        let t = self.tmp_ms.as_mut_slice();
+        for (t, d) in t.iter_mut().zip(self.js_drift.iter()) {
+            *t = -d;
         }
-        cholesky::dense_solve(&self.lsf, ms, self.tmp_ms.as_mut_slice());
-        for i in 0..ms {
-            axpy(-self.tmp_ms[i], col(&self.x, i, nv), self.b.as_mut_slice());
+        for d in 0..nv {
+            axpy(data.nle[d], col(&self.xt, d, ms), t);
+        }
+        cholesky::dense_solve(&self.lsf, ms, t);
+        for d in 0..nv {
+            self.b[d] -= dot(col(&self.xt, d, ms), t);
         }
     }
 
-    /// Z: orthonormal basis of the internal-force torques J_{s,a}ᵀ P f, P the projector on
-    /// null(J_{s,b}ᵀ), by Gram–Schmidt with column pivoting.
+    /// Z: orthonormal basis of the internal-force torques J_{s,a}ᵀ f, f ∈ null(J_{s,b}ᵀ):
+    /// null(J_bᵀ) from a Householder QR of J_b (the trailing columns of Q), its torques
+    /// through J_{s,a}ᵀ, then Gram–Schmidt with column pivoting.
     fn internal_forces(&mut self, nb: usize) {
         let (na, ms) = (self.na, self.ms);
-        // P = I − J_b (J_bᵀ J_b)⁻¹ J_bᵀ with J_b the ms × nb base block of J_s.
-        for i in 0..nb {
-            for j in 0..nb {
-                let mut s = 0.0;
-                for r in 0..ms {
-                    s += self.js[(r, i)] * self.js[(r, j)];
-                }
-                self.jb_gram[(i, j)] = s;
-            }
-        }
-        let ok = cholesky::dense_decompose(&mut self.jb_gram, nb);
         self.rank_null = 0;
-        if !ok || ms <= nb {
+        if ms <= nb {
             return;
         }
-        for c in 0..ms {
-            // column c of P: e_c − J_b G⁻¹ J_bᵀ e_c
-            let mut g = [0.0; 6];
-            for i in 0..nb {
-                g[i] = self.js[(c, i)];
+        // J_b = Q R; the unit reflector v_k (H_k = I − 2 v_k v_kᵀ) replaces column k, rows k..
+        for k in 0..nb {
+            col_mut(&mut self.qr, k, ms).copy_from_slice(col(&self.js, k, ms));
+        }
+        for k in 0..nb {
+            let (left, right) = self.qr.as_mut_slice().split_at_mut((k + 1) * ms);
+            let v = &mut left[k * ms + k..];
+            let norm2 = dot(v, v);
+            if norm2 <= f64::MIN_POSITIVE {
+                return; // J_b rank-deficient: no internal forces are counted
             }
-            cholesky::dense_solve(&self.jb_gram, nb, &mut g[..nb]);
-            for r in 0..ms {
-                let mut s = if r == c { 1.0 } else { 0.0 };
-                for i in 0..nb {
-                    s -= self.js[(r, i)] * g[i];
-                }
-                self.pf[(r, c)] = s;
+            let alpha = if v[0] >= 0.0 {
+                -norm2.sqrt()
+            } else {
+                norm2.sqrt()
+            };
+            v[0] -= alpha;
+            let inv = 1.0 / dot(v, v).sqrt();
+            for x in v.iter_mut() {
+                *x *= inv;
+            }
+            for cj in right.chunks_exact_mut(ms).take(nb - k - 1) {
+                let seg = &mut cj[k..];
+                axpy(-2.0 * dot(v, seg), v, seg);
             }
         }
-        // Candidate torques T = J_{s,a}ᵀ P, columns into z, then pivoted Gram–Schmidt.
-        for c in 0..ms {
-            for a in 0..na {
-                let mut s = 0.0;
-                for r in 0..ms {
-                    s += self.js[(r, nb + a)] * self.pf[(r, c)];
-                }
-                self.z[(a, c)] = s;
+        // null(J_bᵀ) = span of Q e_c, c ≥ nb; their torques J_{s,a}ᵀ Q e_c into z.
+        let nf = ms - nb;
+        for i in 0..nf {
+            let y = col_mut(&mut self.wrench_null, i, ms);
+            y.fill(0.0);
+            y[nb + i] = 1.0;
+            for k in (0..nb).rev() {
+                let v = &col(&self.qr, k, ms)[k..];
+                axpy(-2.0 * dot(v, &y[k..]), v, &mut y[k..]);
             }
+            let zi = col_mut(&mut self.z, i, na);
+            zi.fill(0.0);
+            gemv_acc_at(1.0, &self.jst, nb, na, col(&self.wrench_null, i, ms), zi);
         }
-        let norm0 = (0..ms).map(|c| self.z.column(c).norm()).fold(0.0, f64::max);
-        let expected = ms - nb;
-        for k in 0..expected {
+        let norm = |z: &DMatrix<f64>, c: usize| dot(col(z, c, na), col(z, c, na)).sqrt();
+        let norm0 = (0..nf).map(|c| norm(&self.z, c)).fold(0.0, f64::max);
+        for k in 0..nf {
             let (mut best, mut best_norm) = (k, 0.0);
-            for c in k..ms {
-                let nrm = self.z.column(c).norm();
+            for c in k..nf {
+                let nrm = norm(&self.z, c);
                 if nrm > best_norm {
                     best = c;
                     best_norm = nrm;
@@ -263,75 +272,54 @@ impl SupportSpace {
             }
             self.z.swap_columns(k, best);
             let inv = 1.0 / best_norm;
-            for a in 0..na {
-                self.z[(a, k)] *= inv;
+            for x in col_mut(&mut self.z, k, na) {
+                *x *= inv;
             }
-            for c in k + 1..ms {
-                let mut d = 0.0;
-                for a in 0..na {
-                    d += self.z[(a, k)] * self.z[(a, c)];
-                }
-                for a in 0..na {
-                    let zk = self.z[(a, k)];
-                    self.z[(a, c)] -= d * zk;
-                }
+            let (done, rest) = self.z.as_mut_slice().split_at_mut((k + 1) * na);
+            let zk = &done[k * na..];
+            for zc in rest.chunks_exact_mut(na).take(nf - k - 1) {
+                axpy(-dot(zk, zc), zk, zc);
             }
             self.rank_null = k + 1;
         }
     }
 
     /// J*_k = (J_k Φ_s)[:, actuated] M⁺ and c_k = J̇_k v − J_k b for a level's rows, with
-    /// J*_k Φ = (J_k Φ_s)[:, actuated] (M⁺ M = I − Z Zᵀ and Φ_s[:, actuated] Z = 0).
-    /// J_k Φ_s = J_k A⁻¹ − (J_k Xs) Xsᵀ by one solve a row; Φ_s is never formed.
-    pub(crate) fn project_task(
-        &mut self,
-        model: &Model,
-        data: &Data,
-        task: &TaskRows,
-        out: &mut TorqueRows,
-    ) {
-        let (nv, na, ms) = (self.nv, self.na, self.ms);
+    /// J*_k Φ = (J_k Φ_s)[:, actuated] (M⁺ M = I − Z Zᵀ and Φ_s[:, actuated] Z = 0), which
+    /// is E Φ_s J_kᵀ: one gemv a row, Φ_s itself is never formed.
+    pub(crate) fn project_task(&mut self, task: &TaskRows, out: &mut TorqueRows) {
+        let (nv, na) = (self.nv, self.na);
         let nb = nv - na;
         let nz = self.rank_null;
         for r in 0..task.rows {
             let unit = unit_row(task, r, nb);
             out.unit[r] = unit;
+            let js = col_mut(&mut out.jstar_t, r, na);
+            let jphi = col_mut(&mut out.jphi_t, r, na);
             if let Some(j) = unit {
                 // (I − Z Zᵀ)_j, M_j and c = J̇ v − b_j.
-                let js = col_mut(&mut out.jstar_t, r, na);
                 js.fill(0.0);
                 js[j] = 1.0;
-                for k in 0..nz {
-                    axpy(-self.z[(j, k)], col(&self.z, k, na), js);
+                for q in 0..nz {
+                    axpy(-self.z[(j, q)], col(&self.z, q, na), js);
                 }
-                col_mut(&mut out.jphi_t, r, na).copy_from_slice(col(&self.m, j, na));
+                jphi.copy_from_slice(col(&self.m, j, na));
                 out.c[r] = task.drift[r] - self.b[nb + j];
                 continue;
             }
-            let t = self.tmp_nv.as_mut_slice();
-            for (d, x) in t.iter_mut().enumerate() {
+            let jr = self.tmp_nv.as_mut_slice();
+            for (d, x) in jr.iter_mut().enumerate() {
                 *x = task.jacobian[(r, d)];
             }
-            out.c[r] = task.drift[r] - dot(t, self.b.as_slice());
-            for k in 0..ms {
-                self.tmp_ms[k] = dot(col(&self.xs, k, nv), t);
-            }
-            cholesky::solve(model, &data.chol_u, t);
-            let jp = col_mut(&mut out.jphi_t, r, na);
-            jp.copy_from_slice(&t[nb..]);
-            for k in 0..ms {
-                axpy(-self.tmp_ms[k], &col(&self.xs, k, nv)[nb..], jp);
-            }
-            let js = col_mut(&mut out.jstar_t, r, na);
-            js.copy_from_slice(col(&out.jphi_t, r, na));
+            out.c[r] = task.drift[r] - dot(jr, self.b.as_slice());
+            jphi.fill(0.0);
+            gemv_acc(1.0, &self.ephi, na, jr, jphi);
+            // J*ᵀ = M⁺ (J Φ)ᵀ = (M + Z Zᵀ)⁻¹ (J Φ)ᵀ − Z Zᵀ (J Φ)ᵀ.
+            js.copy_from_slice(jphi);
             cholesky::dense_solve(&self.chol_m, na, js);
-            for k in 0..nz {
-                let zk = col(&self.z, k, na);
-                axpy(
-                    -dot(zk, col(&out.jphi_t, r, na)),
-                    zk,
-                    col_mut(&mut out.jstar_t, r, na),
-                );
+            for q in 0..nz {
+                let zq = col(&self.z, q, na);
+                axpy(-dot(zq, jphi), zq, js);
             }
         }
     }

@@ -85,21 +85,88 @@ pub fn solve_columns(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>)
     }
 }
 
-/// x ← U⁻¹ e_k: column k of the inverse factor, nonzero only at k and its ancestors
-/// (A⁻¹ = U⁻ᵀ U⁻¹, so (A⁻¹)_ij = Σ_r (U⁻¹)_ri (U⁻¹)_rj over the common ancestors).
-pub fn inverse_factor_column(model: &Model, chol_u: &DMatrix<f64>, k: usize, x: &mut [f64]) {
+/// Leading `rows` rows of `m` (nv columns), each row xᵀ a right-hand side: xᵀ ← (U⁻¹ x)ᵀ.
+/// The entries of one velocity are contiguous (column-major), so every step of the tree
+/// solve is one axpy over all the right-hand sides.
+pub fn solve_u_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
     let n = model.nv;
+    let ld = m.nrows();
     let u = chol_u.as_slice();
-    x[..n].fill(0.0);
-    x[k] = 1.0;
-    // solve_u, visiting only the nonzeros: k, then its ancestors nearest (largest) first.
-    for p in std::iter::once(k).chain(model.ancestors(k).iter().copied()) {
-        let col = &u[p * n..p * n + n];
-        let xp = x[p] / col[p];
-        x[p] = xp;
-        for &r in model.ancestors(p) {
-            x[r] -= col[r] * xp;
+    let x = m.as_mut_slice();
+    for k in (0..n).rev() {
+        let col = &u[k * n..k * n + n];
+        let (above, rest) = x.split_at_mut(k * ld);
+        let xk = &mut rest[..rows];
+        let inv = 1.0 / col[k];
+        for v in xk.iter_mut() {
+            *v *= inv;
         }
+        for &r in model.ancestors(k) {
+            axpy(-col[r], xk, &mut above[r * ld..r * ld + rows]);
+        }
+    }
+}
+
+/// Leading `rows` rows of `m` (nv columns), each row xᵀ a right-hand side: xᵀ ← (U⁻ᵀ x)ᵀ.
+pub fn solve_ut_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
+    let n = model.nv;
+    let ld = m.nrows();
+    let u = chol_u.as_slice();
+    let x = m.as_mut_slice();
+    for k in 0..n {
+        let col = &u[k * n..k * n + n];
+        let (above, rest) = x.split_at_mut(k * ld);
+        let xk = &mut rest[..rows];
+        for &r in model.ancestors(k) {
+            axpy(-col[r], &above[r * ld..r * ld + rows], xk);
+        }
+        let inv = 1.0 / col[k];
+        for v in xk.iter_mut() {
+            *v *= inv;
+        }
+    }
+}
+
+/// Leading `rows` rows of `m` ← those rows times A⁻¹ (each row xᵀ ← (A⁻¹ x)ᵀ), all at once.
+pub fn solve_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
+    solve_u_rows(model, chol_u, m, rows);
+    solve_ut_rows(model, chol_u, m, rows);
+}
+
+/// Σ aᵢ bᵢ over the shorter of the two, in four partial sums (so the compiler can use SIMD).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut s = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    let mut t = (s[0] + s[2]) + (s[1] + s[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        t += x * y;
+    }
+    t
+}
+
+/// y ← y + α x (over the shorter of the two).
+#[inline]
+pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &mut y[..n]);
+    let mut cy = y.chunks_exact_mut(4);
+    let mut cx = x.chunks_exact(4);
+    for (y, x) in (&mut cy).zip(&mut cx) {
+        for k in 0..4 {
+            y[k] += alpha * x[k];
+        }
+    }
+    for (y, x) in cy.into_remainder().iter_mut().zip(cx.remainder()) {
+        *y += alpha * x;
     }
 }
 
@@ -115,11 +182,8 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
         let cj = &mut rest[j..n];
         for k in 0..j {
             let ck = &done[k * ld + j..k * ld + n];
-            let ljk = ck[0];
-            if ljk != 0.0 {
-                for (x, y) in cj.iter_mut().zip(ck) {
-                    *x -= ljk * y;
-                }
+            if ck[0] != 0.0 {
+                axpy(-ck[0], ck, cj);
             }
         }
         let d = cj[0];
@@ -136,23 +200,27 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
     true
 }
 
-/// x ← M⁻¹ x with the factor of [`dense_decompose`].
-pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
+/// x ← L⁻¹ x with the factor of [`dense_decompose`] (the first half of [`dense_solve`]).
+pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     let ld = l.nrows();
     let a = l.as_slice();
-    // L y = x, column by column: y_i, then the rest of x loses L[i+1.., i] y_i.
+    // Column by column: x_i, then the rest of x loses L[i+1.., i] x_i.
     for i in 0..n {
         let c = &a[i * ld + i..i * ld + n];
         let xi = x[i] / c[0];
         x[i] = xi;
-        for (y, l) in x[i + 1..n].iter_mut().zip(&c[1..]) {
-            *y -= l * xi;
-        }
+        axpy(-xi, &c[1..], &mut x[i + 1..n]);
     }
+}
+
+/// x ← M⁻¹ x with the factor of [`dense_decompose`].
+pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
+    dense_solve_lower(l, n, x);
     // Lᵀ z = y: z_i = (y_i − L[i+1.., i] · z[i+1..]) / L_ii.
+    let ld = l.nrows();
+    let a = l.as_slice();
     for i in (0..n).rev() {
         let c = &a[i * ld + i..i * ld + n];
-        let s: f64 = c[1..].iter().zip(&x[i + 1..n]).map(|(l, z)| l * z).sum();
-        x[i] = (x[i] - s) / c[0];
+        x[i] = (x[i] - dot(&c[1..], &x[i + 1..n])) / c[0];
     }
 }
