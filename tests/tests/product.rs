@@ -1,0 +1,213 @@
+//! The product as a user meets it: `wbc demo` runs the loop and cleans up after itself, and
+//! `wbc ctl` changes a running controller's hierarchy with a bounded torque step. Time
+//! bounds are liveness limits, never assertions on speed.
+
+use e2e::{binary, Proc, TestDomain};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+const PATIENCE: Duration = Duration::from_secs(60);
+
+fn scratch(test: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("wbc-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists.
+    unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
+}
+
+#[test]
+fn demo_runs_the_loop_and_leaves_nothing_behind() {
+    let domain = TestDomain::new("demo");
+    let out = scratch("demo");
+    let run = Command::new(binary("wbc").unwrap())
+        .args(["demo", "--duration", "3", "--domain", &domain.name, "--out"])
+        .arg(&out)
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains("summary:"), "{stdout}");
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let f = |k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+    assert!(s["last_plant_seq"].as_u64().unwrap() > 1000, "{s}");
+    assert_eq!(s["nan_seen"].as_bool(), Some(false));
+    // The hand went toward the far target, and the COG stayed over the feet.
+    assert!(
+        f("hand_to_target_min_m") < f("hand_to_target_start_m") - 0.1,
+        "{s}"
+    );
+    assert!(f("cog_error_max_m") < 0.01, "{s}");
+    assert_eq!(s["children_exited"].as_bool(), Some(true));
+    for pid in s["child_pids"].as_array().unwrap() {
+        let pid = pid.as_u64().unwrap() as u32;
+        assert!(!alive(pid), "child {pid} still running");
+    }
+    for f in [
+        "state.csv",
+        "command.csv",
+        "diagnostics.csv",
+        "plots/filmstrip.png",
+    ] {
+        assert!(out.join("recording").join(f).exists(), "{f} missing");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+fn ctl(domain: &TestDomain, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(binary("wbc").unwrap())
+        .args(["ctl", "--domain", &domain.name])
+        .args(args)
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Columns of a CSV by header name.
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Live changes through `wbc ctl` with the torque blended over `blend` seconds: the largest
+/// per-cycle step of the commanded torque over the run.
+fn live_changes_step(blend: f64) -> f64 {
+    let tag = if blend > 0.0 { "ctl" } else { "ctl0" };
+    let domain = TestDomain::new(tag);
+    let out = scratch(tag);
+    let mut rec_cmd = Command::new(binary("wbc").unwrap());
+    rec_cmd
+        .args([
+            "record",
+            "--domain",
+            &domain.name,
+            "--timeout",
+            "30",
+            "--out",
+        ])
+        .arg(&out);
+    let mut recorder = Proc::spawn("wbc record", rec_cmd).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // The paper's Eq. 31 with the hand holding where it starts: the robot stands still, so
+    // every torque step in the run is the live changes' own.
+    std::fs::create_dir_all(&out).unwrap();
+    let behavior = out.join("stand.toml");
+    let eq31 = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/behaviors/paper_eq31.toml"),
+    )
+    .unwrap();
+    let goal = "goal = [0.55, -0.25, 0.25]";
+    assert!(eq31.contains(goal));
+    let text = eq31
+        .replace(goal, "goal = \"current\"")
+        .replace("blend = 0.05", &format!("blend = {blend}"));
+    std::fs::write(&behavior, text).unwrap();
+    let controller = Proc::start(
+        "wbc-controller",
+        &domain,
+        &["--behavior", behavior.to_str().unwrap()],
+    )
+    .unwrap();
+    let mut plant = Proc::start(
+        "wbc-plant",
+        &domain,
+        &["--mode", "lockstep", "--cycles", "15000"],
+    )
+    .unwrap();
+    controller.wait_for("accepted driver", PATIENCE).unwrap();
+
+    let (ok, text, _) = ctl(&domain, &["show"]);
+    assert!(ok && text.contains("4 levels"), "{text}");
+    let (ok, text, err) = ctl(&domain, &["move", "hand", "1"]);
+    assert!(ok && text.contains("applied"), "{text}{err}");
+    let (ok, text, _) = ctl(&domain, &["show"]);
+    assert!(ok && text.contains("3 levels"), "{text}");
+    let (ok, text, err) = ctl(&domain, &["set-goal", "hand", "0.15,-0.2,0.85"]);
+    assert!(ok, "{text}{err}");
+    // Wrong names or values: one clear error line, the loop untouched.
+    let (ok, text, err) = ctl(&domain, &["set-goal", "hnad", "1,2,3"]);
+    assert!(!ok && text.is_empty(), "{text}");
+    assert!(
+        err.contains("no primitive named 'hnad'") && err.lines().count() == 1,
+        "{err}"
+    );
+    let (ok, _, err) = ctl(&domain, &["set-gains", "cog", "--kp", "-5"]);
+    assert!(
+        !ok && err.contains("kp must be finite and positive"),
+        "{err}"
+    );
+    let (ok, _, err) = ctl(&domain, &["load", "/nonexistent/b.toml"]);
+    assert!(!ok && err.contains("/nonexistent/b.toml"), "{err}");
+
+    plant.wait_exit(PATIENCE).unwrap();
+    recorder.signal(libc::SIGINT).unwrap();
+    recorder.wait_exit(PATIENCE).unwrap();
+    drop(controller);
+
+    // The diagnostics show the hierarchy going from 4 levels to 3.
+    let (h, rows) = csv(&out.join("diagnostics.csv"));
+    let col = h.iter().position(|c| c == "n_levels").unwrap();
+    let first3 = rows
+        .iter()
+        .position(|r| r[col] == 3.0)
+        .expect("never 3 levels");
+    assert!(rows[..first3].iter().any(|r| r[col] == 4.0));
+    // The commanded torque's largest step per cycle through both changes.
+    let (h, rows) = csv(&out.join("command.csv"));
+    let taus: Vec<usize> = (0..h.len()).filter(|&i| h[i].starts_with("tau_")).collect();
+    let (seq, mode) = (
+        h.iter().position(|c| c == "seq").unwrap(),
+        h.iter().position(|c| c == "mode").unwrap(),
+    );
+    let mut worst: f64 = 0.0;
+    for w in rows.windows(2) {
+        let normal = w[0][mode] == 0.0 && w[1][mode] == 0.0;
+        if w[0][seq] < 200.0 || w[1][seq] != w[0][seq] + 1.0 || !normal {
+            continue;
+        }
+        for &i in &taus {
+            worst = worst.max((w[1][i] - w[0][i]).abs());
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    worst
+}
+
+#[test]
+fn ctl_changes_the_running_hierarchy_with_a_bounded_torque_step() {
+    let blended = live_changes_step(0.05);
+    let abrupt = live_changes_step(0.0);
+    println!(
+        "largest per-cycle torque step through the live changes: {blended:.3} N·m blended \
+         over 50 ms, {abrupt:.3} N·m switched at once"
+    );
+    assert!(blended > 0.0 && blended < 0.5, "{blended} N·m");
+    assert!(
+        abrupt > 4.0 * blended,
+        "the blend made no difference: {abrupt} vs {blended}"
+    );
+}
