@@ -7,7 +7,8 @@ mod hgrm;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, Stdio};
+use std::sync::Once;
 
 fn out_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("wbc-latency-test-{}-{name}", std::process::id()));
@@ -15,7 +16,31 @@ fn out_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// `wbc-plant` and `wbc-controller` next to `wbc` (where `wbc latency` finds them), built
+/// once per test run with this profile so a stale or missing binary is never measured.
+fn loop_binaries() -> [PathBuf; 2] {
+    static BUILD: Once = Once::new();
+    let wbc = Path::new(env!("CARGO_BIN_EXE_wbc"));
+    BUILD.call_once(|| {
+        let release = wbc
+            .parent()
+            .and_then(Path::file_name)
+            .is_some_and(|n| n == "release");
+        let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+        cargo.args(["build", "-p", "plant", "-p", "controller", "--bins"]);
+        if release {
+            cargo.arg("--release");
+        }
+        assert!(
+            cargo.status().is_ok_and(|s| s.success()),
+            "building the loop's binaries"
+        );
+    });
+    ["wbc-plant", "wbc-controller"].map(|b| wbc.with_file_name(b))
+}
+
 fn wbc(args: &[&str]) -> (std::process::Output, u32) {
+    loop_binaries();
     let child = Command::new(env!("CARGO_BIN_EXE_wbc"))
         .args(args)
         .env("IOX2_LOG_LEVEL", "Error")
@@ -268,6 +293,7 @@ fn full_run_writes_every_output() {
 #[test]
 fn ctrl_c_ends_early_and_still_writes_everything() {
     let dir = out_dir("interrupt");
+    loop_binaries();
     let child = Command::new(env!("CARGO_BIN_EXE_wbc"))
         .args([
             "latency",
@@ -323,4 +349,91 @@ fn bad_flags_are_one_error_line() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown unit"), "{err}");
+}
+
+/// A loop started by the test, stopped with SIGINT and reaped however the test ends.
+struct Running(Vec<Child>);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        for child in self.0.iter_mut() {
+            // SAFETY: signalling our own child.
+            unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+            let _ = child.wait();
+        }
+    }
+}
+
+#[test]
+fn attaches_to_a_running_loop() {
+    let [plant, controller] = loop_binaries();
+    let domain = format!("wbclatattach{}", std::process::id());
+    let start = |exe: &Path, args: &[&str]| {
+        Command::new(exe)
+            .args(args)
+            .args(["--domain", &domain])
+            .env("IOX2_LOG_LEVEL", "Error")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("loop process starts")
+    };
+    let running = Running(vec![
+        start(&plant, &["--mode", "realtime"]),
+        start(&controller, &["--gravity-pd"]),
+    ]);
+    let dir = out_dir("attach");
+    let (out, _) = wbc(&[
+        "latency",
+        "--domain",
+        &domain,
+        "--duration",
+        "2s",
+        "--no-pingpong",
+        "--no-cyclictest",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    drop(running);
+    let prefix = format!("wbc_{domain}_");
+    for entry in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("observing domain"),
+        "a progress line: {stderr}"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["config"]["attached_domain"], domain.as_str());
+    assert!(s["commands"]["ours"]
+        .as_str()
+        .unwrap()
+        .contains("attached to the running driver"));
+    // Every new command's stamps give one sample of each; consecutive states one period.
+    let seen = counter(&s, "wire", "states_seen");
+    let commands = counter(&s, "wire", "commands_seen") - counter(&s, "wire", "commands_repeated");
+    assert!(seen > 0 && commands > 0, "{}", s["counters"]);
+    for h in ["state_to_command", "controller_compute", "state_age"] {
+        assert_eq!(count(&s, &format!("wire.{h}")), commands, "{h}");
+    }
+    let periods = count(&s, "wire.state_period");
+    assert_eq!(count(&s, "wire.state_period_jitter"), periods);
+    let new_states = seen - counter(&s, "wire", "states_repeated");
+    // One period per consecutive pair: all but the first state and those after a gap.
+    assert!(
+        periods < new_states
+            && periods + counter(&s, "wire", "observer_missed_states") + 1 >= new_states
+    );
+    assert!(counter(&s, "wire", "commands_for_states_seen") <= commands);
+    assert_eq!(counter(&s, "wire", "driver_sessions"), 1);
+    check_hgrm_files(&dir, &s);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,6 +6,7 @@
 //! ours/floor ratios, sequence accounting, one `.hgrm` per histogram, `summary.json` and
 //! `latency.png`.
 
+mod attach;
 mod cyclictest;
 mod floor;
 mod ours;
@@ -50,6 +51,12 @@ pub struct LatencyArgs {
     /// without it cyclictest runs with --default-system so both sides match).
     #[arg(long)]
     dma_latency: bool,
+    /// Measure the loop already running in this iceoryx2 domain instead of starting one:
+    /// transport, compute, age and the plant's period from the stamps the State and
+    /// Command messages carry ("wire.*" histograms; no ratios, since the plant's own
+    /// receive time and release are not on the wire). The floors still run, beside it.
+    #[arg(long, value_name = "D", conflicts_with_all = ["urdf", "behavior", "gravity_pd"])]
+    domain: Option<String>,
     /// Robot URDF for plant and controller (default: the built-in humanoid).
     #[arg(long, value_name = "FILE")]
     urdf: Option<PathBuf>,
@@ -139,10 +146,11 @@ pub fn run(args: LatencyArgs) -> Result<()> {
             "fifo": args.fifo,
             "wait": if args.spin { "spin" } else { "event" },
             "dma_latency": args.dma_latency,
-            "behavior": if args.gravity_pd {
-                "gravity-pd".to_string()
-            } else {
-                args.behavior.clone().unwrap_or_else(|| "paper-eq31".into())
+            "attached_domain": args.domain,
+            "behavior": match (&args.domain, args.gravity_pd) {
+                (Some(_), _) => None,
+                (None, true) => Some("gravity-pd".to_string()),
+                (None, false) => Some(args.behavior.clone().unwrap_or_else(|| "paper-eq31".into())),
             },
             "command": std::env::args().collect::<Vec<_>>().join(" "),
         }),
@@ -168,7 +176,10 @@ pub fn run(args: LatencyArgs) -> Result<()> {
             continue;
         }
         let outcome = match phase {
-            "ours" => ours::measure(&args, &format!("wbclat{tag}"), &mut report),
+            "ours" => match &args.domain {
+                Some(domain) => attach::measure(&args, domain, &mut report),
+                None => ours::measure(&args, &format!("wbclat{tag}"), &mut report),
+            },
             "pingpong" => measure_pingpong(&args, &format!("wbclat{tag}f"), &mut report),
             _ => measure_cyclictest(&args, &mut report),
         };

@@ -44,6 +44,21 @@ pub const COMPARISONS: [Comparison; 3] = [
     },
 ];
 
+/// The curves of `latency.png`: ours (started, or attached: "wire.*") against the floors;
+/// the table has every histogram.
+pub const PLOTTED: [&str; 10] = [
+    "wire.state_to_command",
+    "wire.state_age",
+    "wire.controller_compute",
+    "plant.round_trip",
+    "plant.round_trip_excl_compute",
+    "floor.round_trip",
+    "controller.wake_lateness",
+    "plant.wake_lateness",
+    "cyclictest.latency",
+    "controller.compute",
+];
+
 /// Everything measured in one run, in the order it was measured.
 #[derive(Debug, Default)]
 pub struct Report {
@@ -227,19 +242,18 @@ impl Report {
             let path = dir.join(hgrm_file(name));
             hgrm::save(&path, h).with_context(|| format!("cannot write {}", path.display()))?;
         }
-        // Latencies only: cycle periods sit at the period and would flatten the rest.
-        let curves: Vec<(&str, &Histogram<u64>)> = self
-            .histograms
+        let curves: Vec<(&str, &Histogram<u64>)> = PLOTTED
             .iter()
-            .filter(|(n, h)| !h.is_empty() && !n.ends_with(".cycle_period"))
-            .map(|(n, h)| (n.as_str(), h))
+            .filter_map(|&n| Some((n, self.histogram(n)?)))
             .collect();
         if curves.is_empty() {
-            self.skipped
-                .insert("plot".into(), "no histogram has samples".into());
+            self.skipped.insert(
+                "plot".into(),
+                "none of the plotted histograms has samples".into(),
+            );
         } else if let Err(e) = plot::percentile_curves(
             &dir.join("latency.png"),
-            "latency by percentile: ours and the floors",
+            "latency by percentile: ours against the floors (iceoryx2 ping-pong, cyclictest)",
             &curves,
         ) {
             self.skipped.insert("plot".into(), format!("{e:#}"));
