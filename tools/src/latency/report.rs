@@ -173,7 +173,34 @@ impl Report {
                 );
             }
         }
+        for c in self.caveats() {
+            let _ = writeln!(t, "note: {c}");
+        }
         t
+    }
+
+    /// What the percentiles of ours do not show: states without their command in time
+    /// have no sample in the plant's round-trip histograms (a late command is seen only
+    /// in a later cycle, so its round trip is not measured).
+    pub fn caveats(&self) -> Vec<String> {
+        let Some(p) = self.counters.get("plant") else {
+            return Vec::new();
+        };
+        let (Some(&states), Some(&misses)) = (p.get("states"), p.get("deadline_misses")) else {
+            return Vec::new();
+        };
+        if misses == 0 || states == 0 {
+            return Vec::new();
+        }
+        let pct = 100.0 * misses as f64 / states as f64;
+        let budget = p
+            .get("budget_ns")
+            .map_or(String::new(), |b| format!(" {} µs", b / 1000));
+        vec![format!(
+            "plant: {misses} of {states} states ({pct:.2} %) missed the{budget} budget and have no \
+             sample in plant.round_trip*: its percentiles above p{:.2} describe the answered states only",
+            100.0 - pct
+        )]
     }
 
     /// One line per sequence-accounting check.
@@ -227,6 +254,7 @@ impl Report {
             "histograms": hists,
             "counters": self.counters,
             "accounting": self.accounting,
+            "caveats": self.caveats(),
             "ratios": ratios,
             "skipped": self.skipped,
             "rt_setup": self.rt_setup,
@@ -331,6 +359,31 @@ mod tests {
         assert_eq!(ratios[1].verdicts(), vec![("p99", 1.5, false)]);
         let table = r.ratio_table();
         assert!(table.contains("target p99 ≤ 1.5×: NOT met"), "{table}");
+    }
+
+    #[test]
+    fn deadline_misses_are_a_caveat_of_the_round_trip() {
+        let mut r = Report::default();
+        assert!(r.caveats().is_empty());
+        let plant = [
+            ("states", 1000),
+            ("deadline_misses", 10),
+            ("budget_ns", 500_000),
+        ];
+        r.counters.insert(
+            "plant".into(),
+            plant.iter().map(|&(k, v)| (k.to_string(), v)).collect(),
+        );
+        let c = r.caveats();
+        assert_eq!(c.len(), 1);
+        assert!(
+            c[0].contains("10 of 1000 states (1.00 %) missed the 500 µs budget"),
+            "{}",
+            c[0]
+        );
+        assert!(c[0].contains("above p99.00"), "{}", c[0]);
+        assert!(r.ratio_table().contains("note: plant: 10 of 1000"));
+        assert_eq!(r.summary()["caveats"][0], c[0]);
     }
 
     #[test]

@@ -489,7 +489,7 @@ fn real_main() -> anyhow::Result<()> {
         floating,
         damping: args.damping,
         hard_stops_before: 0,
-        n: Counters::new(period_ns),
+        n: Counters::new(period_ns, budget_ns),
     };
     let mut log = args
         .log

@@ -48,10 +48,12 @@ pub struct Counters {
     pub round_trip_excl_compute: Hist,
     pub physics_step: Hist,
     pub schedule: Schedule,
+    /// Realtime: how long after its state a command may arrive.
+    pub budget_ns: u64,
 }
 
 impl Counters {
-    pub fn new(period_ns: u64) -> Self {
+    pub fn new(period_ns: u64, budget_ns: u64) -> Self {
         Counters {
             cycles: 0,
             states: 0,
@@ -77,6 +79,7 @@ impl Counters {
             round_trip_excl_compute: Hist::new("round_trip_excl_compute"),
             physics_step: Hist::new("physics_step"),
             schedule: Schedule::new(period_ns),
+            budget_ns,
         }
     }
 
@@ -165,6 +168,7 @@ impl Counters {
         let s = &self.schedule;
         let counters = [
             ("cycles", self.cycles),
+            ("budget_ns", self.budget_ns),
             ("states", self.states),
             ("answered", self.answered),
             ("deadline_misses", self.misses),
@@ -308,7 +312,7 @@ mod tests {
 
     #[test]
     fn schedule_grid_and_windows() {
-        let mut c = Counters::new(MS);
+        let mut c = Counters::new(MS, MS / 2);
         // 25 s at 1 kHz, 2 periods skipped before the first release (not part of the
         // grid), one overrun of 3 periods at 12 s, lateness 10 µs then 30 µs.
         let mut release = 5 * MS;
@@ -348,7 +352,7 @@ mod tests {
 
     #[test]
     fn commands_are_classified() {
-        let mut c = Counters::new(MS);
+        let mut c = Counters::new(MS, MS / 2);
         c.answer(4, 50_000, 20_000);
         assert_eq!(c.round_trip_excl_compute.quantile(0.5) / 1000, 30);
         c.misses = 2; // states 5 and 6
