@@ -7,7 +7,7 @@
 //! ([`SymmetricEigen::decompose_values`]): the reflectors and a log of the rotations, enough to
 //! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
-use super::linalg::dot;
+use super::linalg::{dot, gemv_kernel};
 use nalgebra::DMatrix;
 
 /// One Givens rotation of the QR steps, acting on entries `k`, `k + 1`.
@@ -192,29 +192,19 @@ impl SymmetricEigen {
                 *v = x * inv;
             }
             v[0] = (x0 - alpha) * inv;
-            // Trailing block ← H A H = A − 2 v wᵀ − 2 w vᵀ with p = A v, w = p − (vᵀp) v
-            // (lower triangle only: the rest is never read).
+            // Trailing block ← H A H = A − 2 v wᵀ − 2 w vᵀ with p = A v, w = p − (vᵀp) v, on
+            // the full (symmetric) block: one blocked gemv, one fused update per column.
             let m = n - k - 1;
-            // p = A v from the lower triangle, column by column (dot below, axpy beside).
+            let t0 = (k + 1) * lda + k + 1;
             w[..m].fill(0.0);
-            for j in 0..m {
-                let cj = &a[(k + 1 + j) * lda + k + 1 + j..(k + 1 + j) * lda + n];
-                w[j] += dot(cj, &v[j..]);
-                let vj = v[j];
-                for (wi, x) in w[j + 1..m].iter_mut().zip(&cj[1..]) {
-                    *wi += vj * x;
-                }
-            }
+            gemv_kernel(1.0, &a[t0..], lda, m, v, w);
             let vp = dot(&w[..m], v);
-            for j in 0..m {
-                w[j] -= vp * v[j];
+            for (wi, vi) in w[..m].iter_mut().zip(v.iter()) {
+                *wi -= vp * vi;
             }
             for j in 0..m {
                 let (vj, wj) = (2.0 * v[j], 2.0 * w[j]);
-                let cj = &mut a[(k + 1 + j) * lda + k + 1..(k + 1 + j) * lda + n];
-                for ((x, vi), wi) in cj[j..].iter_mut().zip(&v[j..]).zip(&w[j..m]) {
-                    *x -= vi * wj + wi * vj;
-                }
+                rank2_update(&mut a[t0 + j * lda..t0 + j * lda + m], v, wj, &w[..m], vj);
             }
         }
         for i in 0..n {
@@ -330,6 +320,28 @@ impl SymmetricEigen {
             }
         }
         true
+    }
+}
+
+/// x ← x − (a u + b w), four entries at a time.
+#[inline]
+fn rank2_update(x: &mut [f64], u: &[f64], a: f64, w: &[f64], b: f64) {
+    let n = x.len().min(u.len()).min(w.len());
+    let (x, u, w) = (&mut x[..n], &u[..n], &w[..n]);
+    let mut cx = x.chunks_exact_mut(4);
+    let (mut cu, mut cw) = (u.chunks_exact(4), w.chunks_exact(4));
+    for ((x, u), w) in (&mut cx).zip(&mut cu).zip(&mut cw) {
+        for k in 0..4 {
+            x[k] -= a * u[k] + b * w[k];
+        }
+    }
+    for ((x, u), w) in cx
+        .into_remainder()
+        .iter_mut()
+        .zip(cu.remainder())
+        .zip(cw.remainder())
+    {
+        *x -= a * u + b * w;
     }
 }
 

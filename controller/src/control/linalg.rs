@@ -26,8 +26,7 @@ pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f
     gemv_acc_at(alpha, a, 0, rows, x, y);
 }
 
-/// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`:
-/// eight entries of y at a time stay in registers while the columns stream by.
+/// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`.
 #[inline]
 pub fn gemv_acc_at(
     alpha: f64,
@@ -37,8 +36,13 @@ pub fn gemv_acc_at(
     x: &[f64],
     y: &mut [f64],
 ) {
-    let ld = a.nrows();
-    let a = &a.as_slice()[row0..];
+    gemv_kernel(alpha, &a.as_slice()[row0..], a.nrows(), rows, x, y);
+}
+
+/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): eight entries of y at a
+/// time stay in registers while the columns stream by.
+#[inline]
+pub fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
     let y = &mut y[..rows];
     let mut i = 0;
     while i + 8 <= rows {

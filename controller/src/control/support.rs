@@ -40,16 +40,28 @@ impl TorqueRows {
 
 /// `Some(j)` when row `r` of `task` is exactly the unit row of velocity `first + j`.
 pub(crate) fn unit_row(task: &TaskRows, r: usize, first: usize) -> Option<usize> {
+    let ld = task.jacobian.nrows();
     let mut found = None;
-    for (c, &x) in task.jacobian.row(r).iter().enumerate() {
-        if x != 0.0 {
-            if x != 1.0 || c < first || found.is_some() {
+    for (c, x) in task.jacobian.as_slice()[r..].iter().step_by(ld).enumerate() {
+        if *x != 0.0 {
+            if *x != 1.0 || c < first || found.is_some() {
                 return None;
             }
             found = Some(c - first);
         }
     }
     found
+}
+
+/// Row `r` of `task`'s Jacobian into `out` (nv entries).
+pub(crate) fn task_row(task: &TaskRows, r: usize, out: &mut [f64]) {
+    let ld = task.jacobian.nrows();
+    for (o, x) in out
+        .iter_mut()
+        .zip(task.jacobian.as_slice()[r..].iter().step_by(ld))
+    {
+        *o = *x;
+    }
 }
 
 /// Preallocated support-space quantities for a set of 6-D supports (frames). Matrices whose
@@ -308,9 +320,7 @@ impl SupportSpace {
                 continue;
             }
             let jr = self.tmp_nv.as_mut_slice();
-            for (d, x) in jr.iter_mut().enumerate() {
-                *x = task.jacobian[(r, d)];
-            }
+            task_row(task, r, jr);
             out.c[r] = task.drift[r] - dot(jr, self.b.as_slice());
             jphi.fill(0.0);
             gemv_acc(1.0, &self.ephi, na, jr, jphi);
