@@ -334,3 +334,120 @@ impl SupportSpace {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{builtin, configuration, dynamics, BaseKind};
+
+    /// Dense references for one state: Φ_s, b (DESIGN.md section 3) and J_s.
+    struct Reference {
+        phi_s: DMatrix<f64>,
+        b: DVector<f64>,
+    }
+
+    fn reference(model: &Model, data: &Data, frames: &[FrameId]) -> Reference {
+        let nv = model.nv;
+        let a_inv = data
+            .mass_matrix
+            .clone()
+            .try_inverse()
+            .expect("A is invertible");
+        let ms = 6 * frames.len();
+        let mut js = DMatrix::zeros(ms, nv);
+        let mut drift = DVector::zeros(ms);
+        for (c, &f) in frames.iter().enumerate() {
+            kinematics::frame_jacobian(model, data, f, js.view_mut((6 * c, 0), (6, nv)));
+            let d = kinematics::frame_drift(model, data, f);
+            for k in 0..3 {
+                drift[6 * c + k] = d.lin[k];
+                drift[6 * c + 3 + k] = d.ang[k];
+            }
+        }
+        let x = &a_inv * js.transpose();
+        let lambda = (&js * &x).try_inverse().expect("supports independent");
+        let phi_s = &a_inv - &x * &lambda * x.transpose();
+        let h = DVector::from_column_slice(data.nle.as_slice());
+        let b = &a_inv * &h - &x * &lambda * (&js * &a_inv * &h - drift);
+        Reference { phi_s, b }
+    }
+
+    fn stance(model: &Model, seed: u64) -> (Data, Vec<f64>) {
+        let mut data = Data::new(model);
+        let mut rng = configuration::SplitMix64::new(seed);
+        let mut q = configuration::neutral(model);
+        for x in &mut q[7..] {
+            *x += 0.3 * (rng.uniform() - 0.5);
+        }
+        let v: Vec<f64> = (0..model.nv).map(|_| rng.uniform() - 0.5).collect();
+        dynamics::compute_all_terms(model, &mut data, &q, &v);
+        (data, v)
+    }
+
+    fn close(what: &str, got: &[f64], want: &[f64], scale: f64) {
+        for (i, (g, w)) in got.iter().zip(want).enumerate() {
+            assert!((g - w).abs() <= 1e-9 * scale, "{what}[{i}]: {g} vs {w}");
+        }
+    }
+
+    /// M, Z, and a level's J*, J* Φ and c (a unit row and the COM rows) against the dense
+    /// formulas, in double support; one foot leaves no internal forces.
+    #[test]
+    fn matches_the_dense_formulas() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let (nv, na) = (model.nv, model.joint_names.len());
+        let nb = nv - na;
+        let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
+        for seed in 0..4 {
+            let (data, v) = stance(&model, seed);
+            let mut s = SupportSpace::new(&model, feet.to_vec(), na);
+            s.update(&model, &data, &v);
+            let r = reference(&model, &data, &feet);
+            let m_ref = r.phi_s.view((nb, nb), (na, na)).into_owned();
+            let scale = m_ref.amax();
+            close("M", s.m.as_slice(), m_ref.as_slice(), scale);
+            assert_eq!(s.rank_null, 6, "double support leaves 6 internal forces");
+            let z = s.z.columns(0, 6).into_owned();
+            assert!((z.transpose() * &z - DMatrix::identity(6, 6)).amax() < 1e-12);
+            assert!((&m_ref * &z).amax() < 1e-9 * scale, "Z is not in null(M)");
+            let m_plus = m_ref.clone().pseudo_inverse(1e-9 * scale).expect("SVD");
+            // A level of 4 rows: the COM (3 general rows) and the unit row of joint 5.
+            let mut task = TaskRows::new(4, nv);
+            task.rows = 4;
+            task.jacobian.fill(0.0);
+            for k in 0..3 {
+                for d in 0..nv {
+                    task.jacobian[(k, d)] = data.com_jacobian[(k, d)];
+                }
+                task.drift[k] = data.com_drift[k];
+            }
+            task.jacobian[(3, nb + 5)] = 1.0;
+            task.drift[3] = 0.0;
+            let mut out = TorqueRows::new(4, na);
+            s.project_task(&task, &mut out);
+            assert_eq!(out.unit[..4], [None, None, None, Some(5)]);
+            for row in 0..4 {
+                let j = task.jacobian.row(row).into_owned();
+                let jphi = (&j * &r.phi_s).columns(nb, na).into_owned();
+                let jstar = &jphi * &m_plus;
+                close("J* Φ", col(&out.jphi_t, row, na), jphi.as_slice(), scale);
+                let js_scale = jstar.amax().max(1.0);
+                close("J*", col(&out.jstar_t, row, na), jstar.as_slice(), js_scale);
+                let c = task.drift[row] - (&j * &r.b)[0];
+                close("c", &[out.c[row]], &[c], c.abs().max(1.0));
+            }
+        }
+        let (data, v) = stance(&model, 7);
+        let mut one = SupportSpace::new(&model, vec![feet[0]], na);
+        one.update(&model, &data, &v);
+        assert_eq!(one.rank_null, 0, "one foot: no internal forces");
+        let r = reference(&model, &data, &feet[..1]);
+        let m_ref = r.phi_s.view((nb, nb), (na, na)).into_owned();
+        close(
+            "M, one foot",
+            one.m.as_slice(),
+            m_ref.as_slice(),
+            m_ref.amax(),
+        );
+    }
+}

@@ -224,3 +224,89 @@ pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
         x[i] = (x[i] - dot(&c[1..], &x[i + 1..n])) / c[0];
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{builtin, configuration, dynamics, BaseKind};
+
+    fn humanoid_factor() -> (Model, Data) {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let mut rng = configuration::SplitMix64::new(3);
+        let mut q = configuration::neutral(&model);
+        for x in &mut q[7..] {
+            *x += 0.4 * (rng.uniform() - 0.5);
+        }
+        let v: Vec<f64> = (0..model.nv).map(|_| rng.uniform() - 0.5).collect();
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        (model, data)
+    }
+
+    type RowSolve = fn(&Model, &DMatrix<f64>, &mut DMatrix<f64>, usize);
+    type VectorSolve = fn(&Model, &DMatrix<f64>, &mut [f64]);
+
+    /// Each leading row of a matrix through the row solves equals that row through the
+    /// vector solve; the rows below are left alone.
+    #[test]
+    fn row_solves_match_the_vector_solves() {
+        let (model, data) = humanoid_factor();
+        let nv = model.nv;
+        let mut rng = configuration::SplitMix64::new(9);
+        let m0 = DMatrix::from_fn(7, nv, |_, _| rng.uniform() - 0.5);
+        let pairs: [(RowSolve, VectorSolve); 3] = [
+            (solve_rows, solve),
+            (solve_u_rows, solve_u),
+            (solve_ut_rows, solve_ut),
+        ];
+        for (by_rows, by_vector) in pairs {
+            let mut m = m0.clone();
+            by_rows(&model, &data.chol_u, &mut m, 5);
+            for i in 0..7 {
+                let mut x: Vec<f64> = m0.row(i).iter().copied().collect();
+                if i < 5 {
+                    by_vector(&model, &data.chol_u, &mut x);
+                }
+                let scale = x.iter().fold(1.0f64, |a, b| a.max(b.abs()));
+                for d in 0..nv {
+                    assert!(
+                        (m[(i, d)] - x[d]).abs() <= 1e-12 * scale,
+                        "row {i}, entry {d}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The dense factor rebuilds M from its lower triangle alone, both solves invert their
+    /// factors, and a matrix that is not positive definite is refused.
+    #[test]
+    fn dense_factor_and_solves() {
+        let mut rng = configuration::SplitMix64::new(5);
+        let (n, ld) = (7, 9);
+        let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
+        let spd = &b * b.transpose() + DMatrix::identity(n, n);
+        let mut m = DMatrix::from_element(ld, ld, f64::NAN);
+        for j in 0..n {
+            for i in j..n {
+                m[(i, j)] = spd[(i, j)]; // the strict upper triangle stays NaN: never read
+            }
+        }
+        assert!(dense_decompose(&mut m, n));
+        let l = DMatrix::from_fn(n, n, |i, j| if i >= j { m[(i, j)] } else { 0.0 });
+        assert!((&l * l.transpose() - &spd).amax() < 1e-13);
+        let rhs: Vec<f64> = (0..n).map(|i| i as f64 - 2.5).collect();
+        let mut x = rhs.clone();
+        dense_solve(&m, n, &mut x);
+        let back = &spd * nalgebra::DVector::from_column_slice(&x);
+        let mut y = rhs.clone();
+        dense_solve_lower(&m, n, &mut y);
+        let low = &l * nalgebra::DVector::from_column_slice(&y);
+        for i in 0..n {
+            assert!((back[i] - rhs[i]).abs() < 1e-12 && (low[i] - rhs[i]).abs() < 1e-12);
+        }
+        let mut not_pd = DMatrix::from_diagonal_element(3, 3, 1.0);
+        not_pd[(1, 1)] = -1.0;
+        assert!(!dense_decompose(&mut not_pd, 3));
+    }
+}
