@@ -7,66 +7,15 @@ mod common;
 use common::{test_models, Rng};
 use controller::model::contact::{self, ContactData};
 use controller::model::{cholesky, com, configuration, dynamics, kinematics, Data, Model};
+use controller::rt::alloc_count::{allocations, CountingAllocator};
 use nalgebra::DMatrix;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// System allocator that counts the allocations (and reallocations) of threads whose
-/// counting flag is set. The flag is thread-local so the test harness's other threads
-/// do not disturb the count.
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note() {
-    // `try_with`: the thread-local may already be gone while a thread shuts down.
-    if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        System.alloc(layout)
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        System.alloc_zeroed(layout)
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        System.realloc(ptr, layout, new_size)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
-/// Number of heap allocations this thread makes while running `f`.
-fn allocations<R>(f: impl FnOnce() -> R) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    black_box(f());
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
-
-/// Tests run in parallel; the counter is global, so each window must only see its own
-/// thread's allocations. Serialise the windows to keep the difference exact.
-static WINDOW: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
+/// Heap allocations this thread makes while running `f`.
 fn count<R>(f: impl FnOnce() -> R) -> usize {
-    let _guard = WINDOW.lock().unwrap_or_else(|e| e.into_inner());
     allocations(f)
 }
 

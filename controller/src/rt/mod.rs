@@ -1,6 +1,7 @@
 //! The real-time loop around the control law: iceoryx2 ports, clocks, RT options,
 //! signals, statistics, and the controller's loop itself.
 
+pub mod alloc_count;
 pub mod behavior_server;
 pub mod clock;
 pub mod controller;
