@@ -21,12 +21,22 @@ enum ControlCommand {
         /// Cycles to time (after 1000 untimed warm-up cycles).
         #[arg(long, default_value_t = 20_000)]
         cycles: usize,
+        /// Pinocchio's timings of the same model (pin_bench output, see
+        /// tools/pinocchio/side_by_side.sh): print its summed model update beside ours.
+        #[arg(long, value_name = "FILE")]
+        pinocchio: Option<std::path::PathBuf>,
     },
 }
 
 pub fn run(args: ControlArgs) -> Result<()> {
     match args.command {
-        ControlCommand::Bench { cycles } => bench(cycles.max(10)),
+        ControlCommand::Bench { cycles, pinocchio } => {
+            let pin = pinocchio
+                .as_ref()
+                .map(crate::model_cmd::read_pinocchio)
+                .transpose()?;
+            bench(cycles.max(10), pin.as_deref())
+        }
     }
 }
 
@@ -35,7 +45,32 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i.min(sorted.len() - 1)]
 }
 
-fn bench(cycles: usize) -> Result<()> {
+/// Pinocchio's algorithms that together do what our model update does (compute_all_terms).
+const PINOCCHIO_UPDATE: [&str; 6] = [
+    "forwardKinematics(q)",
+    "computeJointJacobians(q)",
+    "jacobianCenterOfMass(q)",
+    "crba(q) LOCAL + symmetrize",
+    "nonLinearEffects(q,v)",
+    "cholesky::decompose+solve (M given)",
+];
+
+/// Pinocchio's summed model update (µs) from its timings, or why not.
+fn pinocchio_update(pin: &[(String, f64)]) -> Result<f64> {
+    let mut sum = 0.0;
+    for name in PINOCCHIO_UPDATE {
+        let ns = pin
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, ns)| *ns)
+            .ok_or_else(|| anyhow::anyhow!("--pinocchio: no timing for '{name}'"))?;
+        sum += ns;
+    }
+    Ok(sum * 1e-3)
+}
+
+fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
+    let pin_update = pin.map(pinocchio_update).transpose()?;
     let model = builtin::humanoid(BaseKind::Floating);
     let mut data = Data::new(&model);
     // States near a stance: neutral, knees bent, small velocities, varying per cycle.
@@ -71,6 +106,7 @@ fn bench(cycles: usize) -> Result<()> {
         "", "median", "p99", "p99.9", "max"
     );
     for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+        let (mut hierarchy_median, mut update_median) = (0.0, 1.0);
         let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
         let mut h = paper_sec5(&model, order)?.hierarchy;
         if let Some(hand) = h.primitive_mut("hand") {
@@ -105,7 +141,24 @@ fn bench(cycles: usize) -> Result<()> {
                 percentile(&x, 0.999),
                 x[x.len() - 1]
             );
+            if name == "hierarchy" {
+                hierarchy_median = percentile(&x, 0.5);
+            }
+            if name == "model update" {
+                update_median = percentile(&x, 0.5);
+            }
         }
+        println!(
+            "  {:<34} {:>8.1}×",
+            format!("{order:?}: hierarchy / model update"),
+            hierarchy_median / update_median
+        );
+    }
+    if let Some(p) = pin_update {
+        println!(
+            "  Pinocchio's model update (FK + joint Jacobians + COM Jacobian + CRBA + h + \
+             Cholesky), median sum: {p:.1} µs"
+        );
     }
     Ok(())
 }

@@ -325,7 +325,7 @@ fn time(calls: usize, reps: usize, mut f: impl FnMut(usize)) -> f64 {
 }
 
 /// Pinocchio's `RESULT tag variant algorithm median_ns=...` lines: algorithm → median ns.
-fn read_pinocchio(path: &PathBuf) -> Result<Vec<(String, f64)>> {
+pub fn read_pinocchio(path: &PathBuf) -> Result<Vec<(String, f64)>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut out = Vec::new();
