@@ -228,6 +228,26 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
         }
         writeln!(out)?;
     }
+    let sat = &h.saturation;
+    if sat.joints_over > 0 {
+        write!(
+            out,
+            "torque limits: {} joints over their effort:",
+            sat.joints_over
+        )?;
+        for (j, _) in sat.joint.iter().enumerate().filter(|(_, &over)| over) {
+            write!(out, " {}", model.joint_names[j])?;
+        }
+        writeln!(
+            out,
+            "{}",
+            if sat.clipped {
+                " (top levels alone too strong: clipped)"
+            } else {
+                " (lower levels scaled)"
+            }
+        )?;
+    }
     let mut errors = [0.0; shm_types::MAX_TASKS];
     let n = h.primitives.len().min(errors.len());
     law.task_errors(&mut errors[..n]);
