@@ -133,6 +133,7 @@ impl ControllerStats {
         ]
     }
 
+    /// Every histogram, as dumped for `wbc latency`.
     pub fn histograms(&self) -> [&Hist; 5] {
         [
             &self.compute,

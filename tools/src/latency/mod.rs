@@ -368,7 +368,13 @@ fn sibling(name: &str) -> Result<PathBuf> {
 /// The iceoryx2 ping-pong floor: pong child on the controller's core, ping thread on the
 /// plant's.
 fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Result<()> {
-    let exe = std::env::current_exe().context("cannot locate the wbc executable")?;
+    // This very executable, even when a rebuild replaced the file during a long run.
+    let own = Path::new("/proc/self/exe");
+    let exe = if own.exists() {
+        own.to_path_buf()
+    } else {
+        std::env::current_exe().context("cannot locate the wbc executable")?
+    };
     let mut cmd = Command::new(&exe);
     cmd.args(["latency", "--floor-pong", domain, "--period-us"])
         .arg(args.period_us.to_string());
