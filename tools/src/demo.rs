@@ -467,7 +467,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let rec_exited = recorder.stop(grace);
     s.children_exited = exited.iter().all(|&e| e) && rec_exited;
     drop((states, commands, diags, node, client));
-    let _ = domain.clean_dead_nodes();
+    if a.domain.is_none() {
+        // Our private domain: leave nothing of it in /dev/shm.
+        domain.remove_files();
+    } else {
+        let _ = domain.clean_dead_nodes();
+    }
 
     let plot = std::process::Command::new(&wbc)
         .args(["plot"])

@@ -104,6 +104,33 @@ impl Domain {
             .map_err(|e| setup_error(format!("create node '{name}' in domain '{}'", self.name), e))
     }
 
+    /// Removes every trace of the domain once its processes are gone: dead nodes'
+    /// resources, then each file carrying its prefix (iceoryx2 keeps a management segment
+    /// per prefix even after a clean exit). For private, run-scoped domains.
+    pub fn remove_files(&self) {
+        self.clean_dead_nodes();
+        let prefix = shm_types::domain_prefix(&self.name);
+        let root = self.config.global.root_path().as_bytes();
+        let root = std::path::PathBuf::from(String::from_utf8_lossy(root).into_owned());
+        let shm = std::path::Path::new("/dev/shm");
+        let mut dirs = vec![shm.to_path_buf(), root];
+        while let Some(dir) = dirs.pop() {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for entry in entries.flatten() {
+                let path = entry.path();
+                if path.is_dir() {
+                    if dir != shm {
+                        dirs.push(path);
+                    }
+                } else if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_file(&path);
+                }
+            }
+        }
+    }
+
     /// Removes the resources of every dead node of the domain (crashed runs, killed peers);
     /// returns "name (pid N)" of each one cleaned. Not for the RT path: it walks the file
     /// system.

@@ -18,7 +18,6 @@ use clap::Args;
 use controller::rt::ipc::{init_logging, Domain};
 use controller::rt::options::RtArgs;
 use controller::rt::signal::{install_termination_handler, stop_requested};
-use iceoryx2::prelude::SemanticString;
 use report::Report;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -311,31 +310,10 @@ impl RssWatch {
 }
 
 /// Remove what is left of one of our private (pid-named) domains once its processes are
-/// gone: dead nodes' resources, then every file carrying its prefix (iceoryx2 keeps a
-/// global management segment per prefix).
+/// gone.
 fn remove_domain(name: &str) {
-    let Ok(domain) = Domain::new(name) else {
-        return;
-    };
-    domain.clean_dead_nodes();
-    let prefix = shm_types::domain_prefix(name);
-    let root = domain.config().global.root_path().as_bytes();
-    let root = PathBuf::from(String::from_utf8_lossy(root).into_owned());
-    let mut dirs = vec![PathBuf::from("/dev/shm"), root];
-    while let Some(dir) = dirs.pop() {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for entry in entries.flatten() {
-            let path = entry.path();
-            if path.is_dir() {
-                if dir != Path::new("/dev/shm") {
-                    dirs.push(path);
-                }
-            } else if entry.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(&path);
-            }
-        }
+    if let Ok(domain) = Domain::new(name) {
+        domain.remove_files();
     }
 }
 
