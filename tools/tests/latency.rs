@@ -379,8 +379,8 @@ fn attaches_to_a_running_loop() {
             .expect("loop process starts")
     };
     let running = Running(vec![
-        start(&plant, &["--mode", "realtime"]),
-        start(&controller, &["--gravity-pd"]),
+        start(&plant, &["--mode", "realtime", "--no-mlock"]),
+        start(&controller, &["--gravity-pd", "--no-mlock"]),
     ]);
     let dir = out_dir("attach");
     let (out, _) = wbc(&[

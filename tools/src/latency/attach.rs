@@ -32,7 +32,7 @@ use std::time::Duration;
 /// about 3 ms before it misses one (and counts it).
 pub const POLL_NS: u64 = 500_000;
 /// How long to wait for the running driver's handshake.
-const HANDSHAKE_WAIT_NS: u64 = 3_000_000_000;
+const HANDSHAKE_WAIT_NS: u64 = 15_000_000_000;
 /// Recent states remembered to match the commands that answer them.
 const RING: usize = 64;
 
