@@ -475,7 +475,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     }
 
     let plot = std::process::Command::new(&wbc)
-        .args(["plot"])
+        .args(["plot", "--behavior", &a.behavior])
         .arg(&recording)
         .env("IOX2_LOG_LEVEL", "Error")
         .output()

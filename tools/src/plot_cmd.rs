@@ -24,6 +24,11 @@ pub struct PlotArgs {
     #[arg(long, default_value_t = 6, value_name = "N",
           value_parser = clap::value_parser!(u16).range(1..=24))]
     frames: u16,
+    /// The behavior the controller ran (built-in name or TOML file): its primitives name
+    /// the task-error lines (the wire carries errors by index only). Without it they are
+    /// "task 0", "task 1", ...
+    #[arg(long, value_name = "NAME|FILE")]
+    behavior: Option<String>,
 }
 
 /// Points per line beyond which a line is thinned (the PNG has ~1100 px of width).
@@ -239,9 +244,22 @@ pub fn run(args: PlotArgs) -> Result<()> {
         })
         .transpose()?;
 
+    let names: Vec<String> = match &args.behavior {
+        Some(b) => {
+            let behavior = controller::control::Behavior::builtin_or_file(&model, b)
+                .with_context(|| format!("--behavior {b}"))?;
+            behavior
+                .hierarchy
+                .primitives
+                .iter()
+                .map(|p| p.name.clone())
+                .collect()
+        }
+        None => Vec::new(),
+    };
     let tasks = diag_t
         .as_ref()
-        .map(|dt| task_figure(&diag, dt))
+        .map(|dt| task_figure(&diag, dt, &names))
         .transpose()?;
     save("task_errors.png", tasks, "diagnostics.csv has no rows")?;
     save(
@@ -279,7 +297,7 @@ pub fn run(args: PlotArgs) -> Result<()> {
 }
 
 /// Task errors per primitive, and the rank kept of each level.
-fn task_figure(diag: &Table, t: &[f64]) -> Result<Figure> {
+fn task_figure(diag: &Table, t: &[f64], names: &[String]) -> Result<Figure> {
     let mut fig = Figure::new("Task errors (diagnostics)", "plant time [s]");
     let tasks: Vec<usize> = (0..)
         .take_while(|&i| diag.has(&col::task_error(i)))
@@ -291,13 +309,8 @@ fn task_figure(diag: &Table, t: &[f64]) -> Result<Figure> {
     };
     let p = fig.panel(title, "m or rad");
     for &i in &tasks {
-        add_line(
-            p,
-            &format!("task {i}"),
-            t,
-            diag.col(&col::task_error(i))?,
-            false,
-        );
+        let name = names.get(i).cloned().unwrap_or_else(|| format!("task {i}"));
+        add_line(p, &name, t, diag.col(&col::task_error(i))?, false);
     }
     let levels: Vec<usize> = (0..)
         .take_while(|&l| diag.has(&col::level_rank(l)))
