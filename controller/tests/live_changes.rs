@@ -107,8 +107,8 @@ fn steps_around(blend: f64, change: impl Fn(&Model) -> Change) -> (f64, f64) {
     let (mut before, mut after) = (0.0f64, 0.0f64);
     for k in 1..300 {
         if k == 150 {
-            let c = change(&sim.model);
-            law.apply(&sim.model, c).unwrap();
+            let mut c = change(&sim.model);
+            law.apply(&sim.model, &mut c).unwrap();
             // A loaded behavior brings its own window; use the one under test.
             law.behavior.blend = blend;
         }
@@ -200,7 +200,7 @@ fn refused_changes_leave_the_loop_untouched() {
         for k in 0..60 {
             if bad && k == 30 {
                 let m = &sim.model;
-                let mut e = |c| match law.apply(m, c) {
+                let mut e = |mut c: Change| match law.apply(m, &mut c) {
                     Ok(_) => panic!("a bad change was applied"),
                     Err(e) => e,
                 };

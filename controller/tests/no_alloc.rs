@@ -298,7 +298,7 @@ fn whole_body_law_allocates_nothing() {
     let n = count(|| {
         for k in 0..60 {
             if k == 5 {
-                if let Some(c) = change.take() {
+                if let Some(c) = change.as_mut() {
                     law.apply(&model, c).unwrap();
                 }
             }

@@ -154,14 +154,11 @@ impl WholeBody {
         })
     }
 
-    /// Apply `change` before the next cycle. Goal, gain and enable changes work in place;
-    /// a move builds a new hierarchy (it allocates, here, not in the cycle); a load returns
-    /// the behavior it replaced, so the caller decides where it is freed.
-    pub fn apply(
-        &mut self,
-        model: &Model,
-        change: Change,
-    ) -> Result<Option<Behavior>, ChangeError> {
+    /// Apply `change` before the next cycle. Goal, gain and enable changes work in place
+    /// and allocate nothing; a move builds a new hierarchy (it allocates, once); a load
+    /// swaps the behaviors, so afterwards `change` holds the one replaced. Nothing is
+    /// freed here: the caller drops `change` where it likes (off the RT thread).
+    pub fn apply(&mut self, model: &Model, change: &mut Change) -> Result<(), ChangeError> {
         let check = |name: &str, what, value: f64, positive: bool| {
             if value.is_finite() && (!positive || value > 0.0) {
                 Ok(value)
@@ -176,19 +173,19 @@ impl WholeBody {
         };
         match change {
             Change::Goal { primitive, goal } => {
-                let i = self.index(&primitive)?;
+                let i = self.index(primitive)?;
                 let p = &mut self.behavior.hierarchy.primitives[i];
                 if goal.len() != p.goal.len() {
                     return Err(ChangeError::GoalLength {
-                        name: primitive,
+                        name: primitive.clone(),
                         expected: p.goal.len(),
                         got: goal.len(),
                     });
                 }
-                for &g in &goal {
-                    check(&primitive, "goal", g, false)?;
+                for &g in goal.iter() {
+                    check(primitive, "goal", g, false)?;
                 }
-                p.goal.copy_from_slice(&goal);
+                p.goal.copy_from_slice(goal);
                 p.goal_source = super::GoalSource::Given;
             }
             Change::Gains {
@@ -197,29 +194,29 @@ impl WholeBody {
                 kv,
                 v_max,
             } => {
-                let i = self.index(&primitive)?;
+                let i = self.index(primitive)?;
                 let mut g = self.behavior.hierarchy.primitives[i].gains;
-                if let Some(x) = kp {
-                    g.kp = check(&primitive, "kp", x, true)?;
+                if let Some(x) = *kp {
+                    g.kp = check(primitive, "kp", x, true)?;
                 }
-                if let Some(x) = kv {
-                    g.kv = check(&primitive, "kv", x, true)?;
+                if let Some(x) = *kv {
+                    g.kv = check(primitive, "kv", x, true)?;
                 }
-                if let Some(x) = v_max {
-                    g.v_max = check(&primitive, "v_max", x, true)?;
+                if let Some(x) = *v_max {
+                    g.v_max = check(primitive, "v_max", x, true)?;
                 }
                 self.behavior.hierarchy.primitives[i].gains = g;
             }
             Change::Enable { primitive, enabled } => {
-                let i = self.index(&primitive)?;
-                self.behavior.hierarchy.primitives[i].enabled = enabled;
+                let i = self.index(primitive)?;
+                self.behavior.hierarchy.primitives[i].enabled = *enabled;
             }
             Change::Move {
                 primitive,
                 level,
                 insert,
             } => {
-                let i = self.index(&primitive)?;
+                let (i, level, insert) = (self.index(primitive)?, *level, *insert);
                 let h = &mut self.behavior.hierarchy;
                 let count = h.levels.len();
                 if level > count || (level == count && !insert) {
@@ -247,18 +244,15 @@ impl WholeBody {
                         self.torque.len()
                     )));
                 }
-                let mut behavior = *behavior;
-                if behavior.torque_limits {
+                if behavior.torque_limits && behavior.hierarchy.effort.is_empty() {
                     behavior.hierarchy.limit_to_efforts(model);
                 }
-                self.changes += 1;
-                self.switched = true;
-                return Ok(Some(std::mem::replace(&mut self.behavior, behavior)));
+                std::mem::swap(&mut self.behavior, behavior.as_mut());
             }
         }
         self.changes += 1;
         self.switched = true;
-        Ok(None)
+        Ok(())
     }
 
     /// The same primitives (with their state) in new levels.

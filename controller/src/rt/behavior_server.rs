@@ -71,7 +71,8 @@ pub struct Served {
     pub law: WholeBody,
     requests: Receiver<Request>,
     verdicts: SyncSender<Verdict>,
-    retired: SyncSender<Behavior>,
+    /// Applied changes go back to the worker, which frees them (and a replaced behavior).
+    retired: SyncSender<Change>,
     stop: Arc<AtomicBool>,
     worker: Option<JoinHandle<()>>,
 }
@@ -87,7 +88,7 @@ impl Served {
     pub fn start(domain: &Domain, model: &Model, law: WholeBody) -> Result<Served, IpcError> {
         let (req_tx, requests) = sync_channel(QUEUE);
         let (verdicts, verdict_rx) = sync_channel(QUEUE);
-        let (retired, retired_rx) = sync_channel::<Behavior>(QUEUE);
+        let (retired, retired_rx) = sync_channel::<Change>(QUEUE);
         let stop = Arc::new(AtomicBool::new(false));
         // Ports are made in the worker (they are not Send); set-up errors come back here.
         let (ready_tx, ready_rx) = sync_channel::<Result<(), IpcError>>(1);
@@ -141,22 +142,22 @@ impl Served {
             };
             let mut text = Text::new();
             let (seq, ok) = match request {
-                Request::Apply { seq, change } => {
+                Request::Apply { seq, mut change } => {
                     let what = describe_change(&change);
-                    match self.law.apply(model, change) {
-                        Ok(old) => {
+                    let ok = match self.law.apply(model, &mut change) {
+                        Ok(()) => {
                             let _ = write!(text, "applied: {what}");
-                            if let Some(old) = old {
-                                // Freed by the worker, not here.
-                                let _ = self.retired.try_send(old);
-                            }
-                            (seq, true)
+                            true
                         }
                         Err(e) => {
                             let _ = write!(text, "refused ({what}): {e}");
-                            (seq, false)
+                            false
                         }
-                    }
+                    };
+                    // Freed by the worker, not here (the queue holds QUEUE; a full one,
+                    // which the worker drains every 2 ms, frees it here instead).
+                    let _ = self.retired.try_send(change);
+                    (seq, ok)
                 }
                 Request::Show { seq } => {
                     let _ = describe(&self.law, model, &mut text);
@@ -335,7 +336,7 @@ fn serve(
     model: &Model,
     to_loop: &SyncSender<Request>,
     verdicts: &Receiver<Verdict>,
-    retired: &Receiver<Behavior>,
+    retired: &Receiver<Change>,
     stop: &AtomicBool,
 ) {
     // (seq, ok, text) of the last answers, and the commands still waiting for the loop.
@@ -437,7 +438,12 @@ fn translate(model: &Model, c: &BehaviorCommand) -> Result<Request, String> {
         },
         behavior::LOAD => {
             let path = decode_name(&c.path).map_err(|e| format!("refused: bad path: {e}"))?;
-            let b = Behavior::builtin_or_file(model, path).map_err(|e| format!("refused: {e}"))?;
+            let mut b =
+                Behavior::builtin_or_file(model, path).map_err(|e| format!("refused: {e}"))?;
+            if b.torque_limits {
+                // Here, not in the loop: it allocates.
+                b.hierarchy.limit_to_efforts(model);
+            }
             Change::Load(Box::new(b))
         }
         behavior::SHOW => return Ok(Request::Show { seq }),
