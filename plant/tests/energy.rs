@@ -1,8 +1,10 @@
 //! A fixed-base arm without gravity, supports, friction or torque conserves its energy up
 //! to the integrator's error, which shrinks with the step.
 
-use controller::model::{builtin, Model};
-use nalgebra::Vector3;
+mod common;
+
+use common::weightless_arm;
+use controller::model::Model;
 use plant::{Plant, PlantConfig};
 
 /// Largest relative energy error over 1 s at step `dt`.
@@ -40,8 +42,7 @@ fn energy_error(model: &Model, dt: f64) -> f64 {
 
 #[test]
 fn energy_drift_is_small_and_shrinks_with_dt() {
-    let mut model = builtin::arm7();
-    model.gravity = Vector3::zeros();
+    let (model, _) = weightless_arm();
     let errors: Vec<f64> = [4e-3, 2e-3, 1e-3, 5e-4]
         .iter()
         .map(|&dt| energy_error(&model, dt))
@@ -58,13 +59,7 @@ fn energy_drift_is_small_and_shrinks_with_dt() {
 
 #[test]
 fn substeps_are_a_finer_step() {
-    let mut model = builtin::arm7();
-    model.gravity = Vector3::zeros();
-    let q0: Vec<f64> = model
-        .limits
-        .iter()
-        .map(|l| 0.5 * (l.lower + l.upper))
-        .collect();
+    let (model, q0) = weightless_arm();
     let v0 = vec![0.3; model.nv];
     let tau = vec![0.5; model.nv];
     let run = |dt: f64, substeps: usize, steps: usize| {

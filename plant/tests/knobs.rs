@@ -4,9 +4,8 @@
 
 mod common;
 
-use common::{bits, crouch, pd_torque, static_torque};
+use common::{bits, crouch, pd_torque, static_torque, weightless_arm};
 use controller::model::{builtin, BaseKind, GRAVITY};
-use nalgebra::Vector3;
 use plant::{JointFriction, Payload, Plant, PlantConfig, SensorNoise};
 
 #[test]
@@ -112,13 +111,7 @@ fn torque_limits_clip_to_the_urdf_efforts_and_count() {
 
 #[test]
 fn friction_dissipates_and_stiction_holds_joints_still() {
-    let mut model = builtin::arm7();
-    model.gravity = Vector3::zeros();
-    let q0: Vec<f64> = model
-        .limits
-        .iter()
-        .map(|l| 0.5 * (l.lower + l.upper))
-        .collect();
+    let (model, q0) = weightless_arm();
     let v0 = vec![0.5; model.nv];
     let mut config = PlantConfig::default();
     config.knobs.friction = JointFriction {

@@ -4,6 +4,14 @@
 use controller::model::{configuration, dynamics, kinematics, Data, Model};
 use nalgebra::{DMatrix, DVector};
 
+/// The built-in arm with gravity off, and the middle of its joint ranges.
+pub fn weightless_arm() -> (Model, Vec<f64>) {
+    let mut model = controller::model::builtin::arm7();
+    model.gravity = nalgebra::Vector3::zeros();
+    let mid = controller::control::Primitive::mid_range(&model);
+    (model, mid)
+}
+
 /// A standing pose with bent knees and flat feet (hip, knee and ankle pitch axes are
 /// −y, +y, −y), every joint strictly inside its limits.
 pub fn crouch(model: &Model) -> Vec<f64> {
