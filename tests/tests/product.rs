@@ -96,7 +96,7 @@ fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 /// Live changes through `wbc ctl` with the torque blended over `blend` seconds: the largest
 /// per-cycle step of the commanded torque over the run.
 fn live_changes_step(blend: f64) -> f64 {
-    let tag = "ctl";
+    let tag = if blend > 0.0 { "ctl" } else { "ctl0" };
     let domain = TestDomain::new(tag);
     let out = scratch(tag);
     let mut rec_cmd = Command::new(binary("wbc").unwrap());
@@ -139,6 +139,8 @@ fn live_changes_step(blend: f64) -> f64 {
     )
     .unwrap();
     controller.wait_for("accepted driver", PATIENCE).unwrap();
+    // Let the loop run first: a goal set before the first cycle is no change at all.
+    std::thread::sleep(Duration::from_millis(500));
 
     let (ok, text, _) = ctl(&domain, &["show"]);
     assert!(ok && text.contains("4 levels"), "{text}");
@@ -207,9 +209,15 @@ fn live_changes_step(blend: f64) -> f64 {
 
 #[test]
 fn ctl_changes_the_running_hierarchy_with_a_bounded_torque_step() {
-    // The same changes without the blend jump (13.6 N·m for a far goal): that contrast is
-    // shown deterministically in controller/tests/live_changes.rs.
     let blended = live_changes_step(0.05);
-    println!("largest per-cycle torque step through the live changes: {blended:.3} N·m");
+    let abrupt = live_changes_step(0.0);
+    println!(
+        "largest per-cycle torque step through the live changes: {blended:.3} N·m blended \
+         over 50 ms, {abrupt:.3} N·m switched at once"
+    );
     assert!(blended > 0.0 && blended < 0.5, "{blended} N·m");
+    assert!(
+        abrupt > 4.0 * blended,
+        "the blend made no difference: {abrupt} vs {blended}"
+    );
 }
