@@ -1,20 +1,27 @@
 //! The prioritized multi-level hierarchy (Sec. 4, Eq. 11–23), fixed base exactly as the
 //! paper, floating base in its support-consistent form (DESIGN.md section 3).
 //!
-//! Both reduce to one recursion in a torque space of dimension n with an inverse inertia
-//! Φ (n × n, symmetric positive semi-definite), task Jacobians J*_k (m_k × n) and drifts c_k
-//! such that ẍ_k = J*_k Φ Γ + c_k:
+//! Both run one recursion in the coordinates of [`space`](super::space), where a level
+//! accelerates as ẍ_k = B_k g + c_k and the inverse inertia is the identity. The projected
+//! inverse inertia of the levels above, Φ_p = N_p Φ (Eq. 19), is kept as a factor C with
+//! Φ_p = C Cᵀ, so that for level k, with A_k = S B_k C (S the row scaling),
 //!
-//! * fixed base: n = nv, Φ = A⁻¹, J*_k = J_k, c_k = J̇_k v, and Γ = h + Σ Γ_k;
-//! * floating base on supports: n = n_a, Φ = M = U N_s A⁻¹ N_sᵀ Uᵀ, J*_k = J_k A⁻¹ N_sᵀ Uᵀ M⁺,
-//!   c_k = J̇_k v − J_k A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v), and Γ = Σ Γ_k.
+//! ```text
+//! S Λ_k⁻¹ S = A_k A_kᵀ                     (Eq. 16; its spectrum from the smaller Gram)
+//! g_k = C A_kᵀ (A_k A_kᵀ)⁺_w S e_k,  e_k = ẍ_ref − c_k − B_k Σ_{i<k} g_i   (Eq. 20–23)
+//! C ← C (I − V W Vᵀ)^½                      (Eq. 19; V, W: the level's directions, weights)
+//! ```
+//!
+//! with (·)⁺_w the faded inverse of Eq. 23. The torque of level k is τ_k = P⁺ g_k; the fixed
+//! base adds h.
 
 use super::eigen::SymmetricEigen;
 use super::linalg::{axpy, col, col_mut, dot, gemv_acc};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
-use super::support::{unit_row, SupportSpace, TorqueRows};
-use crate::model::{cholesky, Data, Model};
+use super::space::{FixedBase, Reduced};
+use super::support::SupportSpace;
+use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 
 /// Feasibility of one level this cycle (Sec. 4.3).
@@ -71,38 +78,45 @@ pub struct Hierarchy {
     pub tasks: Vec<TaskRows>,
     /// Supports of a floating base (`None`: fixed base).
     pub support: Option<SupportSpace>,
+    fixed: FixedBase,
     ws: Workspace,
 }
 
-/// Everything one cycle writes, preallocated. Row-indexed quantities are stored transposed
-/// (one contiguous column per row): every kernel walks columns.
+/// Everything one cycle writes, preallocated; vectors of the coordinates g have n entries
+/// of which the first r are used. Row-indexed quantities are stored transposed (one
+/// contiguous column per row): every kernel walks columns.
 struct Workspace {
     n: usize,
-    /// Ψ = N_p Φ (symmetric whatever the fade), so that J_k|p Φ = J*_k Ψ.
-    psi: DMatrix<f64>,
-    /// N_pᵀ.
-    null_t: DMatrix<f64>,
-    /// No level with rows yet: Ψ = Φ and N_p = I.
+    /// r, the coordinates this cycle.
+    r: usize,
+    /// C (r × rc) with Φ_p = C Cᵀ; `fresh`: no level with rows yet, C = I.
+    c: DMatrix<f64>,
+    rc: usize,
     fresh: bool,
-    gamma_acc: DVector<f64>,
-    rows: TorqueRows,
-    /// J_k|pᵀ and (J_k|p Φ)ᵀ (n × m).
-    jp_t: DMatrix<f64>,
-    jpphi_t: DMatrix<f64>,
-    lam_inv: DMatrix<f64>,
-    row_scale: DVector<f64>,
+    /// Σ g_i of the levels so far.
+    g_acc: DVector<f64>,
+    g: DVector<f64>,
+    /// B_k rows (r entries) and A_k = S B_k C rows (rc entries).
+    bt: DMatrix<f64>,
+    at: DMatrix<f64>,
+    /// S e_k.
+    se: Vec<f64>,
+    gram: DMatrix<f64>,
     eig: SymmetricEigen,
-    lam: DMatrix<f64>,
-    /// (Λ J_k|p Φ)ᵀ (n × m) and one of its rows.
-    g: DMatrix<f64>,
-    g_row: Vec<f64>,
-    rhs: DVector<f64>,
-    force: DVector<f64>,
-    /// The last level's two vectors through Λ (a pair per row) and scratch.
+    /// The level's directions with a weight w > 0 (rc entries each), their weights and
+    /// eigenvalues, and C times each.
+    v: DMatrix<f64>,
+    w: Vec<f64>,
+    lam: Vec<f64>,
+    cv: DMatrix<f64>,
+    t: Vec<f64>,
+    h: Vec<f64>,
+    /// The last level's two vectors through its eigenbasis (a pair per entry) and scratch.
     pairs: Vec<[f64; 2]>,
     pairs_tmp: Vec<[f64; 2]>,
-    /// Actuated (torque-space) velocities and N_pᵀ of them after the last level.
-    vel: DVector<f64>,
+    /// P v_a (the damped velocity as a force), Cᵀ of it, and the damping force.
+    nu: DVector<f64>,
+    q: Vec<f64>,
     damp: DVector<f64>,
 }
 
@@ -147,26 +161,31 @@ impl Hierarchy {
             effort: Vec::new(),
             saturation: Saturation::new(contributions, n),
             support,
+            fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
-                psi: DMatrix::zeros(n, n),
-                null_t: DMatrix::zeros(n, n),
+                r: n,
+                c: DMatrix::zeros(n, n),
+                rc: n,
                 fresh: true,
-                gamma_acc: DVector::zeros(n),
-                rows: TorqueRows::new(m, n),
-                jp_t: DMatrix::zeros(n, m),
-                jpphi_t: DMatrix::zeros(n, m),
-                lam_inv: DMatrix::zeros(m, m),
-                row_scale: DVector::zeros(m),
-                eig: SymmetricEigen::new(m),
-                lam: DMatrix::zeros(m, m),
-                g: DMatrix::zeros(n, m),
-                g_row: vec![0.0; m],
-                rhs: DVector::zeros(m),
-                force: DVector::zeros(m),
-                pairs: vec![[0.0; 2]; m],
-                pairs_tmp: vec![[0.0; 2]; m],
-                vel: DVector::zeros(n),
+                g_acc: DVector::zeros(n),
+                g: DVector::zeros(n),
+                bt: DMatrix::zeros(n, m),
+                at: DMatrix::zeros(n, m),
+                se: vec![0.0; m],
+                // The Gram is the smaller of m × m and rc × rc: never more than n × n.
+                gram: DMatrix::zeros(n, n),
+                eig: SymmetricEigen::new(n),
+                v: DMatrix::zeros(n, n),
+                w: vec![0.0; n],
+                lam: vec![0.0; n],
+                cv: DMatrix::zeros(n, n),
+                t: vec![0.0; n],
+                h: vec![0.0; n],
+                pairs: vec![[0.0; 2]; n],
+                pairs_tmp: vec![[0.0; 2]; n],
+                nu: DVector::zeros(n),
+                q: vec![0.0; n],
                 damp: DVector::zeros(n),
             },
         }
@@ -187,26 +206,17 @@ impl Hierarchy {
     pub fn update(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {
         let ws = &mut self.ws;
         let n = ws.n;
-        // Ψ = Φ and the base torque.
-        match &mut self.support {
+        let space: &mut dyn Reduced = match &mut self.support {
             None => {
-                ws.psi.fill_with_identity();
-                cholesky::solve_columns(model, &data.chol_u, &mut ws.psi);
-                self.torque.copy_from(&data.nle);
+                self.parts.set_column(0, &data.nle);
+                &mut self.fixed
             }
             Some(s) => {
                 s.update(model, data, v);
-                ws.psi.copy_from(&s.m);
-                self.torque.fill(0.0);
+                self.parts.column_mut(0).fill(0.0);
+                s
             }
-        }
-        ws.null_t.fill_with_identity();
-        ws.fresh = true;
-        ws.gamma_acc.fill(0.0);
-        ws.vel
-            .as_mut_slice()
-            .copy_from_slice(&v[model.base_nv()..model.base_nv() + n]);
-        ws.damp.copy_from(&ws.vel);
+        };
         for (l, level) in self.levels.iter().enumerate() {
             let task = &mut self.tasks[l];
             task.rows = 0;
@@ -217,36 +227,64 @@ impl Hierarchy {
                 }
             }
         }
+        let damp = self.parts.ncols() - 1;
+        if !space.ready() {
+            // Supports that do not pin the base: nothing can be controlled.
+            for (task, report) in self.tasks.iter().zip(&mut self.reports) {
+                report.rows = task.rows;
+                report.rank = 0;
+                report.eigenvalues.fill(0.0);
+                report.condition = f64::INFINITY;
+                report.infeasible = task.rows > 0;
+            }
+            self.parts.fill(0.0);
+            self.torque.fill(0.0);
+            return &self.torque;
+        }
+        ws.r = space.dim();
+        ws.fresh = true;
+        ws.g_acc.fill(0.0);
+        let base = model.base_nv();
+        let damping = self.damping > 0.0;
+        if damping {
+            // N_pᵀ v after the last level, in g: N_p P v_a (DESIGN.md section 3).
+            let nu = &mut ws.nu.as_mut_slice()[..ws.r];
+            space.project(model, data, &v[base..base + n], nu);
+            ws.damp.as_mut_slice()[..ws.r].copy_from_slice(nu);
+        }
         let last = self.tasks.iter().rposition(|t| t.rows > 0);
         for (l, task) in self.tasks.iter().enumerate() {
-            let m = task.rows;
             let report = &mut self.reports[l];
-            report.rows = m;
-            if m == 0 {
-                self.parts.column_mut(l + 1).fill(0.0);
+            report.rows = task.rows;
+            let mut tau = self.parts.column_mut(l + 1);
+            if task.rows == 0 {
+                tau.fill(0.0);
                 report.rank = 0;
                 report.condition = 1.0;
                 report.infeasible = false;
                 continue;
             }
-            // J*_k, J*_k Φ and c_k in torque space.
-            match &mut self.support {
-                None => project_fixed(model, data, task, &mut ws.rows),
-                Some(s) => s.project_task(task, &mut ws.rows),
-            }
-            let mut gamma = self.parts.column_mut(l + 1);
             let last = Some(l) == last;
-            level_torque(ws, task, report, self.fade, last, gamma.as_mut_slice());
+            level(
+                ws, space, model, data, task, report, self.fade, last, damping,
+            );
+            space.torque(model, data, ws.g.as_slice(), tau.as_mut_slice());
         }
         // Residual null space: damping that no level above can see.
-        let damp = self.parts.ncols() - 1;
-        for r in 0..n {
-            let s = if self.damping > 0.0 { ws.damp[r] } else { 0.0 };
-            self.parts[(r, damp)] = -self.damping * s;
+        if damping {
+            let r = ws.r;
+            for x in &mut ws.damp.as_mut_slice()[..r] {
+                *x *= -self.damping;
+            }
+            let mut tau = self.parts.column_mut(damp);
+            space.torque(model, data, ws.damp.as_slice(), tau.as_mut_slice());
+        } else {
+            self.parts.column_mut(damp).fill(0.0);
         }
-        self.parts.set_column(0, &self.torque);
-        self.torque += &ws.gamma_acc;
-        self.torque += self.parts.column(damp);
+        self.torque.fill(0.0);
+        for k in 0..self.parts.ncols() {
+            self.torque += self.parts.column(k);
+        }
         if !self.effort.is_empty() {
             saturate(
                 &self.parts,
@@ -274,93 +312,125 @@ impl Hierarchy {
     }
 }
 
-/// Fixed base: J* = J, J* Φ = (A⁻¹ Jᵀ)ᵀ by one solve a row, c = J̇ v.
-fn project_fixed(model: &Model, data: &Data, task: &TaskRows, out: &mut TorqueRows) {
-    let nv = model.nv;
-    for r in 0..task.rows {
-        out.unit[r] = unit_row(task, r, 0);
-        out.c[r] = task.drift[r];
-        for (d, x) in col_mut(&mut out.jstar_t, r, nv).iter_mut().enumerate() {
-            *x = task.jacobian[(r, d)];
-        }
-        let jphi = col_mut(&mut out.jphi_t, r, nv);
-        jphi.copy_from_slice(col(&out.jstar_t, r, nv));
-        cholesky::solve(model, &data.chol_u, jphi);
+/// The weight of Eq. 23 for a row-scaled eigenvalue σ: 1 above `hi`, 0 below `lo`, a
+/// smoothstep between.
+fn weight(fade: Fade, s: f64) -> f64 {
+    if s >= fade.hi {
+        1.0
+    } else if s <= fade.lo {
+        0.0
+    } else {
+        let t = (s - fade.lo) / (fade.hi - fade.lo);
+        t * t * (3.0 - 2.0 * t)
     }
 }
 
-/// One level of the recursion (Eq. 15, 16, 20–23, 19) on the rows in `ws.rows`. The last
-/// level leaves N_p and Ψ alone: only N_pᵀ v after it is needed (the damping).
-fn level_torque(
+/// One level of the recursion (Eq. 15, 16, 20–23, 19): its force g_k into `ws.g`, added to
+/// `ws.g_acc`; C updated unless `last`. The last level instead leaves in `ws.damp` the
+/// damped velocity's force through what no level controls, C (I − V W Vᵀ) Cᵀ P v_a.
+#[allow(clippy::too_many_arguments)]
+fn level(
     ws: &mut Workspace,
+    space: &mut dyn Reduced,
+    model: &Model,
+    data: &Data,
     task: &TaskRows,
     report: &mut LevelReport,
     fade: Fade,
     last: bool,
-    gamma: &mut [f64],
+    damping: bool,
 ) {
-    let (n, m) = (ws.n, task.rows);
-    let rows = &ws.rows;
-    // Row scales from the unprojected level, s_r = 1 / sqrt((J* Φ J*ᵀ)_rr): the analysis
-    // runs on S Λ⁻¹ S, which is unit-free (metres and radians may share a level).
-    for r in 0..m {
-        let d = dot(col(&rows.jphi_t, r, n), col(&rows.jstar_t, r, n));
-        ws.row_scale[r] = if d > 0.0 { 1.0 / d.sqrt() } else { 0.0 };
-    }
-    // J_k|p = J*_k N_p (Eq. 15) and J_k|p Φ = J*_k Ψ. A unit row j (J* = (I − Z Zᵀ)_j)
-    // needs no product: Zᵀ N_p = Zᵀ and Zᵀ Ψ = 0, so J_k|p = (N_p − Z Zᵀ)_j, J_k|p Φ = Ψ_j.
-    for r in 0..m {
-        let js = col(&rows.jstar_t, r, n);
-        let (jp, jpphi) = (col_mut(&mut ws.jp_t, r, n), col_mut(&mut ws.jpphi_t, r, n));
-        if ws.fresh {
-            jp.copy_from_slice(js);
-            jpphi.copy_from_slice(col(&rows.jphi_t, r, n));
-        } else if let Some(j) = rows.unit[r] {
-            jp.copy_from_slice(js);
-            axpy(1.0, col(&ws.null_t, j, n), jp);
-            jp[j] -= 1.0;
-            jpphi.copy_from_slice(col(&ws.psi, j, n));
-        } else {
-            jp.fill(0.0);
-            gemv_acc(1.0, &ws.null_t, n, js, jp);
-            jpphi.fill(0.0);
-            gemv_acc(1.0, &ws.psi, n, js, jpphi);
-        }
-    }
-    // Λ⁻¹ = J|p Φ J|pᵀ (Eq. 16), row-scaled.
-    for c in 0..m {
-        for r in c..m {
-            let s = dot(col(&ws.jpphi_t, r, n), col(&ws.jp_t, c, n));
-            let s = s * ws.row_scale[r] * ws.row_scale[c];
-            ws.lam_inv[(r, c)] = s;
-            ws.lam_inv[(c, r)] = s;
-        }
-    }
-    // Eigen-decomposition (Eq. 22) and Λ = S U_r Σ_r⁻¹ U_rᵀ S with a smooth fade (Eq. 23).
-    // The last level applies Λ to two vectors only: U stays implicit there.
-    if last {
-        ws.eig.decompose_values(&mut ws.lam_inv, m);
-    } else {
-        ws.eig.decompose(&mut ws.lam_inv, m);
-    }
-    let (lo, hi) = (fade.lo, fade.hi);
-    let mut rank = 0;
-    let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
+    let (m, r) = (task.rows, ws.r);
+    let rc = if ws.fresh { r } else { ws.rc };
+    // B_k rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians may
+    // share a level), S e with the higher levels' forces compensated, and A = S B C.
     for i in 0..m {
-        let s = ws.eig.values[i];
+        let b = col_mut(&mut ws.bt, i, r);
+        let c = space.row(model, data, task, i, b);
+        let b = col(&ws.bt, i, r);
+        let norm2 = dot(b, b);
+        let s = if norm2 > 0.0 { 1.0 / norm2.sqrt() } else { 0.0 };
+        ws.se[i] = s * (task.xddot_ref[i] - c - dot(b, &ws.g_acc.as_slice()[..r]));
+        let a = col_mut(&mut ws.at, i, rc);
+        if ws.fresh {
+            for (a, b) in a.iter_mut().zip(b) {
+                *a = s * b;
+            }
+        } else {
+            for (j, a) in a.iter_mut().enumerate() {
+                *a = s * dot(col(&ws.c, j, r), b);
+            }
+        }
+    }
+    // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
+    // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last
+    // level through Aᵀ A applies V to two vectors only: V stays implicit there.
+    let left = m <= rc;
+    let k = if left { m } else { rc };
+    if left {
+        for a in 0..m {
+            for b in a..m {
+                let g = dot(col(&ws.at, a, rc), col(&ws.at, b, rc));
+                ws.gram[(a, b)] = g;
+                ws.gram[(b, a)] = g;
+            }
+        }
+    } else {
+        ws.gram.view_mut((0, 0), (rc, rc)).fill(0.0);
+        for i in 0..m {
+            let a = col(&ws.at, i, rc);
+            for (j, &aj) in a.iter().enumerate() {
+                axpy(aj, &a[j..], &mut col_mut(&mut ws.gram, j, rc)[j..]);
+            }
+        }
+        for j in 0..rc {
+            for i in j + 1..rc {
+                ws.gram[(j, i)] = ws.gram[(i, j)];
+            }
+        }
+    }
+    let implicit = last && !left;
+    if implicit {
+        ws.eig.decompose_values(&mut ws.gram, k);
+    } else {
+        ws.eig.decompose(&mut ws.gram, k);
+    }
+    let (mut rank, mut kept) = (0, 0);
+    let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
+    for a in 0..m {
+        // Aᵀ A misses m − rc eigenvalues of A Aᵀ: all zero.
+        let s = if a < k { ws.eig.values[a] } else { 0.0 };
+        report.eigenvalues[a] = s;
         vmin = vmin.min(s);
         vmax = vmax.max(s);
-        let w = if s >= hi {
+        if a >= k {
+            continue;
+        }
+        let w = weight(fade, s);
+        if w == 1.0 {
             rank += 1;
-            1.0
-        } else if s <= lo {
-            0.0
+        }
+        if implicit {
+            ws.w[a] = w; // by eigenvalue: V stays implicit
+            continue;
+        }
+        if w == 0.0 {
+            continue;
+        }
+        let v = col_mut(&mut ws.v, kept, rc);
+        let u = col(&ws.eig.vectors, a, k);
+        if left {
+            v.fill(0.0);
+            let inv = 1.0 / s.sqrt();
+            for (i, &ui) in u.iter().enumerate() {
+                axpy(ui * inv, col(&ws.at, i, rc), v);
+            }
         } else {
-            let t = (s - lo) / (hi - lo);
-            t * t * (3.0 - 2.0 * t)
-        };
-        ws.eig.values[i] = if w > 0.0 { w / s } else { 0.0 };
-        report.eigenvalues[i] = s;
+            v.copy_from_slice(u);
+        }
+        ws.w[kept] = w;
+        ws.lam[kept] = s;
+        kept += 1;
     }
     sort_ascending(&mut report.eigenvalues[..m]);
     report.rank = rank;
@@ -370,92 +440,101 @@ fn level_torque(
         f64::INFINITY
     };
     report.infeasible = rank < m;
-    // F = Λ (ẍ_ref − c − J* Φ Σ_{i<k} Γ_i): the higher levels' torques compensated.
-    for r in 0..m {
-        let comp = dot(col(&ws.rows.jphi_t, r, n), ws.gamma_acc.as_slice());
-        ws.force[r] = task.xddot_ref[r] - ws.rows.c[r] - comp;
+    // t = Aᵀ S e, h = V (W / Λ) Vᵀ t, g_k = C h; for the last level with damping also
+    // q = Cᵀ P v_a and q − V W Vᵀ q.
+    let t = &mut ws.t[..rc];
+    t.fill(0.0);
+    for i in 0..m {
+        axpy(ws.se[i], col(&ws.at, i, rc), t);
     }
-    if last {
-        // With the damped velocity's term J|p Φ v alongside (N_pᵀ v after this level is
-        // N_pᵀ v − J|pᵀ Λ J|p Φ v), both through Λ at once.
-        for r in 0..m {
-            ws.pairs[r] = [ws.force[r], dot(col(&ws.jpphi_t, r, n), ws.vel.as_slice())];
+    let damped = last && damping;
+    if damped {
+        let nu = &ws.nu.as_slice()[..r];
+        for (j, q) in ws.q[..rc].iter_mut().enumerate() {
+            *q = if ws.fresh {
+                nu[j]
+            } else {
+                dot(col(&ws.c, j, r), nu)
+            };
         }
-        apply_lambda(&ws.eig, &ws.row_scale, m, &mut ws.pairs, &mut ws.pairs_tmp);
-        ws.damp.fill(0.0);
-        gemv_acc(
-            1.0,
-            &ws.null_t,
-            n,
-            ws.vel.as_slice(),
-            ws.damp.as_mut_slice(),
-        );
-        for r in 0..m {
-            ws.force[r] = ws.pairs[r][0];
-            axpy(-ws.pairs[r][1], col(&ws.jp_t, r, n), ws.damp.as_mut_slice());
+    }
+    let h = &mut ws.h[..rc];
+    if implicit {
+        for j in 0..rc {
+            ws.pairs[j] = [t[j], ws.q[j]];
+        }
+        ws.eig.to_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
+        for a in 0..rc {
+            let (w, s) = (ws.w[a], ws.eig.values[a]);
+            let x = &mut ws.pairs[a];
+            *x = if w > 0.0 {
+                [x[0] * w / s, x[1] * w]
+            } else {
+                [0.0; 2]
+            };
+        }
+        ws.eig.from_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
+        for j in 0..rc {
+            h[j] = ws.pairs[j][0];
+            ws.q[j] -= ws.pairs[j][1];
         }
     } else {
-        // Λ = Σ_i (w_i/σ_i) (S u_i)(S u_i)ᵀ, column by column.
-        for c in 0..m {
-            let lc = col_mut(&mut ws.lam, c, m);
-            lc.fill(0.0);
-            for i in 0..m {
-                let u = col(&ws.eig.vectors, i, m);
-                axpy(ws.eig.values[i] * u[c], u, lc);
-            }
-            for (r, x) in lc.iter_mut().enumerate() {
-                *x *= ws.row_scale[r] * ws.row_scale[c];
+        h.fill(0.0);
+        for a in 0..kept {
+            let v = col(&ws.v, a, rc);
+            axpy(ws.w[a] / ws.lam[a] * dot(v, t), v, h);
+            if damped {
+                let vq = ws.w[a] * dot(v, &ws.q[..rc]);
+                axpy(-vq, v, &mut ws.q[..rc]);
             }
         }
-        ws.rhs.as_mut_slice()[..m].copy_from_slice(&ws.force.as_slice()[..m]);
-        ws.force.as_mut_slice()[..m].fill(0.0);
-        let rhs = &ws.rhs.as_slice()[..m];
-        gemv_acc(1.0, &ws.lam, m, rhs, ws.force.as_mut_slice());
     }
-    // Γ_k = J|pᵀ F (Eq. 20).
-    gamma.fill(0.0);
-    gemv_acc(1.0, &ws.jp_t, n, &ws.force.as_slice()[..m], gamma);
-    axpy(1.0, gamma, ws.gamma_acc.as_mut_slice());
+    let g = &mut ws.g.as_mut_slice()[..r];
+    times_c(ws.fresh, &ws.c, r, h, g);
+    axpy(1.0, g, &mut ws.g_acc.as_mut_slice()[..r]);
     if last {
+        if damped {
+            times_c(
+                ws.fresh,
+                &ws.c,
+                r,
+                &ws.q[..rc],
+                &mut ws.damp.as_mut_slice()[..r],
+            );
+        }
         return;
     }
-    // N_p ← N_p − Φ J|pᵀ Λ J|p (Eq. 19), kept as N_pᵀ ← N_pᵀ − J|pᵀ G ᵀ with G = (Λ J|p Φ)ᵀ,
-    // and Ψ ← Ψ − J|p Φᵀ Gᵀ alike.
-    for c in 0..m {
-        let gc = col_mut(&mut ws.g, c, n);
-        gc.fill(0.0);
-        gemv_acc(1.0, &ws.jpphi_t, n, col(&ws.lam, c, m), gc);
+    // C ← C (I − V W Vᵀ)^½ = C − Σ_a (1 − √(1 − w_a)) (C v_a) v_aᵀ (the v_a orthonormal).
+    for a in 0..kept {
+        times_c(
+            ws.fresh,
+            &ws.c,
+            r,
+            col(&ws.v, a, rc),
+            col_mut(&mut ws.cv, a, r),
+        );
     }
-    for b in 0..n {
-        for (r, x) in ws.g_row[..m].iter_mut().enumerate() {
-            *x = ws.g[(b, r)];
+    if ws.fresh {
+        ws.c.view_mut((0, 0), (r, r)).fill_with_identity();
+        ws.rc = r;
+        ws.fresh = false;
+    }
+    for a in 0..kept {
+        let d = 1.0 - (1.0 - ws.w[a]).max(0.0).sqrt();
+        let (v, cv) = (col(&ws.v, a, rc), col(&ws.cv, a, r));
+        for (j, &vj) in v.iter().enumerate() {
+            axpy(-d * vj, cv, col_mut(&mut ws.c, j, r));
         }
-        let gb = &ws.g_row[..m];
-        gemv_acc(-1.0, &ws.jp_t, n, gb, col_mut(&mut ws.null_t, b, n));
-        gemv_acc(-1.0, &ws.jpphi_t, n, gb, col_mut(&mut ws.psi, b, n));
     }
-    ws.fresh = false;
 }
 
-/// x ← Λ x = S U W Uᵀ S x on two vectors at once (a pair per row, the first `m`), without
-/// forming Λ.
-fn apply_lambda(
-    eig: &SymmetricEigen,
-    scale: &DVector<f64>,
-    m: usize,
-    x: &mut [[f64; 2]],
-    tmp: &mut [[f64; 2]],
-) {
-    for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
-        *x = [x[0] * s, x[1] * s];
-    }
-    eig.to_eigenbasis(x, tmp);
-    for (x, w) in x[..m].iter_mut().zip(&eig.values) {
-        *x = [x[0] * w, x[1] * w];
-    }
-    eig.from_eigenbasis(x, tmp);
-    for (x, s) in x[..m].iter_mut().zip(scale.iter()) {
-        *x = [x[0] * s, x[1] * s];
+/// y ← C x (`fresh`: C = I).
+fn times_c(fresh: bool, c: &DMatrix<f64>, r: usize, x: &[f64], y: &mut [f64]) {
+    if fresh {
+        y[..x.len()].copy_from_slice(x);
+    } else {
+        y[..r].fill(0.0);
+        gemv_acc(1.0, c, r, x, y);
     }
 }
 

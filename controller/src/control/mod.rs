@@ -8,6 +8,7 @@ mod linalg;
 pub mod live;
 pub mod primitive;
 pub mod saturation;
+mod space;
 pub mod spec;
 pub mod support;
 

@@ -1,42 +1,26 @@
 //! The support-consistent reduction of a floating base standing on rigid supports
-//! (Sentis, Park & Khatib, IEEE T-RO 2010; DESIGN.md section 3):
+//! (Sentis, Park & Khatib, IEEE T-RO 2010; DESIGN.md section 3), in the coordinates of
+//! [`space`](super::space).
+//!
+//! The supports, J_s q̈ + J̇_s v = 0, leave r = nv − m_s velocities u free (actuated joints);
+//! every other velocity follows from them, v = K u. A Gauss–Jordan elimination of J_s picks
+//! the dependent velocities, the base's first, and gives K and an acceleration q̈_p that keeps
+//! the supports. On the motions the supports allow, with K_a the actuated rows of K,
 //!
 //! ```text
-//! Λ_s = (J_s A⁻¹ J_sᵀ)⁻¹,  N_s = I − A⁻¹ J_sᵀ Λ_s J_s,  M = U N_s A⁻¹ N_sᵀ Uᵀ
-//! J*_k = J_k A⁻¹ N_sᵀ Uᵀ M⁺,  c_k = J̇_k v − J_k A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v)
+//! H = Kᵀ A K = L Lᵀ,   H u̇ = K_aᵀ τ − Kᵀ (A q̈_p + h),   q̈ = q̈_p + K u̇
 //! ```
 //!
-//! N_s A⁻¹ N_sᵀ = A⁻¹ N_sᵀ = Φ_s := A⁻¹ − A⁻¹ J_sᵀ Λ_s J_s A⁻¹, so M is Φ_s's actuated block.
-//! M is singular when the supports leave internal forces (6 directions in double support):
-//! they are the torques τ = J_{s,a}ᵀ f with J_{s,b}ᵀ f = 0 (b: base columns, a: actuated), so
-//! with Z an orthonormal basis of them, M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ exactly, by one Cholesky.
+//! so g = P τ with P = L⁻¹ K_aᵀ, B_k = J_k K L⁻ᵀ and c_k = J_k q̈₀ + J̇_k v, q̈₀ the
+//! support-consistent acceleration at τ = 0. Pᵀ P = K_a H⁻¹ K_aᵀ is the paper's
+//! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
+//! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_acc_at};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc};
 use super::primitive::TaskRows;
+use super::space::Reduced;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
-
-/// A level's rows seen from the torque space (n columns): J*_k and J*_k Φ, each stored
-/// transposed (one contiguous column per row), the drift c_k, and for each row the joint j
-/// when the row of J_k is the unit row of joint j (posture, joint limits), for which
-/// J*_k = (I − Z Zᵀ)_j and J*_k Φ = Φ_j exactly (fixed base: Z empty).
-pub(crate) struct TorqueRows {
-    pub jstar_t: DMatrix<f64>,
-    pub jphi_t: DMatrix<f64>,
-    pub c: DVector<f64>,
-    pub unit: Vec<Option<usize>>,
-}
-
-impl TorqueRows {
-    pub fn new(capacity: usize, n: usize) -> Self {
-        TorqueRows {
-            jstar_t: DMatrix::zeros(n, capacity),
-            jphi_t: DMatrix::zeros(n, capacity),
-            c: DVector::zeros(capacity),
-            unit: vec![None; capacity],
-        }
-    }
-}
 
 /// `Some(j)` when row `r` of `task` is exactly the unit row of velocity `first + j`.
 pub(crate) fn unit_row(task: &TaskRows, r: usize, first: usize) -> Option<usize> {
@@ -64,42 +48,56 @@ pub(crate) fn task_row(task: &TaskRows, r: usize, out: &mut [f64]) {
     }
 }
 
-/// Preallocated support-space quantities for a set of 6-D supports (frames). Matrices whose
-/// rows are right-hand sides of the tree solves are kept with a velocity per column (so the
-/// entries of one velocity are contiguous): Xᵀ, Xsᵀ, W_aᵀ.
+/// What a velocity is in v = K u: the free coordinate `i` (u_i), or dependent (row `p` of
+/// the eliminated J_s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Role {
+    Free(usize),
+    Dependent(usize),
+}
+
+/// Preallocated support-space quantities for a set of 6-D supports (frames).
 pub struct SupportSpace {
     pub frames: Vec<FrameId>,
     nv: usize,
     na: usize,
     ms: usize,
+    /// Rank of J_s (m_s unless supports are redundant) and r = nv − rank.
+    rank: usize,
+    r: usize,
+    /// The supports determine the base motion this cycle (else the law commands nothing).
+    pub pinned: bool,
+    /// Internal forces: the actuated velocities the supports determine (6 in double support).
+    pub rank_null: usize,
     /// J_s (ms × nv) and J̇_s v.
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
-    /// Xᵀ = J_s A⁻¹ (ms × nv), X = A⁻¹ J_sᵀ and J_sᵀ (nv × ms).
-    xt: DMatrix<f64>,
-    x: DMatrix<f64>,
-    jst: DMatrix<f64>,
-    /// Cholesky factor L of Λ_s⁻¹ = J_s X.
-    lsf: DMatrix<f64>,
-    /// Xs = X L⁻ᵀ (nv × ms), so that A⁻¹ J_sᵀ Λ_s J_s A⁻¹ = Xs Xsᵀ, and Xsᵀ.
-    xs: DMatrix<f64>,
-    xst: DMatrix<f64>,
-    /// E Φ_s (na × nv): the actuated rows of Φ_s (E = [0 I] selects them).
-    ephi: DMatrix<f64>,
-    /// M (na × na), the actuated block of Φ_s.
-    pub m: DMatrix<f64>,
-    /// Internal-force torques, orthonormalised (na × ≤ ms); `rank_null` columns valid.
-    z: DMatrix<f64>,
-    pub rank_null: usize,
-    /// A⁻¹ (N_sᵀ h + J_sᵀ Λ_s J̇_s v).
-    b: DVector<f64>,
-    tmp_ms: DVector<f64>,
+    /// [J_s | −J̇_s v], reduced by Gauss–Jordan: the dependent columns become unit columns.
+    elim: DMatrix<f64>,
+    /// Multipliers of the pivot column during one elimination step.
+    factors: Vec<f64>,
+    role: Vec<Role>,
+    /// Velocity of each dependent row (rank) and of each free coordinate (r).
+    dep: Vec<usize>,
+    free: Vec<usize>,
+    /// K's dependent rows (rank × r) and the same transposed (r × rank).
+    kdep: DMatrix<f64>,
+    kdep_t: DMatrix<f64>,
+    /// A's dependent columns (nv × rank), A K (nv × r) and its dependent rows (rank × r).
+    a_dep: DMatrix<f64>,
+    ak: DMatrix<f64>,
+    ak_dep: DMatrix<f64>,
+    /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r).
+    l: DMatrix<f64>,
+    /// Cholesky factor of K_aᵀ K_a (r × r).
+    ka: DMatrix<f64>,
+    /// q̈_p on the dependent velocities; q̈₀; scratch.
+    qdd_p: DVector<f64>,
+    qdd0: DVector<f64>,
+    f: DVector<f64>,
     tmp_nv: DVector<f64>,
-    /// Householder QR of the base block J_b (ms × nb) and the basis of null(J_bᵀ) it gives.
-    qr: DMatrix<f64>,
-    wrench_null: DMatrix<f64>,
-    /// Cholesky factor of M + Z Zᵀ: M⁺ = (M + Z Zᵀ)⁻¹ − Z Zᵀ.
-    chol_m: DMatrix<f64>,
+    tmp_ms: DVector<f64>,
+    tmp_r: DVector<f64>,
 }
 
 impl SupportSpace {
@@ -113,31 +111,36 @@ impl SupportSpace {
             nv,
             na,
             ms,
+            rank: 0,
+            r: nv,
+            pinned: false,
+            rank_null: 0,
             js: DMatrix::zeros(ms, nv),
             js_drift: DVector::zeros(ms),
-            xt: DMatrix::zeros(ms, nv),
-            x: DMatrix::zeros(nv, ms),
-            jst: DMatrix::zeros(nv, ms),
-            xs: DMatrix::zeros(nv, ms),
-            lsf: DMatrix::zeros(ms, ms),
-            xst: DMatrix::zeros(ms, nv),
-            ephi: DMatrix::zeros(na, nv),
-            m: DMatrix::zeros(na, na),
-            z: DMatrix::zeros(na, ms),
-            rank_null: 0,
-            b: DVector::zeros(nv),
-            tmp_ms: DVector::zeros(ms),
+            elim: DMatrix::zeros(ms, nv + 1),
+            factors: vec![0.0; ms],
+            role: vec![Role::Free(0); nv],
+            dep: vec![0; ms],
+            free: vec![0; nv],
+            kdep: DMatrix::zeros(ms, nv),
+            kdep_t: DMatrix::zeros(nv, ms),
+            a_dep: DMatrix::zeros(nv, ms),
+            ak: DMatrix::zeros(nv, nv),
+            ak_dep: DMatrix::zeros(ms, nv),
+            l: DMatrix::zeros(nv, nv),
+            ka: DMatrix::zeros(nv, nv),
+            qdd_p: DVector::zeros(ms),
+            qdd0: DVector::zeros(nv),
+            f: DVector::zeros(nv),
             tmp_nv: DVector::zeros(nv),
-            qr: DMatrix::zeros(ms, 6),
-            wrench_null: DMatrix::zeros(ms, ms),
-            chol_m: DMatrix::zeros(na, na),
+            tmp_ms: DVector::zeros(ms),
+            tmp_r: DVector::zeros(nv),
         }
     }
 
     /// Recompute everything for the state in `data` (after compute_all_terms).
     pub fn update(&mut self, model: &Model, data: &Data, _v: &[f64]) {
-        let (nv, na, ms) = (self.nv, self.na, self.ms);
-        let nb = nv - na;
+        let nv = self.nv;
         for (c, &f) in self.frames.iter().enumerate() {
             kinematics::frame_jacobian(model, data, f, self.js.view_mut((6 * c, 0), (6, nv)));
             let d = kinematics::frame_drift(model, data, f);
@@ -146,198 +149,231 @@ impl SupportSpace {
                 self.js_drift[6 * c + 3 + k] = d.ang[k];
             }
         }
-        // Xᵀ = J_s A⁻¹ (all ms right-hand sides in one tree solve), X and J_sᵀ by columns,
-        // Λ_s⁻¹ = J_s X by dots (lower triangle: all the factorisation reads).
-        self.xt.copy_from(&self.js);
-        cholesky::solve_rows(model, &data.chol_u, &mut self.xt, ms);
-        self.xt.transpose_to(&mut self.x);
-        self.js.transpose_to(&mut self.jst);
-        for j in 0..ms {
-            for i in j..ms {
-                self.lsf[(i, j)] = dot(col(&self.jst, i, nv), col(&self.x, j, nv));
-            }
-        }
-        // Redundant supports would make this fail; two 6-D feet never do.
-        let ok = cholesky::dense_decompose(&mut self.lsf, ms);
-        debug_assert!(ok, "support Jacobian rank-deficient");
-        // Xs = X L⁻ᵀ (Xs Lᵀ = X, a column at a time), and Xsᵀ for the dots below.
-        for i in 0..ms {
-            let (done, rest) = self.xs.as_mut_slice().split_at_mut(i * nv);
-            let xi = &mut rest[..nv];
-            xi.copy_from_slice(col(&self.x, i, nv));
-            for k in 0..i {
-                axpy(-self.lsf[(i, k)], &done[k * nv..(k + 1) * nv], xi);
-            }
-            let inv = 1.0 / self.lsf[(i, i)];
-            for x in xi.iter_mut() {
-                *x *= inv;
-            }
-        }
-        self.xs.transpose_to(&mut self.xst);
-        // E Φ_s = E A⁻¹ − Xs_a Xsᵀ: the actuated unit rows through one tree solve, then per
-        // velocity d a gemv with row d of Xs. M is its actuated block (lower triangle mirrored).
-        self.ephi.fill(0.0);
-        for j in 0..na {
-            self.ephi[(j, nb + j)] = 1.0;
-        }
-        cholesky::solve_rows(model, &data.chol_u, &mut self.ephi, na);
-        for d in 0..nv {
-            let xsd = col(&self.xst, d, ms);
-            gemv_acc_at(-1.0, &self.xs, nb, na, xsd, col_mut(&mut self.ephi, d, na));
-        }
-        for j in 0..na {
-            for i in j..na {
-                let s = self.ephi[(i, nb + j)];
-                self.m[(i, j)] = s;
-                self.m[(j, i)] = s;
-            }
-        }
-        self.internal_forces(nb);
-        // M + Z Zᵀ (lower triangle) and its factor.
-        self.chol_m.copy_from(&self.m);
-        for k in 0..self.rank_null {
-            let zk = col(&self.z, k, na);
-            for (j, &zjk) in zk.iter().enumerate() {
-                axpy(zjk, &zk[j..], &mut col_mut(&mut self.chol_m, j, na)[j..]);
-            }
-        }
-        let ok = cholesky::dense_decompose(&mut self.chol_m, na);
-        debug_assert!(ok, "M + ZZᵀ not positive definite");
-        // b = A⁻¹ h − X Λ_s (Xᵀ h − J̇_s v).
-        self.b.copy_from(&data.nle);
-        cholesky::solve(model, &data.chol_u, self.b.as_mut_slice());
-        let t = self.tmp_ms.as_mut_slice();
-        for (t, d) in t.iter_mut().zip(self.js_drift.iter()) {
-            *t = -d;
-        }
-        for d in 0..nv {
-            axpy(data.nle[d], col(&self.xt, d, ms), t);
-        }
-        cholesky::dense_solve(&self.lsf, ms, t);
-        for d in 0..nv {
-            self.b[d] -= dot(col(&self.xt, d, ms), t);
-        }
-    }
-
-    /// Z: orthonormal basis of the internal-force torques J_{s,a}ᵀ f, f ∈ null(J_{s,b}ᵀ):
-    /// null(J_bᵀ) from a Householder QR of J_b (the trailing columns of Q), its torques
-    /// through J_{s,a}ᵀ, then Gram–Schmidt with column pivoting.
-    fn internal_forces(&mut self, nb: usize) {
-        let (na, ms) = (self.na, self.ms);
-        self.rank_null = 0;
-        if ms <= nb {
+        self.eliminate();
+        if !self.pinned {
             return;
         }
-        // J_b = Q R; the unit reflector v_k (H_k = I − 2 v_k v_kᵀ) replaces column k, rows k..
-        for k in 0..nb {
-            col_mut(&mut self.qr, k, ms).copy_from_slice(col(&self.js, k, ms));
+        let (rank, r) = (self.rank, self.r);
+        // A's dependent columns, then A K = A[:, free] + A[:, dep] K_dep, one gemv a column.
+        let a = &data.mass_matrix;
+        for p in 0..rank {
+            col_mut(&mut self.a_dep, p, nv).copy_from_slice(col(a, self.dep[p], nv));
         }
-        for k in 0..nb {
-            let (left, right) = self.qr.as_mut_slice().split_at_mut((k + 1) * ms);
-            let v = &mut left[k * ms + k..];
-            let norm2 = dot(v, v);
-            if norm2 <= f64::MIN_POSITIVE {
-                return; // J_b rank-deficient: no internal forces are counted
-            }
-            let alpha = if v[0] >= 0.0 {
-                -norm2.sqrt()
-            } else {
-                norm2.sqrt()
-            };
-            v[0] -= alpha;
-            let inv = 1.0 / dot(v, v).sqrt();
-            for x in v.iter_mut() {
-                *x *= inv;
-            }
-            for cj in right.chunks_exact_mut(ms).take(nb - k - 1) {
-                let seg = &mut cj[k..];
-                axpy(-2.0 * dot(v, seg), v, seg);
+        for i in 0..r {
+            let aki = col_mut(&mut self.ak, i, nv);
+            aki.copy_from_slice(col(a, self.free[i], nv));
+            gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
+            for p in 0..rank {
+                self.ak_dep[(p, i)] = aki[self.dep[p]];
             }
         }
-        // null(J_bᵀ) = span of Q e_c, c ≥ nb; their torques J_{s,a}ᵀ Q e_c into z.
-        let nf = ms - nb;
-        for i in 0..nf {
-            let y = col_mut(&mut self.wrench_null, i, ms);
-            y.fill(0.0);
-            y[nb + i] = 1.0;
-            for k in (0..nb).rev() {
-                let v = &col(&self.qr, k, ms)[k..];
-                axpy(-2.0 * dot(v, &y[k..]), v, &mut y[k..]);
+        // H = Kᵀ (A K), lower triangle, and its factor.
+        for j in 0..r {
+            for i in j..r {
+                self.l[(i, j)] = self.ak[(self.free[i], j)]
+                    + dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank));
             }
-            let zi = col_mut(&mut self.z, i, na);
-            zi.fill(0.0);
-            gemv_acc_at(1.0, &self.jst, nb, na, col(&self.wrench_null, i, ms), zi);
         }
-        let norm = |z: &DMatrix<f64>, c: usize| dot(col(z, c, na), col(z, c, na)).sqrt();
-        let norm0 = (0..nf).map(|c| norm(&self.z, c)).fold(0.0, f64::max);
-        for k in 0..nf {
-            let (mut best, mut best_norm) = (k, 0.0);
-            for c in k..nf {
-                let nrm = norm(&self.z, c);
-                if nrm > best_norm {
-                    best = c;
-                    best_norm = nrm;
-                }
+        // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p.
+        self.ka.fill_with_identity();
+        for p in 0..rank {
+            if self.dep[p] < nv - self.na {
+                continue;
             }
-            if best_norm <= 1e-9 * norm0 {
-                break;
+            let kp = col(&self.kdep_t, p, r);
+            for (j, &kpj) in kp.iter().enumerate() {
+                axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, r)[j..]);
             }
-            self.z.swap_columns(k, best);
-            let inv = 1.0 / best_norm;
-            for x in col_mut(&mut self.z, k, na) {
-                *x *= inv;
-            }
-            let (done, rest) = self.z.as_mut_slice().split_at_mut((k + 1) * na);
-            let zk = &done[k * na..];
-            for zc in rest.chunks_exact_mut(na).take(nf - k - 1) {
-                axpy(-dot(zk, zc), zk, zc);
-            }
-            self.rank_null = k + 1;
+        }
+        if !cholesky::dense_decompose(&mut self.l, r) || !cholesky::dense_decompose(&mut self.ka, r)
+        {
+            self.pinned = false;
+            return;
+        }
+        // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
+        self.f.copy_from(&data.nle);
+        gemv_acc(
+            1.0,
+            &self.a_dep,
+            nv,
+            &self.qdd_p.as_slice()[..rank],
+            self.f.as_mut_slice(),
+        );
+        for p in 0..rank {
+            self.tmp_ms[p] = self.f[self.dep[p]];
+        }
+        let u0 = &mut self.tmp_r.as_mut_slice()[..r];
+        for (i, u) in u0.iter_mut().enumerate() {
+            *u = -(self.f[self.free[i]]
+                + dot(col(&self.kdep, i, rank), &self.tmp_ms.as_slice()[..rank]));
+        }
+        cholesky::dense_solve(&self.l, r, u0);
+        for i in 0..r {
+            self.qdd0[self.free[i]] = u0[i];
+        }
+        for p in 0..rank {
+            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, r), u0);
         }
     }
 
-    /// J*_k = (J_k Φ_s)[:, actuated] M⁺ and c_k = J̇_k v − J_k b for a level's rows, with
-    /// J*_k Φ = (J_k Φ_s)[:, actuated] (M⁺ M = I − Z Zᵀ and Φ_s[:, actuated] Z = 0), which
-    /// is E Φ_s J_kᵀ: one gemv a row, Φ_s itself is never formed.
-    pub(crate) fn project_task(&mut self, task: &TaskRows, out: &mut TorqueRows) {
-        let (nv, na) = (self.nv, self.na);
-        let nb = nv - na;
-        let nz = self.rank_null;
-        for r in 0..task.rows {
-            let unit = unit_row(task, r, nb);
-            out.unit[r] = unit;
-            let js = col_mut(&mut out.jstar_t, r, na);
-            let jphi = col_mut(&mut out.jphi_t, r, na);
-            if let Some(j) = unit {
-                // (I − Z Zᵀ)_j, M_j and c = J̇ v − b_j.
-                js.fill(0.0);
-                js[j] = 1.0;
-                for q in 0..nz {
-                    axpy(-self.z[(j, q)], col(&self.z, q, na), js);
+    /// Gauss–Jordan on [J_s | −J̇_s v] with complete pivoting, base columns first: the pivot
+    /// columns are the dependent velocities, the others the free ones, and K_dep, q̈_p are
+    /// read off the reduced matrix. Rows without a pivot (redundant supports) are dropped.
+    fn eliminate(&mut self) {
+        let (nv, ms) = (self.nv, self.ms);
+        let nb = nv - self.na;
+        let w = &mut self.elim;
+        for c in 0..nv {
+            col_mut(w, c, ms).copy_from_slice(col(&self.js, c, ms));
+        }
+        for (x, d) in col_mut(w, nv, ms).iter_mut().zip(self.js_drift.iter()) {
+            *x = -d;
+        }
+        let scale = self.js.amax().max(f64::MIN_POSITIVE);
+        let tol = 1e-9 * scale;
+        // Free(usize::MAX) marks a velocity not yet taken as a pivot.
+        self.role.fill(Role::Free(usize::MAX));
+        self.rank = 0;
+        for p in 0..ms {
+            let mut best = (0.0, 0, 0);
+            for group in [0..nb, nb..nv] {
+                for c in group {
+                    if self.role[c] != Role::Free(usize::MAX) {
+                        continue;
+                    }
+                    for (i, x) in col(w, c, ms).iter().enumerate().skip(p) {
+                        if x.abs() > best.0 {
+                            best = (x.abs(), i, c);
+                        }
+                    }
                 }
-                jphi.copy_from_slice(col(&self.m, j, na));
-                out.c[r] = task.drift[r] - self.b[nb + j];
-                continue;
+                if best.0 > tol {
+                    break;
+                }
             }
-            let jr = self.tmp_nv.as_mut_slice();
-            task_row(task, r, jr);
-            out.c[r] = task.drift[r] - dot(jr, self.b.as_slice());
-            jphi.fill(0.0);
-            gemv_acc(1.0, &self.ephi, na, jr, jphi);
-            // J*ᵀ = M⁺ (J Φ)ᵀ = (M + Z Zᵀ)⁻¹ (J Φ)ᵀ − Z Zᵀ (J Φ)ᵀ.
-            js.copy_from_slice(jphi);
-            cholesky::dense_solve(&self.chol_m, na, js);
-            for q in 0..nz {
-                let zq = col(&self.z, q, na);
-                axpy(-dot(zq, jphi), zq, js);
+            let (mag, row, c) = best;
+            if mag <= tol {
+                break;
+            }
+            if row != p {
+                for k in 0..=nv {
+                    w.swap((row, k), (p, k));
+                }
+            }
+            self.role[c] = Role::Dependent(p);
+            self.dep[p] = c;
+            let inv = 1.0 / w[(p, c)];
+            self.factors.copy_from_slice(col(w, c, ms));
+            self.factors[p] = 0.0;
+            for k in 0..=nv {
+                let wk = col_mut(w, k, ms);
+                wk[p] *= inv;
+                let wp = wk[p];
+                if wp != 0.0 {
+                    axpy(-wp, &self.factors, wk);
+                }
+            }
+            self.rank = p + 1;
+        }
+        let rank = self.rank;
+        self.pinned = (0..nb).all(|c| self.role[c] != Role::Free(usize::MAX));
+        self.rank_null = rank.saturating_sub(nb);
+        self.r = nv - rank;
+        let mut i = 0;
+        for c in 0..nv {
+            if self.role[c] == Role::Free(usize::MAX) {
+                self.role[c] = Role::Free(i);
+                self.free[i] = c;
+                i += 1;
             }
         }
+        for p in 0..rank {
+            self.qdd_p[p] = w[(p, nv)];
+            for i in 0..self.r {
+                let k = -w[(p, self.free[i])];
+                self.kdep[(p, i)] = k;
+                self.kdep_t[(i, p)] = k;
+            }
+        }
+    }
+}
+
+impl Reduced for SupportSpace {
+    fn dim(&self) -> usize {
+        self.r
+    }
+
+    fn ready(&self) -> bool {
+        self.pinned
+    }
+
+    /// Bᵀ = L⁻¹ Kᵀ Jᵀ; a unit row of joint j needs only K's row j.
+    fn row(&mut self, _: &Model, _: &Data, task: &TaskRows, row: usize, b: &mut [f64]) -> f64 {
+        let (nv, rank, r) = (self.nv, self.rank, self.r);
+        let nb = nv - self.na;
+        let b = &mut b[..r];
+        let c = if let Some(j) = unit_row(task, row, nb) {
+            match self.role[nb + j] {
+                Role::Free(i) => {
+                    b.fill(0.0);
+                    b[i] = 1.0;
+                }
+                Role::Dependent(p) => b.copy_from_slice(col(&self.kdep_t, p, r)),
+            }
+            task.drift[row] + self.qdd0[nb + j]
+        } else {
+            let jr = self.tmp_nv.as_mut_slice();
+            task_row(task, row, jr);
+            for p in 0..rank {
+                self.tmp_ms[p] = jr[self.dep[p]];
+            }
+            let jdep = &self.tmp_ms.as_slice()[..rank];
+            for (i, x) in b.iter_mut().enumerate() {
+                *x = jr[self.free[i]] + dot(col(&self.kdep, i, rank), jdep);
+            }
+            task.drift[row] + dot(jr, self.qdd0.as_slice())
+        };
+        cholesky::dense_solve_lower(&self.l, r, b);
+        c
+    }
+
+    /// τ = K_a (K_aᵀ K_a)⁻¹ L g.
+    fn torque(&mut self, _: &Model, _: &Data, g: &[f64], tau: &mut [f64]) {
+        let (nv, r) = (self.nv, self.r);
+        let nb = nv - self.na;
+        let u = &mut self.tmp_r.as_mut_slice()[..r];
+        u.copy_from_slice(&g[..r]);
+        cholesky::dense_mul_lower(&self.l, r, u);
+        cholesky::dense_solve(&self.ka, r, u);
+        for (j, t) in tau[..self.na].iter_mut().enumerate() {
+            *t = match self.role[nb + j] {
+                Role::Free(i) => u[i],
+                Role::Dependent(p) => dot(col(&self.kdep_t, p, r), u),
+            };
+        }
+    }
+
+    /// P w = L⁻¹ K_aᵀ w.
+    fn project(&mut self, _: &Model, _: &Data, w: &[f64], out: &mut [f64]) {
+        let (nv, rank, r) = (self.nv, self.rank, self.r);
+        let nb = nv - self.na;
+        for p in 0..rank {
+            let d = self.dep[p];
+            self.tmp_ms[p] = if d >= nb { w[d - nb] } else { 0.0 };
+        }
+        let wdep = &self.tmp_ms.as_slice()[..rank];
+        let out = &mut out[..r];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = w[self.free[i] - nb] + dot(col(&self.kdep, i, rank), wdep);
+        }
+        cholesky::dense_solve_lower(&self.l, r, out);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::space::Reduced;
     use crate::model::{builtin, configuration, dynamics, BaseKind};
 
     /// Dense references for one state: Φ_s, b (DESIGN.md section 3) and J_s.
@@ -390,27 +426,41 @@ mod tests {
         }
     }
 
-    /// M, Z, and a level's J*, J* Φ and c (a unit row and the COM rows) against the dense
-    /// formulas, in double support; one foot leaves no internal forces.
+    /// P, B and c against the dense formulas (Pᵀ P = M, B P τ + c = J q̈ for the q̈ the
+    /// supports give under τ), τ = P⁺ g inverts P and leaves the motion alone, in double
+    /// support and on one foot.
     #[test]
     fn matches_the_dense_formulas() {
         let model = builtin::humanoid(BaseKind::Floating);
         let (nv, na) = (model.nv, model.joint_names.len());
         let nb = nv - na;
         let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
-        for seed in 0..4 {
+        for (seed, frames) in [
+            (0, &feet[..]),
+            (1, &feet[..]),
+            (2, &feet[..]),
+            (7, &feet[..1]),
+        ] {
             let (data, v) = stance(&model, seed);
-            let mut s = SupportSpace::new(&model, feet.to_vec(), na);
+            let mut s = SupportSpace::new(&model, frames.to_vec(), na);
             s.update(&model, &data, &v);
-            let r = reference(&model, &data, &feet);
-            let m_ref = r.phi_s.view((nb, nb), (na, na)).into_owned();
+            assert!(s.ready());
+            let r = s.dim();
+            assert_eq!(r, nv - 6 * frames.len());
+            assert_eq!(s.rank_null, 6 * frames.len() - 6, "internal forces");
+            let reference = reference(&model, &data, frames);
+            let m_ref = reference.phi_s.view((nb, nb), (na, na)).into_owned();
             let scale = m_ref.amax();
-            close("M", s.m.as_slice(), m_ref.as_slice(), scale);
-            assert_eq!(s.rank_null, 6, "double support leaves 6 internal forces");
-            let z = s.z.columns(0, 6).into_owned();
-            assert!((z.transpose() * &z - DMatrix::identity(6, 6)).amax() < 1e-12);
-            assert!((&m_ref * &z).amax() < 1e-9 * scale, "Z is not in null(M)");
-            let m_plus = m_ref.clone().pseudo_inverse(1e-9 * scale).expect("SVD");
+            // P column by column, then Pᵀ P = M.
+            let mut p = DMatrix::zeros(r, na);
+            let mut e = vec![0.0; na];
+            for j in 0..na {
+                e.fill(0.0);
+                e[j] = 1.0;
+                s.project(&model, &data, &e, p.column_mut(j).as_mut_slice());
+            }
+            let m = p.transpose() * &p;
+            close("Pᵀ P = M", m.as_slice(), m_ref.as_slice(), scale);
             // A level of 4 rows: the COM (3 general rows) and the unit row of joint 5.
             let mut task = TaskRows::new(4, nv);
             task.rows = 4;
@@ -423,31 +473,32 @@ mod tests {
             }
             task.jacobian[(3, nb + 5)] = 1.0;
             task.drift[3] = 0.0;
-            let mut out = TorqueRows::new(4, na);
-            s.project_task(&task, &mut out);
-            assert_eq!(out.unit[..4], [None, None, None, Some(5)]);
+            let mut rng = configuration::SplitMix64::new(seed + 100);
+            let tau = DVector::from_fn(na, |_, _| 10.0 * (rng.uniform() - 0.5));
+            let mut g = vec![0.0; r];
+            s.project(&model, &data, tau.as_slice(), &mut g);
+            let mut ddq = -&reference.b;
+            ddq += reference.phi_s.columns(nb, na) * &tau;
+            let mut b = vec![0.0; r];
             for row in 0..4 {
-                let j = task.jacobian.row(row).into_owned();
-                let jphi = (&j * &r.phi_s).columns(nb, na).into_owned();
-                let jstar = &jphi * &m_plus;
-                close("J* Φ", col(&out.jphi_t, row, na), jphi.as_slice(), scale);
-                let js_scale = jstar.amax().max(1.0);
-                close("J*", col(&out.jstar_t, row, na), jstar.as_slice(), js_scale);
-                let c = task.drift[row] - (&j * &r.b)[0];
-                close("c", &[out.c[row]], &[c], c.abs().max(1.0));
+                let c = s.row(&model, &data, &task, row, &mut b);
+                let got = dot(&b, &g) + c;
+                let want = (task.jacobian.row(row) * &ddq)[0] + task.drift[row];
+                close("ẍ", &[got], &[want], want.abs().max(1.0));
             }
+            // τ = P⁺ g: P τ = g, and M τ = M (the original torque): the same motion.
+            let mut back = DVector::zeros(na);
+            s.torque(&model, &data, &g, back.as_mut_slice());
+            let mut g2 = vec![0.0; r];
+            s.project(&model, &data, back.as_slice(), &mut g2);
+            close("P P⁺ g", &g2, &g, 1.0);
+            let (got, want) = (&m_ref * &back, &m_ref * &tau);
+            close(
+                "M P⁺ P τ",
+                got.as_slice(),
+                want.as_slice(),
+                want.amax().max(1.0),
+            );
         }
-        let (data, v) = stance(&model, 7);
-        let mut one = SupportSpace::new(&model, vec![feet[0]], na);
-        one.update(&model, &data, &v);
-        assert_eq!(one.rank_null, 0, "one foot: no internal forces");
-        let r = reference(&model, &data, &feet[..1]);
-        let m_ref = r.phi_s.view((nb, nb), (na, na)).into_owned();
-        close(
-            "M, one foot",
-            one.m.as_slice(),
-            m_ref.as_slice(),
-            m_ref.amax(),
-        );
     }
 }

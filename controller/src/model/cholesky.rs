@@ -71,6 +71,21 @@ pub fn solve_ut(model: &Model, chol_u: &DMatrix<f64>, x: &mut [f64]) {
     }
 }
 
+/// x ← U x (U of [`decompose`]; undoes [`solve_u`]): column k of U adds U[r, k] x_k to its
+/// ancestors r, in increasing k so that every x_k is read before it is scaled.
+pub fn mul_u(model: &Model, chol_u: &DMatrix<f64>, x: &mut [f64]) {
+    let n = model.nv;
+    let u = chol_u.as_slice();
+    for k in 0..n {
+        let col = &u[k * n..k * n + n];
+        let xk = x[k];
+        for &r in model.ancestors(k) {
+            x[r] += col[r] * xk;
+        }
+        x[k] = col[k] * xk;
+    }
+}
+
 /// x ← A⁻¹ x.
 pub fn solve(model: &Model, chol_u: &DMatrix<f64>, x: &mut [f64]) {
     solve_u(model, chol_u, x);
@@ -83,54 +98,6 @@ pub fn solve_columns(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>)
     for col in m.as_mut_slice().chunks_exact_mut(n) {
         solve(model, chol_u, col);
     }
-}
-
-/// Leading `rows` rows of `m` (nv columns), each row xᵀ a right-hand side: xᵀ ← (U⁻¹ x)ᵀ.
-/// The entries of one velocity are contiguous (column-major), so every step of the tree
-/// solve is one axpy over all the right-hand sides.
-pub fn solve_u_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
-    let n = model.nv;
-    let ld = m.nrows();
-    let u = chol_u.as_slice();
-    let x = m.as_mut_slice();
-    for k in (0..n).rev() {
-        let col = &u[k * n..k * n + n];
-        let (above, rest) = x.split_at_mut(k * ld);
-        let xk = &mut rest[..rows];
-        let inv = 1.0 / col[k];
-        for v in xk.iter_mut() {
-            *v *= inv;
-        }
-        for &r in model.ancestors(k) {
-            axpy(-col[r], xk, &mut above[r * ld..r * ld + rows]);
-        }
-    }
-}
-
-/// Leading `rows` rows of `m` (nv columns), each row xᵀ a right-hand side: xᵀ ← (U⁻ᵀ x)ᵀ.
-pub fn solve_ut_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
-    let n = model.nv;
-    let ld = m.nrows();
-    let u = chol_u.as_slice();
-    let x = m.as_mut_slice();
-    for k in 0..n {
-        let col = &u[k * n..k * n + n];
-        let (above, rest) = x.split_at_mut(k * ld);
-        let xk = &mut rest[..rows];
-        for &r in model.ancestors(k) {
-            axpy(-col[r], &above[r * ld..r * ld + rows], xk);
-        }
-        let inv = 1.0 / col[k];
-        for v in xk.iter_mut() {
-            *v *= inv;
-        }
-    }
-}
-
-/// Leading `rows` rows of `m` ← those rows times A⁻¹ (each row xᵀ ← (A⁻¹ x)ᵀ), all at once.
-pub fn solve_rows(model: &Model, chol_u: &DMatrix<f64>, m: &mut DMatrix<f64>, rows: usize) {
-    solve_u_rows(model, chol_u, m, rows);
-    solve_ut_rows(model, chol_u, m, rows);
 }
 
 /// Σ aᵢ bᵢ over the shorter of the two, in four partial sums (so the compiler can use SIMD).
@@ -213,6 +180,19 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     }
 }
 
+/// x ← L x with the factor of [`dense_decompose`] (undoes [`dense_solve_lower`]).
+pub fn dense_mul_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
+    let ld = l.nrows();
+    let a = l.as_slice();
+    // From the last entry up, so that every x_i is read before it is overwritten.
+    for i in (0..n).rev() {
+        let c = &a[i * ld + i..i * ld + n];
+        let xi = x[i];
+        axpy(xi, &c[1..], &mut x[i + 1..n]);
+        x[i] = c[0] * xi;
+    }
+}
+
 /// x ← M⁻¹ x with the factor of [`dense_decompose`].
 pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     dense_solve_lower(l, n, x);
@@ -243,38 +223,24 @@ mod tests {
         (model, data)
     }
 
-    type RowSolve = fn(&Model, &DMatrix<f64>, &mut DMatrix<f64>, usize);
-    type VectorSolve = fn(&Model, &DMatrix<f64>, &mut [f64]);
-
-    /// Each leading row of a matrix through the row solves equals that row through the
-    /// vector solve; the rows below are left alone.
+    /// U x undoes U⁻¹ x, and matches the dense product with the factor.
     #[test]
-    fn row_solves_match_the_vector_solves() {
+    fn multiply_by_the_factor() {
         let (model, data) = humanoid_factor();
         let nv = model.nv;
-        let mut rng = configuration::SplitMix64::new(9);
-        let m0 = DMatrix::from_fn(7, nv, |_, _| rng.uniform() - 0.5);
-        let pairs: [(RowSolve, VectorSolve); 3] = [
-            (solve_rows, solve),
-            (solve_u_rows, solve_u),
-            (solve_ut_rows, solve_ut),
-        ];
-        for (by_rows, by_vector) in pairs {
-            let mut m = m0.clone();
-            by_rows(&model, &data.chol_u, &mut m, 5);
-            for i in 0..7 {
-                let mut x: Vec<f64> = m0.row(i).iter().copied().collect();
-                if i < 5 {
-                    by_vector(&model, &data.chol_u, &mut x);
-                }
-                let scale = x.iter().fold(1.0f64, |a, b| a.max(b.abs()));
-                for d in 0..nv {
-                    assert!(
-                        (m[(i, d)] - x[d]).abs() <= 1e-12 * scale,
-                        "row {i}, entry {d}"
-                    );
-                }
-            }
+        let mut rng = configuration::SplitMix64::new(4);
+        let x0: Vec<f64> = (0..nv).map(|_| rng.uniform() - 0.5).collect();
+        let mut x = x0.clone();
+        mul_u(&model, &data.chol_u, &mut x);
+        let want = data.chol_u.upper_triangle() * nalgebra::DVector::from_column_slice(&x0);
+        let mut back = x.clone();
+        solve_u(&model, &data.chol_u, &mut back);
+        for d in 0..nv {
+            assert!(
+                (x[d] - want[d]).abs() < 1e-12 * want.amax().max(1.0),
+                "U x [{d}]"
+            );
+            assert!((back[d] - x0[d]).abs() < 1e-12, "U⁻¹ U x [{d}]");
         }
     }
 
@@ -304,6 +270,11 @@ mod tests {
         let low = &l * nalgebra::DVector::from_column_slice(&y);
         for i in 0..n {
             assert!((back[i] - rhs[i]).abs() < 1e-12 && (low[i] - rhs[i]).abs() < 1e-12);
+        }
+        let mut z = y.clone();
+        dense_mul_lower(&m, n, &mut z);
+        for i in 0..n {
+            assert!((z[i] - rhs[i]).abs() < 1e-12, "L (L⁻¹ x) = x");
         }
         let mut not_pd = DMatrix::from_diagonal_element(3, 3, 1.0);
         not_pd[(1, 1)] = -1.0;

@@ -1,0 +1,82 @@
+//! The coordinates the hierarchy runs in: generalised forces g of dimension r in which every
+//! level accelerates as ẍ_k = B_k g + c_k, with identity inverse inertia.
+//!
+//! The paper's torque space has ẍ_k = J*_k Φ Γ + c_k with Φ positive semi-definite. Factoring
+//! Φ = Pᵀ P (P: r × n of full row rank) and writing g = P Γ gives J*_k Φ Γ = B_k g with
+//! B_k = J*_k Pᵀ, and Φ becomes I. The recursion of Eq. 15–21 is unchanged by this change of
+//! coordinates (N_p = C Cᵀ there, see [`hierarchy`](super::hierarchy)); only the torque of a g
+//! must be chosen, τ = P⁺ g, the one without a component in null(Φ) (internal forces).
+//!
+//! * fixed base: Φ = A⁻¹ = U⁻ᵀ U⁻¹ (A = U Uᵀ, the tree factor), P = U⁻¹, r = nv, B_k = J_k U⁻ᵀ,
+//!   c_k = J̇_k v (the base torque h cancels the rest), τ = U g;
+//! * floating base on supports: [`SupportSpace`](super::SupportSpace).
+
+use super::primitive::TaskRows;
+use super::support::task_row;
+use crate::model::{cholesky, Data, Model};
+
+/// What the hierarchy needs from the coordinates of one cycle.
+pub(crate) trait Reduced {
+    /// r, the number of coordinates this cycle.
+    fn dim(&self) -> usize;
+    /// The coordinates can be used this cycle (a floating base must be pinned by its supports).
+    fn ready(&self) -> bool;
+    /// Row `row` of `task` as a row of B (`b`, r entries); returns its drift c.
+    fn row(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        task: &TaskRows,
+        row: usize,
+        b: &mut [f64],
+    ) -> f64;
+    /// τ = P⁺ g (`tau`: the torque entries, every velocity fixed base, actuated floating).
+    fn torque(&mut self, model: &Model, data: &Data, g: &[f64], tau: &mut [f64]);
+    /// P w for a vector w of torque space (`w`: torque entries; `out`: r entries).
+    fn project(&mut self, model: &Model, data: &Data, w: &[f64], out: &mut [f64]);
+}
+
+/// A fixed base: P = U⁻¹.
+pub(crate) struct FixedBase {
+    nv: usize,
+}
+
+impl FixedBase {
+    pub fn new(model: &Model) -> Self {
+        FixedBase { nv: model.nv }
+    }
+}
+
+impl Reduced for FixedBase {
+    fn dim(&self) -> usize {
+        self.nv
+    }
+
+    fn ready(&self) -> bool {
+        true
+    }
+
+    /// Bᵀ = U⁻¹ Jᵀ.
+    fn row(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        task: &TaskRows,
+        row: usize,
+        b: &mut [f64],
+    ) -> f64 {
+        task_row(task, row, &mut b[..self.nv]);
+        cholesky::solve_u(model, &data.chol_u, b);
+        task.drift[row]
+    }
+
+    fn torque(&mut self, model: &Model, data: &Data, g: &[f64], tau: &mut [f64]) {
+        tau[..self.nv].copy_from_slice(&g[..self.nv]);
+        cholesky::mul_u(model, &data.chol_u, tau);
+    }
+
+    fn project(&mut self, model: &Model, data: &Data, w: &[f64], out: &mut [f64]) {
+        out[..self.nv].copy_from_slice(&w[..self.nv]);
+        cholesky::solve_u(model, &data.chol_u, out);
+    }
+}
