@@ -10,6 +10,17 @@
 use super::linalg::{dot, gemv_kernel};
 use nalgebra::DMatrix;
 
+/// What the QR steps do with their rotations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rotations {
+    /// Rotate the columns of `vectors` along.
+    Accumulate,
+    /// Log them, to apply U later.
+    Log,
+    /// Nothing: eigenvalues only.
+    Drop,
+}
+
 /// One Givens rotation of the QR steps, acting on entries `k`, `k + 1`.
 #[derive(Clone, Copy, Debug)]
 struct Rotation {
@@ -66,8 +77,15 @@ impl SymmetricEigen {
     pub fn decompose(&mut self, a: &mut DMatrix<f64>, n: usize) {
         self.tridiagonalize(a, n);
         self.accumulate_q(n);
-        self.tridiagonal_qr(n, true);
+        self.tridiagonal_qr(n, Rotations::Accumulate);
         self.explicit = true;
+    }
+
+    /// The eigenvalues of the leading `n × n` block of the symmetric `a` (destroyed) into
+    /// `values`, without U.
+    pub fn eigenvalues(&mut self, a: &mut DMatrix<f64>, n: usize) {
+        self.tridiagonalize(a, n);
+        self.tridiagonal_qr(n, Rotations::Drop);
     }
 
     /// Like [`SymmetricEigen::decompose`] but leaves `vectors` alone: U is applied with
@@ -76,13 +94,13 @@ impl SymmetricEigen {
         self.tridiagonalize(a, n);
         self.diag0[..n].copy_from_slice(&self.values[..n]);
         self.off0[..n].copy_from_slice(&self.off[..n]);
-        self.explicit = !self.tridiagonal_qr(n, false);
+        self.explicit = !self.tridiagonal_qr(n, Rotations::Log);
         if self.explicit {
             // The log overflowed: restart the QR steps, accumulating U.
             self.values[..n].copy_from_slice(&self.diag0[..n]);
             self.off[..n].copy_from_slice(&self.off0[..n]);
             self.accumulate_q(n);
-            self.tridiagonal_qr(n, true);
+            self.tridiagonal_qr(n, Rotations::Accumulate);
         }
     }
 
@@ -244,9 +262,9 @@ impl SymmetricEigen {
     }
 
     /// Diagonalise the tridiagonal (values, off) by implicit shifted QR steps, rotating the
-    /// columns of `vectors` along (`accumulate`) or logging the rotations. `false` when the
-    /// log is full (nothing accumulated then).
-    fn tridiagonal_qr(&mut self, n: usize, accumulate: bool) -> bool {
+    /// columns of `vectors` along, logging the rotations or neither (`rotations`). `false`
+    /// when the log is full (nothing accumulated then).
+    fn tridiagonal_qr(&mut self, n: usize, rotations: Rotations) -> bool {
         let (d, e) = (&mut self.values, &mut self.off);
         let ld = self.vectors.nrows();
         let z = self.vectors.as_mut_slice();
@@ -273,7 +291,7 @@ impl SymmetricEigen {
                 lo -= 1;
             }
             iterations += 1;
-            if !accumulate && log.capacity() - log.len() < hi - lo {
+            if rotations == Rotations::Log && log.capacity() - log.len() < hi - lo {
                 return false;
             }
             // Wilkinson shift from the trailing 2 × 2 block.
@@ -305,7 +323,7 @@ impl SymmetricEigen {
                     y = s * e[k + 1];
                     e[k + 1] *= c;
                 }
-                if accumulate {
+                if rotations == Rotations::Accumulate {
                     let (left, right) = z.split_at_mut((k + 1) * ld);
                     let zk = &mut left[k * ld..k * ld + n];
                     let zk1 = &mut right[..n];
@@ -314,7 +332,7 @@ impl SymmetricEigen {
                         *p = c * u + s * w;
                         *q = c * w - s * u;
                     }
-                } else {
+                } else if rotations == Rotations::Log {
                     log.push(Rotation { k, c, s });
                 }
             }
@@ -365,6 +383,12 @@ mod tests {
             (v.transpose() * v - DMatrix::identity(n, n)).amax() < 1e-13,
             "V not orthonormal"
         );
+        // The values alone are the same numbers (the same QR steps, no rotations kept).
+        let mut b = DMatrix::zeros(capacity, capacity);
+        b.view_mut((0, 0), (n, n)).copy_from(m);
+        let mut alone = SymmetricEigen::new(capacity);
+        alone.eigenvalues(&mut b, n);
+        assert_eq!(alone.values[..n], eig.values[..n], "eigenvalues alone");
         eig.values[..n].to_vec()
     }
 

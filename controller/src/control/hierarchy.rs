@@ -16,12 +16,12 @@
 //! base adds h.
 
 use super::eigen::SymmetricEigen;
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_kernel};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced};
 use super::support::SupportSpace;
-use crate::model::{Data, Model};
+use crate::model::{cholesky, Data, Model};
 use nalgebra::{DMatrix, DVector};
 
 /// Feasibility of one level this cycle (Sec. 4.3).
@@ -101,14 +101,15 @@ struct Workspace {
     at: DMatrix<f64>,
     /// S e_k.
     se: Vec<f64>,
+    /// The Gram (A Aᵀ or Aᵀ A), a copy for its Cholesky factor, and scratch of both sizes.
     gram: DMatrix<f64>,
+    gram2: DMatrix<f64>,
+    z: Vec<f64>,
+    y: Vec<f64>,
     eig: SymmetricEigen,
-    /// The level's directions with a weight w > 0 (rc entries each), their weights and
-    /// eigenvalues, and C times each.
+    /// The level's directions with a weight w > 0 (rc entries each) and their weights.
     v: DMatrix<f64>,
     w: Vec<f64>,
-    lam: Vec<f64>,
-    cv: DMatrix<f64>,
     t: Vec<f64>,
     h: Vec<f64>,
     /// The last level's two vectors through its eigenbasis (a pair per entry) and scratch.
@@ -175,11 +176,12 @@ impl Hierarchy {
                 se: vec![0.0; m],
                 // The Gram is the smaller of m × m and rc × rc: never more than n × n.
                 gram: DMatrix::zeros(n, n),
+                gram2: DMatrix::zeros(n, n),
+                z: vec![0.0; m],
+                y: vec![0.0; n],
                 eig: SymmetricEigen::new(n),
                 v: DMatrix::zeros(n, n),
                 w: vec![0.0; n],
-                lam: vec![0.0; n],
-                cv: DMatrix::zeros(n, n),
                 t: vec![0.0; n],
                 h: vec![0.0; n],
                 pairs: vec![[0.0; 2]; n],
@@ -367,35 +369,14 @@ fn level(
     // level through Aᵀ A applies V to two vectors only: V stays implicit there.
     let left = m <= rc;
     let k = if left { m } else { rc };
-    if left {
-        for a in 0..m {
-            for b in a..m {
-                let g = dot(col(&ws.at, a, rc), col(&ws.at, b, rc));
-                ws.gram[(a, b)] = g;
-                ws.gram[(b, a)] = g;
-            }
-        }
-    } else {
-        ws.gram.view_mut((0, 0), (rc, rc)).fill(0.0);
-        for i in 0..m {
-            let a = col(&ws.at, i, rc);
-            for (j, &aj) in a.iter().enumerate() {
-                axpy(aj, &a[j..], &mut col_mut(&mut ws.gram, j, rc)[j..]);
-            }
-        }
-        for j in 0..rc {
-            for i in j + 1..rc {
-                ws.gram[(j, i)] = ws.gram[(i, j)];
-            }
-        }
-    }
-    let implicit = last && !left;
-    if implicit {
-        ws.eig.decompose_values(&mut ws.gram, k);
-    } else {
-        ws.eig.decompose(&mut ws.gram, k);
-    }
-    let (mut rank, mut kept) = (0, 0);
+    gram(ws, m, rc, left);
+    // Eigenvalues first. A level whose every direction is above the fade (the usual case)
+    // needs no eigenvectors: (A Aᵀ)⁻¹ or (Aᵀ A)⁻¹ by Cholesky, and C loses span Aᵀ.
+    ws.gram2
+        .view_mut((0, 0), (k, k))
+        .copy_from(&ws.gram.view((0, 0), (k, k)));
+    ws.eig.eigenvalues(&mut ws.gram, k);
+    let mut rank = 0;
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
     for a in 0..m {
         // Aᵀ A misses m − rc eigenvalues of A Aᵀ: all zero.
@@ -403,34 +384,9 @@ fn level(
         report.eigenvalues[a] = s;
         vmin = vmin.min(s);
         vmax = vmax.max(s);
-        if a >= k {
-            continue;
-        }
-        let w = weight(fade, s);
-        if w == 1.0 {
+        if a < k && s >= fade.hi {
             rank += 1;
         }
-        if implicit {
-            ws.w[a] = w; // by eigenvalue: V stays implicit
-            continue;
-        }
-        if w == 0.0 {
-            continue;
-        }
-        let v = col_mut(&mut ws.v, kept, rc);
-        let u = col(&ws.eig.vectors, a, k);
-        if left {
-            v.fill(0.0);
-            let inv = 1.0 / s.sqrt();
-            for (i, &ui) in u.iter().enumerate() {
-                axpy(ui * inv, col(&ws.at, i, rc), v);
-            }
-        } else {
-            v.copy_from_slice(u);
-        }
-        ws.w[kept] = w;
-        ws.lam[kept] = s;
-        kept += 1;
     }
     sort_ascending(&mut report.eigenvalues[..m]);
     report.rank = rank;
@@ -440,15 +396,9 @@ fn level(
         f64::INFINITY
     };
     report.infeasible = rank < m;
-    // t = Aᵀ S e, h = V (W / Λ) Vᵀ t, g_k = C h; for the last level with damping also
-    // q = Cᵀ P v_a and q − V W Vᵀ q.
-    let t = &mut ws.t[..rc];
-    t.fill(0.0);
-    for i in 0..m {
-        axpy(ws.se[i], col(&ws.at, i, rc), t);
-    }
     let damped = last && damping;
     if damped {
+        // q = Cᵀ P v_a, the damped velocity seen from what the levels above left.
         let nu = &ws.nu.as_slice()[..r];
         for (j, q) in ws.q[..rc].iter_mut().enumerate() {
             *q = if ws.fresh {
@@ -458,39 +408,15 @@ fn level(
             };
         }
     }
-    let h = &mut ws.h[..rc];
-    if implicit {
-        for j in 0..rc {
-            ws.pairs[j] = [t[j], ws.q[j]];
-        }
-        ws.eig.to_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
-        for a in 0..rc {
-            let (w, s) = (ws.w[a], ws.eig.values[a]);
-            let x = &mut ws.pairs[a];
-            *x = if w > 0.0 {
-                [x[0] * w / s, x[1] * w]
-            } else {
-                [0.0; 2]
-            };
-        }
-        ws.eig.from_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
-        for j in 0..rc {
-            h[j] = ws.pairs[j][0];
-            ws.q[j] -= ws.pairs[j][1];
-        }
+    let full = rank == k && cholesky::dense_decompose(&mut ws.gram2, k);
+    let kept = if full {
+        full_rank_force(ws, m, rc, left, damped);
+        0
     } else {
-        h.fill(0.0);
-        for a in 0..kept {
-            let v = col(&ws.v, a, rc);
-            axpy(ws.w[a] / ws.lam[a] * dot(v, t), v, h);
-            if damped {
-                let vq = ws.w[a] * dot(v, &ws.q[..rc]);
-                axpy(-vq, v, &mut ws.q[..rc]);
-            }
-        }
-    }
+        faded_force(ws, m, rc, left, last, damped, fade)
+    };
     let g = &mut ws.g.as_mut_slice()[..r];
-    times_c(ws.fresh, &ws.c, r, h, g);
+    times_c(ws.fresh, &ws.c, r, &ws.h[..rc], g);
     axpy(1.0, g, &mut ws.g_acc.as_mut_slice()[..r]);
     if last {
         if damped {
@@ -504,28 +430,225 @@ fn level(
         }
         return;
     }
-    // C ← C (I − V W Vᵀ)^½ = C − Σ_a (1 − √(1 − w_a)) (C v_a) v_aᵀ (the v_a orthonormal).
-    for a in 0..kept {
-        times_c(
-            ws.fresh,
-            &ws.c,
-            r,
-            col(&ws.v, a, rc),
-            col_mut(&mut ws.cv, a, r),
-        );
-    }
+    // C ← C (I − V W Vᵀ)^½ (Eq. 19): the directions taken in full leave C, the faded ones
+    // stay scaled by √(1 − w).
     if ws.fresh {
         ws.c.view_mut((0, 0), (r, r)).fill_with_identity();
-        ws.rc = r;
         ws.fresh = false;
     }
-    for a in 0..kept {
-        let d = 1.0 - (1.0 - ws.w[a]).max(0.0).sqrt();
-        let (v, cv) = (col(&ws.v, a, rc), col(&ws.cv, a, r));
-        for (j, &vj) in v.iter().enumerate() {
-            axpy(-d * vj, cv, col_mut(&mut ws.c, j, r));
+    ws.rc = if full && !left {
+        0
+    } else if full {
+        shrink(&mut ws.c, r, rc, &mut ws.at, m, |_| 0.0, &mut ws.y)
+    } else {
+        let w = &ws.w;
+        let keep = |a: usize| (1.0 - w[a]).max(0.0).sqrt();
+        shrink(&mut ws.c, r, rc, &mut ws.v, kept, keep, &mut ws.y)
+    };
+}
+
+/// h = (Aᵀ A)⁻¹ Aᵀ S e for a level with every direction in full (the Gram's factor in
+/// `ws.gram2`), and q ← q − (Aᵀ A)⁺ Aᵀ A q when `damped`.
+fn full_rank_force(ws: &mut Workspace, m: usize, rc: usize, left: bool, damped: bool) {
+    let h = &mut ws.h[..rc];
+    if left {
+        // h = Aᵀ (A Aᵀ)⁻¹ S e.
+        let z = &mut ws.z[..m];
+        z.copy_from_slice(&ws.se[..m]);
+        cholesky::dense_solve(&ws.gram2, m, z);
+        h.fill(0.0);
+        for (i, &zi) in z.iter().enumerate() {
+            axpy(zi, col(&ws.at, i, rc), h);
+        }
+        if damped {
+            for (i, zi) in z.iter_mut().enumerate() {
+                *zi = dot(col(&ws.at, i, rc), &ws.q[..rc]);
+            }
+            cholesky::dense_solve(&ws.gram2, m, z);
+            for (i, &zi) in z.iter().enumerate() {
+                axpy(-zi, col(&ws.at, i, rc), &mut ws.q[..rc]);
+            }
+        }
+    } else {
+        // A has full column rank: h = (Aᵀ A)⁻¹ Aᵀ S e, and nothing is left to damp.
+        h.fill(0.0);
+        for i in 0..m {
+            axpy(ws.se[i], col(&ws.at, i, rc), h);
+        }
+        cholesky::dense_solve(&ws.gram2, rc, h);
+        ws.q[..rc].fill(0.0);
+    }
+}
+
+/// The level through its eigenvectors (Eq. 22–23): h = V (W / Λ) Vᵀ t with t = Aᵀ S e, and
+/// q ← q − V W Vᵀ q when `damped`. Returns how many directions have w > 0; they are left in
+/// `ws.v` (rc entries each) with their weights in `ws.w`, unless the level is the last
+/// through Aᵀ A, where V stays implicit.
+fn faded_force(
+    ws: &mut Workspace,
+    m: usize,
+    rc: usize,
+    left: bool,
+    last: bool,
+    damped: bool,
+    fade: Fade,
+) -> usize {
+    let k = if left { m } else { rc };
+    gram(ws, m, rc, left);
+    let implicit = last && !left;
+    if implicit {
+        ws.eig.decompose_values(&mut ws.gram, k);
+    } else {
+        ws.eig.decompose(&mut ws.gram, k);
+    }
+    let t = &mut ws.t[..rc];
+    t.fill(0.0);
+    for i in 0..m {
+        axpy(ws.se[i], col(&ws.at, i, rc), t);
+    }
+    let h = &mut ws.h[..rc];
+    if implicit {
+        for j in 0..rc {
+            ws.pairs[j] = [t[j], ws.q[j]];
+        }
+        ws.eig.to_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
+        for a in 0..rc {
+            let s = ws.eig.values[a];
+            let w = weight(fade, s);
+            let x = &mut ws.pairs[a];
+            *x = if w > 0.0 {
+                [x[0] * w / s, x[1] * w]
+            } else {
+                [0.0; 2]
+            };
+        }
+        ws.eig.from_eigenbasis(&mut ws.pairs, &mut ws.pairs_tmp);
+        for j in 0..rc {
+            h[j] = ws.pairs[j][0];
+            ws.q[j] -= ws.pairs[j][1];
+        }
+        return 0;
+    }
+    h.fill(0.0);
+    let mut kept = 0;
+    for a in 0..k {
+        let s = ws.eig.values[a];
+        let w = weight(fade, s);
+        if w == 0.0 {
+            continue;
+        }
+        let v = col_mut(&mut ws.v, kept, rc);
+        let u = col(&ws.eig.vectors, a, k);
+        if left {
+            // v = Aᵀ u / √σ.
+            v.fill(0.0);
+            let inv = 1.0 / s.sqrt();
+            for (i, &ui) in u.iter().enumerate() {
+                axpy(ui * inv, col(&ws.at, i, rc), v);
+            }
+        } else {
+            v.copy_from_slice(u);
+        }
+        let v = col(&ws.v, kept, rc);
+        axpy(w / s * dot(v, t), v, h);
+        if damped {
+            let vq = w * dot(v, &ws.q[..rc]);
+            axpy(-vq, v, &mut ws.q[..rc]);
+        }
+        ws.w[kept] = w;
+        kept += 1;
+    }
+    kept
+}
+
+/// The Gram of A into `ws.gram`: A Aᵀ (m × m) when `left`, else Aᵀ A (rc × rc); full.
+fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
+    if left {
+        for a in 0..m {
+            for b in a..m {
+                let g = dot(col(&ws.at, a, rc), col(&ws.at, b, rc));
+                ws.gram[(a, b)] = g;
+                ws.gram[(b, a)] = g;
+            }
+        }
+        return;
+    }
+    ws.gram.view_mut((0, 0), (rc, rc)).fill(0.0);
+    for i in 0..m {
+        let a = col(&ws.at, i, rc);
+        for (j, &aj) in a.iter().enumerate() {
+            axpy(aj, &a[j..], &mut col_mut(&mut ws.gram, j, rc)[j..]);
         }
     }
+    for j in 0..rc {
+        for i in j + 1..rc {
+            ws.gram[(j, i)] = ws.gram[(i, j)];
+        }
+    }
+}
+
+/// C ← C H, H = H₀ ⋯ H_{k−1} the Householder reflectors of X = [x₀ … x_{k−1}] (rc × k,
+/// destroyed): C H's first k columns are C times an orthonormal basis of span X (for an
+/// orthonormal X, ±C x_a itself), the others C times its complement. Column a < k stays,
+/// scaled by `keep(a)`, when that is positive; the complement stays whole. Returns the
+/// number of columns left (packed to the front).
+fn shrink(
+    c: &mut DMatrix<f64>,
+    r: usize,
+    rc: usize,
+    x: &mut DMatrix<f64>,
+    k: usize,
+    keep: impl Fn(usize) -> f64,
+    y: &mut [f64],
+) -> usize {
+    let (ldx, ldc) = (x.nrows(), c.nrows());
+    let y = &mut y[..r];
+    for a in 0..k {
+        let (done, rest) = x.as_mut_slice().split_at_mut((a + 1) * ldx);
+        let u = &mut done[a * ldx + a..a * ldx + rc];
+        let norm2 = dot(u, u);
+        if norm2 <= f64::MIN_POSITIVE {
+            continue; // x_a lies in the span of the previous ones
+        }
+        let alpha = if u[0] >= 0.0 {
+            -norm2.sqrt()
+        } else {
+            norm2.sqrt()
+        };
+        u[0] -= alpha;
+        let inv = 1.0 / dot(u, u).sqrt();
+        for e in u.iter_mut() {
+            *e *= inv;
+        }
+        for xb in rest.chunks_exact_mut(ldx).take(k - a - 1) {
+            let seg = &mut xb[a..rc];
+            axpy(-2.0 * dot(u, seg), u, seg);
+        }
+        // Columns a..rc of C ← C (I − 2 u uᵀ).
+        y.fill(0.0);
+        gemv_kernel(1.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
+        for (j, &uj) in u.iter().enumerate() {
+            axpy(-2.0 * uj, y, col_mut(c, a + j, r));
+        }
+    }
+    let mut j = 0;
+    for a in 0..rc {
+        let s = if a < k { keep(a) } else { 1.0 };
+        if s <= 0.0 {
+            continue;
+        }
+        if j != a {
+            let (lo, hi) = c.as_mut_slice().split_at_mut(a * ldc);
+            lo[j * ldc..j * ldc + r].copy_from_slice(&hi[..r]);
+        }
+        if s != 1.0 {
+            for e in col_mut(c, j, r) {
+                *e *= s;
+            }
+        }
+        j += 1;
+    }
+    j
 }
 
 /// y ← C x (`fresh`: C = I).

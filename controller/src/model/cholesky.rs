@@ -171,12 +171,15 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
 pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     let ld = l.nrows();
     let a = l.as_slice();
-    // Column by column: x_i, then the rest of x loses L[i+1.., i] x_i.
+    // Column by column: x_i, then the rest of x loses L[i+1.., i] x_i (nothing to do for a
+    // zero: a unit vector costs only the trailing block).
     for i in 0..n {
         let c = &a[i * ld + i..i * ld + n];
         let xi = x[i] / c[0];
         x[i] = xi;
-        axpy(-xi, &c[1..], &mut x[i + 1..n]);
+        if xi != 0.0 {
+            axpy(-xi, &c[1..], &mut x[i + 1..n]);
+        }
     }
 }
 
