@@ -16,7 +16,9 @@
 //! base adds h.
 
 use super::eigen::SymmetricEigen;
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_kernel};
+use super::linalg::{
+    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity, zero_block,
+};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced};
@@ -372,9 +374,7 @@ fn level(
     gram(ws, m, rc, left);
     // Eigenvalues first. A level whose every direction is above the fade (the usual case)
     // needs no eigenvectors: (A Aᵀ)⁻¹ or (Aᵀ A)⁻¹ by Cholesky, and C loses span Aᵀ.
-    ws.gram2
-        .view_mut((0, 0), (k, k))
-        .copy_from(&ws.gram.view((0, 0), (k, k)));
+    copy_block(&ws.gram, &mut ws.gram2, k, k);
     ws.eig.eigenvalues(&mut ws.gram, k);
     let mut rank = 0;
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
@@ -433,7 +433,7 @@ fn level(
     // C ← C (I − V W Vᵀ)^½ (Eq. 19): the directions taken in full leave C, the faded ones
     // stay scaled by √(1 − w).
     if ws.fresh {
-        ws.c.view_mut((0, 0), (r, r)).fill_with_identity();
+        set_identity(&mut ws.c, r);
         ws.fresh = false;
     }
     ws.rc = if full && !left {
@@ -573,7 +573,7 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
         }
         return;
     }
-    ws.gram.view_mut((0, 0), (rc, rc)).fill(0.0);
+    zero_block(&mut ws.gram, rc, rc);
     for i in 0..m {
         let a = col(&ws.at, i, rc);
         for (j, &aj) in a.iter().enumerate() {

@@ -20,6 +20,30 @@ pub fn col_mut(m: &mut DMatrix<f64>, c: usize, rows: usize) -> &mut [f64] {
     &mut m.as_mut_slice()[c * n..c * n + rows]
 }
 
+/// The leading `rows × cols` block of `dst` ← that of `src`, column by column (nalgebra's
+/// view copies go entry by entry).
+pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols: usize) {
+    for c in 0..cols {
+        col_mut(dst, c, rows).copy_from_slice(col(src, c, rows));
+    }
+}
+
+/// The leading `rows × cols` block of `m` ← 0.
+pub fn zero_block(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
+    for c in 0..cols {
+        col_mut(m, c, rows).fill(0.0);
+    }
+}
+
+/// The leading `n × n` block of `m` ← I (the rest untouched).
+pub fn set_identity(m: &mut DMatrix<f64>, n: usize) {
+    for j in 0..n {
+        let c = col_mut(m, j, n);
+        c.fill(0.0);
+        c[j] = 1.0;
+    }
+}
+
 /// y ← y + α A x for the leading `rows × x.len()` block of `a`.
 #[inline]
 pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {

@@ -16,7 +16,7 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc, set_identity};
 use super::primitive::TaskRows;
 use super::space::Reduced;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -72,15 +72,26 @@ pub struct SupportSpace {
     /// J_s (ms × nv) and J̇_s v.
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
-    /// [J_s | −J̇_s v], reduced by Gauss–Jordan: the dependent columns become unit columns.
+    /// [J_s | −J̇_s v] by rows ((nv + 1) × ms), reduced by Gauss–Jordan: the dependent
+    /// columns become unit columns.
     elim: DMatrix<f64>,
-    /// Multipliers of the pivot column during one elimination step.
-    factors: Vec<f64>,
+    /// The pivot row of one elimination step, the row of each pivot and the rows that have
+    /// one.
+    pivot: Vec<f64>,
+    pivot_row: Vec<usize>,
+    row_done: Vec<bool>,
+    /// The velocities with a nonzero column in J_s, and the column of each coupled free one.
+    seen: Vec<usize>,
+    free_col: Vec<usize>,
+    /// Free coordinates coupled to the supports (the first `nc`; the others have a zero
+    /// column in K_dep).
+    nc: usize,
     role: Vec<Role>,
     /// Velocity of each dependent row (rank) and of each free coordinate (r).
     dep: Vec<usize>,
     free: Vec<usize>,
-    /// K's dependent rows (rank × r) and the same transposed (r × rank).
+    /// K's dependent rows (rank × r, columns beyond `nc` zero and not stored) and the same
+    /// transposed.
     kdep: DMatrix<f64>,
     kdep_t: DMatrix<f64>,
     /// A's dependent columns (nv × rank), A K (nv × r) and its dependent rows (rank × r).
@@ -89,7 +100,7 @@ pub struct SupportSpace {
     ak_dep: DMatrix<f64>,
     /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r).
     l: DMatrix<f64>,
-    /// Cholesky factor of K_aᵀ K_a (r × r).
+    /// Cholesky factor of K_aᵀ K_a's leading nc × nc block (the rest is I).
     ka: DMatrix<f64>,
     /// q̈_p on the dependent velocities; q̈₀; scratch.
     qdd_p: DVector<f64>,
@@ -117,8 +128,13 @@ impl SupportSpace {
             rank_null: 0,
             js: DMatrix::zeros(ms, nv),
             js_drift: DVector::zeros(ms),
-            elim: DMatrix::zeros(ms, nv + 1),
-            factors: vec![0.0; ms],
+            elim: DMatrix::zeros(nv + 1, ms),
+            pivot: vec![0.0; nv + 1],
+            pivot_row: vec![0; ms],
+            row_done: vec![false; ms],
+            seen: vec![0; nv],
+            free_col: vec![0; nv],
+            nc: 0,
             role: vec![Role::Free(0); nv],
             dep: vec![0; ms],
             free: vec![0; nv],
@@ -159,33 +175,42 @@ impl SupportSpace {
         for p in 0..rank {
             col_mut(&mut self.a_dep, p, nv).copy_from_slice(col(a, self.dep[p], nv));
         }
+        let nc = self.nc;
         for i in 0..r {
             let aki = col_mut(&mut self.ak, i, nv);
             aki.copy_from_slice(col(a, self.free[i], nv));
-            gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
-            for p in 0..rank {
-                self.ak_dep[(p, i)] = aki[self.dep[p]];
+            if i < nc {
+                gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
+                for p in 0..rank {
+                    self.ak_dep[(p, i)] = aki[self.dep[p]];
+                }
             }
         }
         // H = Kᵀ (A K), lower triangle, and its factor.
         for j in 0..r {
             for i in j..r {
-                self.l[(i, j)] = self.ak[(self.free[i], j)]
-                    + dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank));
+                let coupled = if i < nc {
+                    dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank))
+                } else {
+                    0.0
+                };
+                self.l[(i, j)] = self.ak[(self.free[i], j)] + coupled;
             }
         }
-        // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p.
-        self.ka.fill_with_identity();
+        // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I
+        // beyond the leading nc × nc block (k_p is zero there).
+        set_identity(&mut self.ka, nc);
         for p in 0..rank {
             if self.dep[p] < nv - self.na {
                 continue;
             }
-            let kp = col(&self.kdep_t, p, r);
+            let kp = col(&self.kdep_t, p, nc);
             for (j, &kpj) in kp.iter().enumerate() {
                 axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, r)[j..]);
             }
         }
-        if !cholesky::dense_decompose(&mut self.l, r) || !cholesky::dense_decompose(&mut self.ka, r)
+        if !cholesky::dense_decompose(&mut self.l, r)
+            || !cholesky::dense_decompose(&mut self.ka, nc)
         {
             self.pinned = false;
             return;
@@ -204,46 +229,65 @@ impl SupportSpace {
         }
         let u0 = &mut self.tmp_r.as_mut_slice()[..r];
         for (i, u) in u0.iter_mut().enumerate() {
-            *u = -(self.f[self.free[i]]
-                + dot(col(&self.kdep, i, rank), &self.tmp_ms.as_slice()[..rank]));
+            let coupled = if i < nc {
+                dot(col(&self.kdep, i, rank), &self.tmp_ms.as_slice()[..rank])
+            } else {
+                0.0
+            };
+            *u = -(self.f[self.free[i]] + coupled);
         }
         cholesky::dense_solve(&self.l, r, u0);
         for i in 0..r {
             self.qdd0[self.free[i]] = u0[i];
         }
         for p in 0..rank {
-            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, r), u0);
+            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, nc), u0);
         }
     }
 
     /// Gauss–Jordan on [J_s | −J̇_s v] with complete pivoting, base columns first: the pivot
     /// columns are the dependent velocities, the others the free ones, and K_dep, q̈_p are
     /// read off the reduced matrix. Rows without a pivot (redundant supports) are dropped.
+    /// Only the velocities the supports see take part (the legs and the base: arms and torso
+    /// are free with a zero column of K_dep, and are numbered last). The matrix is kept by
+    /// rows, so a step is one axpy per row; rows are not swapped, `pivot_row` remembers.
     fn eliminate(&mut self) {
         let (nv, ms) = (self.nv, self.ms);
         let nb = nv - self.na;
-        let w = &mut self.elim;
+        // The velocities the supports see, and [J_s | −J̇_s v] on them, by rows.
+        let mut ns = 0;
         for c in 0..nv {
-            col_mut(w, c, ms).copy_from_slice(col(&self.js, c, ms));
+            if (0..ms).any(|i| self.js[(i, c)] != 0.0) {
+                self.seen[ns] = c;
+                ns += 1;
+            }
         }
-        for (x, d) in col_mut(w, nv, ms).iter_mut().zip(self.js_drift.iter()) {
-            *x = -d;
+        let ld = ns + 1;
+        let w = &mut self.elim.as_mut_slice()[..ms * ld];
+        let mut scale = f64::MIN_POSITIVE;
+        for i in 0..ms {
+            let wi = &mut w[i * ld..i * ld + ld];
+            for (x, &c) in wi.iter_mut().zip(&self.seen[..ns]) {
+                *x = self.js[(i, c)];
+                scale = scale.max(x.abs());
+            }
+            wi[ns] = -self.js_drift[i];
         }
-        let scale = self.js.amax().max(f64::MIN_POSITIVE);
         let tol = 1e-9 * scale;
         // Free(usize::MAX) marks a velocity not yet taken as a pivot.
         self.role.fill(Role::Free(usize::MAX));
+        self.row_done.fill(false);
         self.rank = 0;
+        let split = self.seen[..ns].iter().take_while(|&&c| c < nb).count();
         for p in 0..ms {
             let mut best = (0.0, 0, 0);
-            for group in [0..nb, nb..nv] {
-                for c in group {
-                    if self.role[c] != Role::Free(usize::MAX) {
-                        continue;
-                    }
-                    for (i, x) in col(w, c, ms).iter().enumerate().skip(p) {
-                        if x.abs() > best.0 {
-                            best = (x.abs(), i, c);
+            for group in [0..split, split..ns] {
+                for i in (0..ms).filter(|&i| !self.row_done[i]) {
+                    let wi = &w[i * ld..i * ld + ns];
+                    for k in group.clone() {
+                        let free = self.role[self.seen[k]] == Role::Free(usize::MAX);
+                        if wi[k].abs() > best.0 && free {
+                            best = (wi[k].abs(), i, k);
                         }
                     }
                 }
@@ -251,26 +295,29 @@ impl SupportSpace {
                     break;
                 }
             }
-            let (mag, row, c) = best;
+            let (mag, row, k) = best;
             if mag <= tol {
                 break;
             }
-            if row != p {
-                for k in 0..=nv {
-                    w.swap((row, k), (p, k));
-                }
-            }
+            let c = self.seen[k];
             self.role[c] = Role::Dependent(p);
+            self.row_done[row] = true;
             self.dep[p] = c;
-            let inv = 1.0 / w[(p, c)];
-            self.factors.copy_from_slice(col(w, c, ms));
-            self.factors[p] = 0.0;
-            for k in 0..=nv {
-                let wk = col_mut(w, k, ms);
-                wk[p] *= inv;
-                let wp = wk[p];
-                if wp != 0.0 {
-                    axpy(-wp, &self.factors, wk);
+            self.pivot_row[p] = row;
+            let pivot = &mut self.pivot[..ld];
+            pivot.copy_from_slice(&w[row * ld..row * ld + ld]);
+            let inv = 1.0 / pivot[k];
+            for x in pivot.iter_mut() {
+                *x *= inv;
+            }
+            pivot[k] = 1.0;
+            for i in 0..ms {
+                let wi = &mut w[i * ld..i * ld + ld];
+                if i == row {
+                    wi.copy_from_slice(pivot);
+                } else if wi[k] != 0.0 {
+                    axpy(-wi[k], pivot, wi);
+                    wi[k] = 0.0;
                 }
             }
             self.rank = p + 1;
@@ -279,7 +326,18 @@ impl SupportSpace {
         self.pinned = (0..nb).all(|c| self.role[c] != Role::Free(usize::MAX));
         self.rank_null = rank.saturating_sub(nb);
         self.r = nv - rank;
+        // Free coordinates: the coupled ones (seen by the supports) first, in `seen` order.
         let mut i = 0;
+        for k in 0..ns {
+            let c = self.seen[k];
+            if self.role[c] == Role::Free(usize::MAX) {
+                self.role[c] = Role::Free(i);
+                self.free[i] = c;
+                self.free_col[i] = k;
+                i += 1;
+            }
+        }
+        self.nc = i;
         for c in 0..nv {
             if self.role[c] == Role::Free(usize::MAX) {
                 self.role[c] = Role::Free(i);
@@ -288,9 +346,10 @@ impl SupportSpace {
             }
         }
         for p in 0..rank {
-            self.qdd_p[p] = w[(p, nv)];
-            for i in 0..self.r {
-                let k = -w[(p, self.free[i])];
+            let wrow = &w[self.pivot_row[p] * ld..self.pivot_row[p] * ld + ld];
+            self.qdd_p[p] = wrow[ns];
+            for i in 0..self.nc {
+                let k = -wrow[self.free_col[i]];
                 self.kdep[(p, i)] = k;
                 self.kdep_t[(i, p)] = k;
             }
@@ -318,7 +377,10 @@ impl Reduced for SupportSpace {
                     b.fill(0.0);
                     b[i] = 1.0;
                 }
-                Role::Dependent(p) => b.copy_from_slice(col(&self.kdep_t, p, r)),
+                Role::Dependent(p) => {
+                    b[..self.nc].copy_from_slice(col(&self.kdep_t, p, self.nc));
+                    b[self.nc..].fill(0.0);
+                }
             }
             task.drift[row] + self.qdd0[nb + j]
         } else {
@@ -329,7 +391,10 @@ impl Reduced for SupportSpace {
             }
             let jdep = &self.tmp_ms.as_slice()[..rank];
             for (i, x) in b.iter_mut().enumerate() {
-                *x = jr[self.free[i]] + dot(col(&self.kdep, i, rank), jdep);
+                *x = jr[self.free[i]];
+            }
+            for (i, x) in b[..self.nc].iter_mut().enumerate() {
+                *x += dot(col(&self.kdep, i, rank), jdep);
             }
             task.drift[row] + dot(jr, self.qdd0.as_slice())
         };
@@ -344,11 +409,11 @@ impl Reduced for SupportSpace {
         let u = &mut self.tmp_r.as_mut_slice()[..r];
         u.copy_from_slice(&g[..r]);
         cholesky::dense_mul_lower(&self.l, r, u);
-        cholesky::dense_solve(&self.ka, r, u);
+        cholesky::dense_solve(&self.ka, self.nc, u); // I beyond nc
         for (j, t) in tau[..self.na].iter_mut().enumerate() {
             *t = match self.role[nb + j] {
                 Role::Free(i) => u[i],
-                Role::Dependent(p) => dot(col(&self.kdep_t, p, r), u),
+                Role::Dependent(p) => dot(col(&self.kdep_t, p, self.nc), u),
             };
         }
     }
@@ -364,7 +429,10 @@ impl Reduced for SupportSpace {
         let wdep = &self.tmp_ms.as_slice()[..rank];
         let out = &mut out[..r];
         for (i, o) in out.iter_mut().enumerate() {
-            *o = w[self.free[i] - nb] + dot(col(&self.kdep, i, rank), wdep);
+            *o = w[self.free[i] - nb];
+        }
+        for (i, o) in out[..self.nc].iter_mut().enumerate() {
+            *o += dot(col(&self.kdep, i, rank), wdep);
         }
         cholesky::dense_solve_lower(&self.l, r, out);
     }
