@@ -343,6 +343,49 @@ fn ctrl_c_ends_early_and_still_writes_everything() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The hybrid wait (sleep on the clock, then busy-poll) in the loop and in the ping-pong
+/// pong: every sample accounted for, and each process says how it waits.
+#[test]
+fn hybrid_wait_is_measured_like_the_others() {
+    let dir = out_dir("hybrid");
+    let (out, _) = wbc(&[
+        "latency",
+        "--gravity-pd",
+        "--hybrid-us",
+        "50",
+        "--duration",
+        "2s",
+        "--no-cyclictest",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&dir);
+    assert_eq!(s["config"]["wait"], "hybrid 50 µs");
+    check_ours(&s);
+    for role in ["controller", "pingpong-pong"] {
+        let lines = s["rt_setup"][role].as_array().expect("rt_setup");
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.as_str().is_some_and(|l| l.contains("sleep until 50 µs"))),
+            "{role}: {lines:?}"
+        );
+    }
+    assert!(s["commands"]["controller"]
+        .as_str()
+        .unwrap()
+        .contains("--hybrid-us=50"));
+    assert_eq!(s["accounting"]["floor: sent = round trips + lost"], true);
+    assert!(count(&s, "floor.round_trip") > 0);
+    check_hgrm_files(&dir, &s);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_flags_are_one_error_line() {
     let (out, _) = wbc(&["latency", "--duration", "5 parsecs"]);

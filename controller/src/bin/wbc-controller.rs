@@ -109,6 +109,7 @@ fn real_main() -> anyhow::Result<()> {
     };
     let cfg = ControllerConfig {
         spin: args.common.rt.spin,
+        hybrid_ns: args.common.rt.hybrid_ns(),
         period_ns: args.period_us * 1000,
         stale_ns: args.stale_us.map(|us| us * 1000),
         missing_ns: args.missing_ms.map(|ms| ms * 1_000_000),

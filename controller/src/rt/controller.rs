@@ -2,7 +2,7 @@
 //! go to the safe output when the state is missing, stale or invalid, and come back when
 //! good states return. The law is any [`Law`]; the loop knows nothing of it.
 
-use super::clock::now_ns;
+use super::clock::{now_ns, sleep_until_ns};
 use super::ipc::{self, ControllerLink, DeadNodeMonitor, Domain, Ipc, IpcError};
 use super::law::{Law, LawError};
 use super::signal::stop_requested;
@@ -23,6 +23,9 @@ use std::time::Duration;
 pub struct ControllerConfig {
     /// Busy-poll instead of waiting on the WaitSet.
     pub spin: bool,
+    /// Sleep until this long before the next state is due, then busy-poll (see
+    /// [`RtArgs::hybrid_us`](super::options::RtArgs::hybrid_us)).
+    pub hybrid_ns: Option<u64>,
     /// Period (ns) the driver must announce; 0 accepts the driver's.
     pub period_ns: u64,
     /// A realtime state older than this when taken is stale (default: one driver period).
@@ -415,6 +418,7 @@ pub fn run(
     let mut driver: Option<Peer> = None;
     let mut last_handshake = start;
     let mut last_state = start;
+    let mut last_stamp = 0;
     let mut have_state = false;
     let mut last_answered: Option<(u64, u64)> = None;
     let mut dead_seen = monitor.cleaned();
@@ -439,7 +443,32 @@ pub fn run(
 
         let mut deadline_missed = false;
         let mut woke = None;
-        if !cfg.spin {
+        let mut early = 0;
+        // Hybrid: once the driver's schedule is known, sleep on the clock until just before
+        // the next state is due and busy-poll from there.
+        let hybrid = match (cfg.hybrid_ns, driver) {
+            (Some(margin), Some(d)) if have_state && !d.lockstep => Some((margin, d.period_ns)),
+            _ => None,
+        };
+        if let Some((margin, period)) = hybrid {
+            // The event's wake-ups are not waited on: drop the last cycle's, off the
+            // critical path (before the sleep).
+            link.drain_wakeups()?;
+            let due = last_stamp + period;
+            let wake_at = due.saturating_sub(margin);
+            if now_ns() < wake_at {
+                sleep_until_ns(wake_at);
+            }
+            let give_up = due + period;
+            loop {
+                early = link.receive_latest(&mut state)?;
+                if early > 0 || now_ns() >= give_up || stop_requested() {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+            woke = Some(now_ns());
+        } else if !cfg.spin {
             let r = waitset
                 .wait_and_process_once_with_timeout(
                     |id| {
@@ -463,7 +492,7 @@ pub fn run(
             }
             link.drain_wakeups()?;
         }
-        let got = link.receive_latest(&mut state)?;
+        let got = early + link.receive_latest(&mut state)?;
         let taken = now_ns();
         let woke = woke.unwrap_or(taken);
 
@@ -501,6 +530,7 @@ pub fn run(
             continue;
         }
         last_state = taken;
+        last_stamp = state.stamp_ns;
         have_state = true;
         if last_answered == Some((state.session, state.seq)) {
             // A lockstep driver re-sent the state: answer it again, do not run the law twice.

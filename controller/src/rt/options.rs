@@ -25,6 +25,14 @@ pub struct RtArgs {
     /// burns a core).
     #[arg(long)]
     pub spin: bool,
+    /// Sleep on the clock until this many µs before the next message is due (from the last
+    /// one's stamp and the period), then busy-poll; short waits (for a reply) are busy-polled
+    /// too. The timer's wake-up latency moves off the critical path for US µs of spinning a
+    /// period. Falls back to the event while the schedule is unknown (first message,
+    /// lockstep).
+    #[arg(long, value_name = "US", conflicts_with = "spin",
+          value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub hybrid_us: Option<u64>,
 }
 
 /// What applying [`RtArgs`] achieved; keep it alive for the run (it holds the
@@ -50,6 +58,32 @@ fn prefault_stack() {
 }
 
 impl RtArgs {
+    /// Waits for a reply (short, bounded) busy-poll: with --spin, and with --hybrid-us.
+    pub fn poll_replies(&self) -> bool {
+        self.spin || self.hybrid_us.is_some()
+    }
+
+    /// The hybrid wait's margin in ns.
+    pub fn hybrid_ns(&self) -> Option<u64> {
+        self.hybrid_us.map(|us| us * 1000)
+    }
+
+    /// The flags that reproduce these options on a child's command line (cpu and fifo
+    /// aside).
+    pub fn wait_flags(&self) -> Vec<String> {
+        let mut flags = Vec::new();
+        if self.spin {
+            flags.push("--spin".to_string());
+        }
+        if let Some(us) = self.hybrid_us {
+            flags.push(format!("--hybrid-us={us}"));
+        }
+        if self.dma_latency {
+            flags.push("--dma-latency".to_string());
+        }
+        flags
+    }
+
     /// Applies the options to the calling thread (call it from the RT thread).
     pub fn apply(&self) -> RtSetup {
         let mut report = Vec::new();
@@ -120,10 +154,12 @@ impl RtArgs {
                 )),
             }
         }
-        report.push(if self.spin {
-            "wait: busy-poll".into()
-        } else {
-            "wait: iceoryx2 event".into()
+        report.push(match (self.spin, self.hybrid_us) {
+            (true, _) => "wait: busy-poll".into(),
+            (false, Some(us)) => {
+                format!("wait: sleep until {us} µs before the next message is due, then busy-poll")
+            }
+            (false, None) => "wait: iceoryx2 event".into(),
         });
         RtSetup {
             report,

@@ -9,7 +9,7 @@
 //! trip. Nothing in either loop allocates.
 
 use anyhow::{anyhow, bail, Result};
-use controller::rt::clock::{now_ns, Pacer};
+use controller::rt::clock::{now_ns, sleep_until_ns, Pacer};
 use controller::rt::ipc::{ControllerLink, Domain, DriverLink};
 use controller::rt::options::RtArgs;
 use controller::rt::signal::stop_requested;
@@ -117,7 +117,7 @@ pub fn ping(
         skipped_periods: 0,
         rt_report: setup.report.clone(),
     };
-    connect(&link, rt.spin, &mut state, &mut command)?;
+    connect(&link, rt.poll_replies(), &mut state, &mut command)?;
     let end = now_ns().saturating_add(duration_ns);
     let mut pacer = Pacer::new(period_ns);
     let mut seq = 0;
@@ -137,7 +137,7 @@ pub fn ping(
         let deadline = state.stamp_ns + REPLY_TIMEOUT_NS;
         if receive(
             &link,
-            rt.spin,
+            rt.poll_replies(),
             &mut command,
             deadline,
             &mut result.stale,
@@ -187,8 +187,10 @@ fn connect(link: &DriverLink, spin: bool, state: &mut State, command: &mut Comma
 }
 
 /// Run the pong side (the `--floor-pong` child): answer every State with a Command
-/// echoing its sequence number and stamp, until told to stop or idle for 5 s.
-pub fn pong(domain: &Domain, rt: &RtArgs) -> Result<()> {
+/// echoing its sequence number and stamp, until told to stop or idle for 5 s. With
+/// `--hybrid-us` it waits as the controller does: on the clock until just before the next
+/// state is due (one `period_ns` after the last one's stamp), then busy-polling.
+pub fn pong(domain: &Domain, rt: &RtArgs, period_ns: u64) -> Result<()> {
     let setup = rt.apply();
     for line in &setup.report {
         eprintln!("rt: {line}");
@@ -197,11 +199,28 @@ pub fn pong(domain: &Domain, rt: &RtArgs) -> Result<()> {
     let mut state: State = zeroed();
     let mut command: Command = zeroed();
     let mut refused = 0;
+    let mut last_stamp: Option<u64> = None;
     loop {
-        let deadline = now_ns() + IDLE_TIMEOUT_NS;
-        if !receive(&link, rt.spin, &mut state, deadline, &mut refused, |_| true)? {
+        let scheduled = rt.hybrid_ns().zip(last_stamp);
+        let (spin, deadline) = match scheduled {
+            Some((margin, stamp)) => {
+                let due = stamp + period_ns;
+                let wake = due.saturating_sub(margin);
+                if now_ns() < wake {
+                    sleep_until_ns(wake);
+                }
+                (true, due + period_ns)
+            }
+            None => (rt.spin, now_ns() + IDLE_TIMEOUT_NS),
+        };
+        if !receive(&link, spin, &mut state, deadline, &mut refused, |_| true)? {
             if stop_requested() {
                 break;
+            }
+            if scheduled.is_some() {
+                // Late or lost: wait on the event until the stream is back.
+                last_stamp = None;
+                continue;
             }
             bail!(
                 "no state for {} s: the measuring process is gone",
@@ -216,6 +235,10 @@ pub fn pong(domain: &Domain, rt: &RtArgs) -> Result<()> {
         command.state_stamp_ns = state.stamp_ns;
         command.stamp_ns = now_ns();
         link.send(&command)?;
+        if rt.hybrid_us.is_some() {
+            link.drain_wakeups()?;
+            last_stamp = Some(state.stamp_ns);
+        }
     }
     drop(setup);
     Ok(())

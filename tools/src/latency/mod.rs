@@ -46,6 +46,12 @@ pub struct LatencyArgs {
     /// Busy-poll instead of blocking on the iceoryx2 event, in the loops and the ping-pong.
     #[arg(long)]
     spin: bool,
+    /// Hybrid wait in the loops and the ping-pong: the controller (and the pong) sleep on
+    /// the clock until US µs before the next state is due, then busy-poll; replies are
+    /// busy-polled.
+    #[arg(long, value_name = "US", conflicts_with = "spin",
+          value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    hybrid_us: Option<u64>,
     /// Hold /dev/cpu_dma_latency at 0 while measuring (in every phase, cyclictest included;
     /// without it cyclictest runs with --default-system so both sides match).
     #[arg(long)]
@@ -115,6 +121,7 @@ impl LatencyArgs {
             no_mlock: false,
             dma_latency: self.dma_latency,
             spin: self.spin,
+            hybrid_us: self.hybrid_us,
         }
     }
 
@@ -130,7 +137,11 @@ impl LatencyArgs {
 pub fn run(args: LatencyArgs) -> Result<()> {
     init_logging();
     if let Some(domain) = &args.floor_pong {
-        return floor::pong(&Domain::new(domain)?, &args.rt(args.cpu_controller));
+        return floor::pong(
+            &Domain::new(domain)?,
+            &args.rt(args.cpu_controller),
+            args.period_ns(),
+        );
     }
     install_termination_handler().context("cannot install the Ctrl-C handler")?;
     std::fs::create_dir_all(&args.out)
@@ -143,7 +154,11 @@ pub fn run(args: LatencyArgs) -> Result<()> {
             "cpu_plant": args.cpu_plant,
             "cpu_controller": args.cpu_controller,
             "fifo": args.fifo,
-            "wait": if args.spin { "spin" } else { "event" },
+            "wait": match (args.spin, args.hybrid_us) {
+                (true, _) => "spin".to_string(),
+                (false, Some(us)) => format!("hybrid {us} µs"),
+                (false, None) => "event".to_string(),
+            },
             "dma_latency": args.dma_latency,
             "attached_domain": args.domain,
             "behavior": match (&args.domain, args.gravity_pd) {
@@ -362,11 +377,7 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
     if let Some(prio) = args.fifo {
         cmd.arg(format!("--fifo={prio}"));
     }
-    for (on, flag) in [(args.spin, "--spin"), (args.dma_latency, "--dma-latency")] {
-        if on {
-            cmd.arg(flag);
-        }
-    }
+    cmd.args(args.rt(None).wait_flags());
     let mut pong = cmd
         .stdout(Stdio::null())
         .stderr(log_file(&args.out, "pingpong-pong.err")?)

@@ -117,11 +117,7 @@ fn command(
     if let Some(prio) = rt.fifo {
         cmd.arg(format!("--fifo={prio}"));
     }
-    for (on, flag) in [(rt.spin, "--spin"), (rt.dma_latency, "--dma-latency")] {
-        if on {
-            cmd.arg(flag);
-        }
-    }
+    cmd.args(rt.wait_flags());
     if let Some(urdf) = &args.urdf {
         cmd.arg("--urdf").arg(urdf);
     }

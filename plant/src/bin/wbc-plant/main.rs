@@ -527,12 +527,12 @@ fn real_main() -> anyhow::Result<()> {
             d.handshakes()?;
             d.publish()?;
             d.n.states += 1;
-            d.await_until(tick.release_ns + budget_ns, args.common.rt.spin)?
+            d.await_until(tick.release_ns + budget_ns, args.common.rt.poll_replies())?
         } else {
             d.handshakes()?;
             d.publish()?;
             d.n.states += 1;
-            d.await_lockstep(args.common.rt.spin)?
+            d.await_lockstep(args.common.rt.poll_replies())?
         };
         if stop_requested() && !got {
             d.n.unanswered_at_stop += 1;
