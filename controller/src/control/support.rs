@@ -98,8 +98,10 @@ pub struct SupportSpace {
     a_dep: DMatrix<f64>,
     ak: DMatrix<f64>,
     ak_dep: DMatrix<f64>,
-    /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r).
+    /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r), and L⁻¹ (zero above the diagonal):
+    /// every solve of a cycle is then a product, and a free joint's row of B a column of it.
     l: DMatrix<f64>,
+    linv: DMatrix<f64>,
     /// Cholesky factor of K_aᵀ K_a's leading nc × nc block (the rest is I).
     ka: DMatrix<f64>,
     /// q̈_p on the dependent velocities; q̈₀; scratch.
@@ -109,6 +111,7 @@ pub struct SupportSpace {
     tmp_nv: DVector<f64>,
     tmp_ms: DVector<f64>,
     tmp_r: DVector<f64>,
+    tmp_b: DVector<f64>,
 }
 
 impl SupportSpace {
@@ -144,6 +147,7 @@ impl SupportSpace {
             ak: DMatrix::zeros(nv, nv),
             ak_dep: DMatrix::zeros(ms, nv),
             l: DMatrix::zeros(nv, nv),
+            linv: DMatrix::zeros(nv, nv),
             ka: DMatrix::zeros(nv, nv),
             qdd_p: DVector::zeros(ms),
             qdd0: DVector::zeros(nv),
@@ -151,6 +155,7 @@ impl SupportSpace {
             tmp_nv: DVector::zeros(nv),
             tmp_ms: DVector::zeros(ms),
             tmp_r: DVector::zeros(nv),
+            tmp_b: DVector::zeros(nv),
         }
     }
 
@@ -214,6 +219,12 @@ impl SupportSpace {
         {
             self.pinned = false;
             return;
+        }
+        for i in 0..r {
+            let c = col_mut(&mut self.linv, i, r);
+            c.fill(0.0);
+            c[i] = 1.0;
+            cholesky::dense_solve_lower(&self.l, r, c);
         }
         // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
         self.f.copy_from(&data.nle);
@@ -366,40 +377,39 @@ impl Reduced for SupportSpace {
         self.pinned
     }
 
-    /// Bᵀ = L⁻¹ Kᵀ Jᵀ; a unit row of joint j needs only K's row j.
+    /// Bᵀ = L⁻¹ Kᵀ Jᵀ; a unit row of joint j needs only K's row j (for a free joint, B's
+    /// row is a column of L⁻¹).
     fn row(&mut self, _: &Model, _: &Data, task: &TaskRows, row: usize, b: &mut [f64]) -> f64 {
         let (nv, rank, r) = (self.nv, self.rank, self.r);
         let nb = nv - self.na;
         let b = &mut b[..r];
-        let c = if let Some(j) = unit_row(task, row, nb) {
+        if let Some(j) = unit_row(task, row, nb) {
             match self.role[nb + j] {
-                Role::Free(i) => {
-                    b.fill(0.0);
-                    b[i] = 1.0;
-                }
+                Role::Free(i) => b.copy_from_slice(col(&self.linv, i, r)),
                 Role::Dependent(p) => {
-                    b[..self.nc].copy_from_slice(col(&self.kdep_t, p, self.nc));
-                    b[self.nc..].fill(0.0);
+                    b.fill(0.0);
+                    let kp = col(&self.kdep_t, p, self.nc);
+                    gemv_acc(1.0, &self.linv, r, kp, b);
                 }
             }
-            task.drift[row] + self.qdd0[nb + j]
-        } else {
-            let jr = self.tmp_nv.as_mut_slice();
-            task_row(task, row, jr);
-            for p in 0..rank {
-                self.tmp_ms[p] = jr[self.dep[p]];
-            }
-            let jdep = &self.tmp_ms.as_slice()[..rank];
-            for (i, x) in b.iter_mut().enumerate() {
-                *x = jr[self.free[i]];
-            }
-            for (i, x) in b[..self.nc].iter_mut().enumerate() {
-                *x += dot(col(&self.kdep, i, rank), jdep);
-            }
-            task.drift[row] + dot(jr, self.qdd0.as_slice())
-        };
-        cholesky::dense_solve_lower(&self.l, r, b);
-        c
+            return task.drift[row] + self.qdd0[nb + j];
+        }
+        let jr = self.tmp_nv.as_mut_slice();
+        task_row(task, row, jr);
+        for p in 0..rank {
+            self.tmp_ms[p] = jr[self.dep[p]];
+        }
+        let jdep = &self.tmp_ms.as_slice()[..rank];
+        let kj = &mut self.tmp_b.as_mut_slice()[..r];
+        for (i, x) in kj.iter_mut().enumerate() {
+            *x = jr[self.free[i]];
+        }
+        for (i, x) in kj[..self.nc].iter_mut().enumerate() {
+            *x += dot(col(&self.kdep, i, rank), jdep);
+        }
+        b.fill(0.0);
+        gemv_acc(1.0, &self.linv, r, kj, b);
+        task.drift[row] + dot(jr, self.qdd0.as_slice())
     }
 
     /// τ = K_a (K_aᵀ K_a)⁻¹ L g.
@@ -427,14 +437,16 @@ impl Reduced for SupportSpace {
             self.tmp_ms[p] = if d >= nb { w[d - nb] } else { 0.0 };
         }
         let wdep = &self.tmp_ms.as_slice()[..rank];
-        let out = &mut out[..r];
-        for (i, o) in out.iter_mut().enumerate() {
+        let kw = &mut self.tmp_b.as_mut_slice()[..r];
+        for (i, o) in kw.iter_mut().enumerate() {
             *o = w[self.free[i] - nb];
         }
-        for (i, o) in out[..self.nc].iter_mut().enumerate() {
+        for (i, o) in kw[..self.nc].iter_mut().enumerate() {
             *o += dot(col(&self.kdep, i, rank), wdep);
         }
-        cholesky::dense_solve_lower(&self.l, r, out);
+        let out = &mut out[..r];
+        out.fill(0.0);
+        gemv_acc(1.0, &self.linv, r, kw, out);
     }
 }
 
