@@ -67,11 +67,24 @@ pub struct TaskRows {
     pub xddot_ref: DVector<f64>,
     /// Goal minus x (the potential's gradient direction).
     pub error: DVector<f64>,
+    /// `Some(j)` for a row that is the unit row of actuated joint j (posture, joint limits):
+    /// the reductions then skip the product with J.
+    pub unit: Vec<Option<usize>>,
     /// 6 × nv scratch for frame Jacobians.
     scratch: DMatrix<f64>,
 }
 
 impl TaskRows {
+    /// Row `r` ← the unit row of actuated joint `j` (velocity `base_v + j`).
+    fn set_unit_row(&mut self, r: usize, base_v: usize, j: usize) {
+        let ld = self.jacobian.nrows();
+        for x in self.jacobian.as_mut_slice()[r..].iter_mut().step_by(ld) {
+            *x = 0.0;
+        }
+        self.jacobian[(r, base_v + j)] = 1.0;
+        self.unit[r] = Some(j);
+    }
+
     pub fn new(capacity: usize, nv: usize) -> Self {
         Self {
             rows: 0,
@@ -79,6 +92,7 @@ impl TaskRows {
             drift: DVector::zeros(capacity),
             xddot_ref: DVector::zeros(capacity),
             error: DVector::zeros(capacity),
+            unit: vec![None; capacity],
             scratch: DMatrix::zeros(6, nv),
         }
     }
@@ -221,8 +235,7 @@ impl Primitive {
                         hi - hysteresis
                     };
                     let r = out.rows;
-                    out.jacobian.row_mut(r).fill(0.0);
-                    out.jacobian[(r, base_v + j)] = 1.0;
+                    out.set_unit_row(r, base_v, j);
                     out.drift[r] = 0.0;
                     out.error[r] = goal - x;
                     out.xddot_ref[r] = v[base_v + j];
@@ -232,8 +245,7 @@ impl Primitive {
             PrimitiveKind::Posture => {
                 for j in 0..model.joint_names.len() {
                     let r = out.rows;
-                    out.jacobian.row_mut(r).fill(0.0);
-                    out.jacobian[(r, base_v + j)] = 1.0;
+                    out.set_unit_row(r, base_v, j);
                     out.drift[r] = 0.0;
                     out.error[r] = self.goal[j] - q[base_q + j];
                     out.xddot_ref[r] = v[base_v + j];
@@ -247,6 +259,7 @@ impl Primitive {
                     for c in 0..model.nv {
                         out.jacobian[(r, c)] = data.com_jacobian[(k, c)];
                     }
+                    out.unit[r] = None;
                     out.drift[r] = data.com_drift[k];
                     out.error[r] = self.goal[k] - data.com[k];
                     out.xddot_ref[r] = data.com_velocity[k];
@@ -282,6 +295,7 @@ impl Primitive {
                     for c in 0..nv {
                         out.jacobian[(r, c)] = out.scratch[(off + k, c)];
                     }
+                    out.unit[r] = None;
                     out.drift[r] = d[k];
                     out.error[r] = err[k];
                     out.xddot_ref[r] = s[k];

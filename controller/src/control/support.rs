@@ -22,21 +22,6 @@ use super::space::Reduced;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
-/// `Some(j)` when row `r` of `task` is exactly the unit row of velocity `first + j`.
-pub(crate) fn unit_row(task: &TaskRows, r: usize, first: usize) -> Option<usize> {
-    let ld = task.jacobian.nrows();
-    let mut found = None;
-    for (c, x) in task.jacobian.as_slice()[r..].iter().step_by(ld).enumerate() {
-        if *x != 0.0 {
-            if *x != 1.0 || c < first || found.is_some() {
-                return None;
-            }
-            found = Some(c - first);
-        }
-    }
-    found
-}
-
 /// Row `r` of `task`'s Jacobian into `out` (nv entries).
 pub(crate) fn task_row(task: &TaskRows, r: usize, out: &mut [f64]) {
     let ld = task.jacobian.nrows();
@@ -383,7 +368,7 @@ impl Reduced for SupportSpace {
         let (nv, rank, r) = (self.nv, self.rank, self.r);
         let nb = nv - self.na;
         let b = &mut b[..r];
-        if let Some(j) = unit_row(task, row, nb) {
+        if let Some(j) = task.unit[row] {
             match self.role[nb + j] {
                 Role::Free(i) => b.copy_from_slice(col(&self.linv, i, r)),
                 Role::Dependent(p) => {
@@ -552,6 +537,7 @@ mod tests {
                 task.drift[k] = data.com_drift[k];
             }
             task.jacobian[(3, nb + 5)] = 1.0;
+            task.unit[3] = Some(5);
             task.drift[3] = 0.0;
             let mut rng = configuration::SplitMix64::new(seed + 100);
             let tau = DVector::from_fn(na, |_, _| 10.0 * (rng.uniform() - 0.5));

@@ -123,7 +123,8 @@ mod tests {
         let t = p.wait();
         // Woke at least 2.5 periods after the second release: at least 2 skipped.
         assert!(t.skipped >= 2, "{t:?}");
-        assert_eq!(p.skipped(), t.skipped);
+        // The total counts the first wait's skips too (a host freeze can make it late).
+        assert_eq!(p.skipped(), first.skipped + t.skipped);
         // The release is the latest grid point not after the wake-up.
         assert!(t.woke_ns - t.release_ns < 1_000_000);
         assert_eq!((t.release_ns - first.release_ns) % 1_000_000, 0);
