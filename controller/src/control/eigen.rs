@@ -309,7 +309,12 @@ impl SymmetricEigen {
                 } else {
                     x.hypot(y)
                 };
-                let (c, s) = if r == 0.0 { (1.0, 0.0) } else { (x / r, y / r) };
+                let (c, s) = if r == 0.0 {
+                    (1.0, 0.0)
+                } else {
+                    let inv = 1.0 / r;
+                    (x * inv, y * inv)
+                };
                 if k > lo {
                     e[k - 1] = r;
                 }

@@ -65,6 +65,8 @@ pub struct SupportSpace {
     pivot: Vec<f64>,
     pivot_row: Vec<usize>,
     row_done: Vec<bool>,
+    /// The columns (of `seen`) that have a pivot.
+    col_done: Vec<bool>,
     /// The velocities with a nonzero column in J_s, and the column of each coupled free one.
     seen: Vec<usize>,
     free_col: Vec<usize>,
@@ -120,6 +122,7 @@ impl SupportSpace {
             pivot: vec![0.0; nv + 1],
             pivot_row: vec![0; ms],
             row_done: vec![false; ms],
+            col_done: vec![false; nv],
             seen: vec![0; nv],
             free_col: vec![0; nv],
             nc: 0,
@@ -252,27 +255,30 @@ impl SupportSpace {
         let nb = nv - self.na;
         // The velocities the supports see, and [J_s | −J̇_s v] on them, by rows.
         let mut ns = 0;
+        let mut scale = f64::MIN_POSITIVE;
         for c in 0..nv {
-            if (0..ms).any(|i| self.js[(i, c)] != 0.0) {
+            let jc = col(&self.js, c, ms);
+            if jc.iter().any(|x| *x != 0.0) {
                 self.seen[ns] = c;
                 ns += 1;
+                scale = jc.iter().fold(scale, |m, x| m.max(x.abs()));
             }
         }
         let ld = ns + 1;
         let w = &mut self.elim.as_mut_slice()[..ms * ld];
-        let mut scale = f64::MIN_POSITIVE;
-        for i in 0..ms {
-            let wi = &mut w[i * ld..i * ld + ld];
-            for (x, &c) in wi.iter_mut().zip(&self.seen[..ns]) {
-                *x = self.js[(i, c)];
-                scale = scale.max(x.abs());
+        for (k, &c) in self.seen[..ns].iter().enumerate() {
+            for (i, &x) in col(&self.js, c, ms).iter().enumerate() {
+                w[i * ld + k] = x;
             }
-            wi[ns] = -self.js_drift[i];
+        }
+        for (i, d) in self.js_drift.iter().enumerate() {
+            w[i * ld + ns] = -d;
         }
         let tol = 1e-9 * scale;
         // Free(usize::MAX) marks a velocity not yet taken as a pivot.
         self.role.fill(Role::Free(usize::MAX));
         self.row_done.fill(false);
+        self.col_done.fill(false);
         self.rank = 0;
         let split = self.seen[..ns].iter().take_while(|&&c| c < nb).count();
         for p in 0..ms {
@@ -281,9 +287,9 @@ impl SupportSpace {
                 for i in (0..ms).filter(|&i| !self.row_done[i]) {
                     let wi = &w[i * ld..i * ld + ns];
                     for k in group.clone() {
-                        let free = self.role[self.seen[k]] == Role::Free(usize::MAX);
-                        if wi[k].abs() > best.0 && free {
-                            best = (wi[k].abs(), i, k);
+                        let a = wi[k].abs();
+                        if a > best.0 && !self.col_done[k] {
+                            best = (a, i, k);
                         }
                     }
                 }
@@ -296,6 +302,7 @@ impl SupportSpace {
                 break;
             }
             let c = self.seen[k];
+            self.col_done[k] = true;
             self.role[c] = Role::Dependent(p);
             self.row_done[row] = true;
             self.dep[p] = c;
@@ -341,13 +348,14 @@ impl SupportSpace {
                 i += 1;
             }
         }
+        let (ldk, ldt) = (self.kdep.nrows(), self.kdep_t.nrows());
+        let (kdep, kdep_t) = (self.kdep.as_mut_slice(), self.kdep_t.as_mut_slice());
         for p in 0..rank {
             let wrow = &w[self.pivot_row[p] * ld..self.pivot_row[p] * ld + ld];
             self.qdd_p[p] = wrow[ns];
-            for i in 0..self.nc {
-                let k = -wrow[self.free_col[i]];
-                self.kdep[(p, i)] = k;
-                self.kdep_t[(i, p)] = k;
+            for (i, &k) in self.free_col[..self.nc].iter().enumerate() {
+                kdep[i * ldk + p] = -wrow[k];
+                kdep_t[p * ldt + i] = -wrow[k];
             }
         }
     }
