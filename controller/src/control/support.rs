@@ -57,8 +57,8 @@ pub struct SupportSpace {
     /// J_s (ms × nv) and J̇_s v.
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
-    /// [J_s | −J̇_s v] by rows ((nv + 1) × ms), reduced by Gauss–Jordan: the dependent
-    /// columns become unit columns.
+    /// [J_s | −J̇_s v] on the velocities the supports see, by rows (m_s rows of ns + 1
+    /// entries, packed), reduced by Gauss–Jordan: the dependent columns become unit columns.
     elim: DMatrix<f64>,
     /// The pivot row of one elimination step, the row of each pivot and the rows that have
     /// one.

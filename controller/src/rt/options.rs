@@ -70,7 +70,7 @@ impl RtArgs {
 
     /// The flags that reproduce these options on a child's command line (cpu and fifo
     /// aside).
-    pub fn wait_flags(&self) -> Vec<String> {
+    pub fn passthrough_flags(&self) -> Vec<String> {
         let mut flags = Vec::new();
         if self.spin {
             flags.push("--spin".to_string());

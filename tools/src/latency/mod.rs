@@ -377,7 +377,7 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
     if let Some(prio) = args.fifo {
         cmd.arg(format!("--fifo={prio}"));
     }
-    cmd.args(args.rt(None).wait_flags());
+    cmd.args(args.rt(None).passthrough_flags());
     let mut pong = cmd
         .stdout(Stdio::null())
         .stderr(log_file(&args.out, "pingpong-pong.err")?)

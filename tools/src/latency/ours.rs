@@ -117,7 +117,7 @@ fn command(
     if let Some(prio) = rt.fifo {
         cmd.arg(format!("--fifo={prio}"));
     }
-    cmd.args(rt.wait_flags());
+    cmd.args(rt.passthrough_flags());
     if let Some(urdf) = &args.urdf {
         cmd.arg("--urdf").arg(urdf);
     }
