@@ -145,6 +145,31 @@ fn sigstop_of_the_controller_for_50ms_is_counted_and_survived() -> Result<()> {
     Ok(())
 }
 
+/// The hybrid wait (sleep on the clock, then poll) through a plant that stalls for 50 ms:
+/// the controller goes safe on the missing states, falls back to the event while none
+/// come, and resumes normal control on the clock when they flow again.
+#[test]
+fn hybrid_wait_survives_a_stalled_plant() -> Result<()> {
+    let d = TestDomain::new("hybrid_stall");
+    let hybrid = ["--hybrid-us", "100"];
+    let mut p = Proc::start(PLANT, &d, &["--mode", "realtime", "--hybrid-us", "100"])?;
+    let mut c = Proc::start(CONTROLLER, &d, &hybrid)?;
+    p.wait_for("accepted controller", PATIENCE)?;
+    pause(300);
+    p.signal(libc::SIGSTOP)?;
+    pause(50);
+    p.signal(libc::SIGCONT)?;
+    c.wait_for("resumed normal control", PATIENCE)?;
+    pause(300);
+    assert!(p.terminate()?.success(), "{}", p.output());
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let co = c.output();
+    assert!(co.contains("wait: sleep until 100 µs"), "{co}");
+    assert!(co.contains("SAFE"), "the stall is noticed: {co}");
+    assert!(summary_value(&co, "normal")? > 0, "{co}");
+    Ok(())
+}
+
 /// The controller exits with code 2 and says what differs; the plant refuses it too.
 fn assert_refused(test: &str, plant_args: &[&str], expect: &str) -> Result<()> {
     let d = TestDomain::new(test);

@@ -444,17 +444,21 @@ pub fn run(
         let mut deadline_missed = false;
         let mut woke = None;
         let mut early = 0;
-        // Hybrid: once the driver's schedule is known, sleep on the clock until just before
-        // the next state is due and busy-poll from there.
+        // Hybrid: while the driver keeps its schedule, sleep on the clock until just before
+        // the next state is due and busy-poll from there until a period past it. A state
+        // that did not come by then (a stalled or restarted driver) sends the loop back to
+        // the event until states flow again.
         let hybrid = match (cfg.hybrid_ns, driver) {
-            (Some(margin), Some(d)) if have_state && !d.lockstep => Some((margin, d.period_ns)),
+            (Some(margin), Some(d)) if have_state && !d.lockstep => {
+                let due = last_stamp + d.period_ns;
+                (now_ns() < due + d.period_ns).then_some((margin, due, d.period_ns))
+            }
             _ => None,
         };
-        if let Some((margin, period)) = hybrid {
+        if let Some((margin, due, period)) = hybrid {
             // The event's wake-ups are not waited on: drop the last cycle's, off the
             // critical path (before the sleep).
             link.drain_wakeups()?;
-            let due = last_stamp + period;
             let wake_at = due.saturating_sub(margin);
             if now_ns() < wake_at {
                 sleep_until_ns(wake_at);
