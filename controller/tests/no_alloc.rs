@@ -288,6 +288,7 @@ fn whole_body_law_allocates_nothing() {
         })
         .collect();
     let mut tau = vec![0.0; model.joint_names.len()];
+    let mut diag = shm_types::Diagnostics::ZERO;
     law.update(&model, &mut data, &states[0].0, &states[0].1, &mut tau)
         .unwrap();
     let goal = vec![0.3, -0.2, 0.6];
@@ -304,6 +305,7 @@ fn whole_body_law_allocates_nothing() {
             }
             let (q, v) = &states[k % states.len()];
             law.update(&model, &mut data, q, v, &mut tau).unwrap();
+            law.diagnostics(&mut diag);
             assert!(k != 6 || law.blending());
         }
     });

@@ -102,56 +102,66 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
         model.nv, cycles
     );
     println!(
-        "  {:<34} {:>8} {:>8} {:>8} {:>8}   (µs)",
+        "  {:<44} {:>8} {:>8} {:>8} {:>8}   (µs)",
         "", "median", "p99", "p99.9", "max"
     );
     for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
-        let (mut hierarchy_median, mut update_median) = (0.0, 1.0);
         let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
         let mut h = paper_sec5(&model, order)?.hierarchy;
         if let Some(hand) = h.primitive_mut("hand") {
             hand.goal.copy_from_slice(&target);
         }
         let mut update = Vec::with_capacity(cycles);
-        let mut law = Vec::with_capacity(cycles);
+        let mut torque = Vec::with_capacity(cycles);
+        let mut spectra = Vec::with_capacity(cycles);
         for i in 0..cycles + 1000 {
             let (q, v) = &states[i % states.len()];
             let t0 = Instant::now();
             dynamics::compute_all_terms(&model, &mut data, q, v);
             let t1 = Instant::now();
-            black_box(h.update(&model, &data, q, v));
+            black_box(h.control(&model, &data, q, v));
             let t2 = Instant::now();
+            h.spectra();
+            let t3 = Instant::now();
             if i >= 1000 {
                 update.push((t1 - t0).as_secs_f64() * 1e6);
-                law.push((t2 - t1).as_secs_f64() * 1e6);
+                torque.push((t2 - t1).as_secs_f64() * 1e6);
+                spectra.push((t3 - t2).as_secs_f64() * 1e6);
             }
         }
+        let law: Vec<f64> = torque.iter().zip(&spectra).map(|(a, b)| a + b).collect();
+        let to_torque: Vec<f64> = update.iter().zip(&torque).map(|(a, b)| a + b).collect();
         let total: Vec<f64> = update.iter().zip(&law).map(|(a, b)| a + b).collect();
-        for (name, mut x) in [
+        let mut medians = [0.0; 3];
+        for (k, (name, mut x)) in [
             ("model update", update),
             ("hierarchy", law),
+            ("  of which: to the torque", torque),
+            ("  of which: level spectra", spectra),
             ("whole cycle", total),
-        ] {
+            ("state → torque (update + torque)", to_torque),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             x.sort_by(f64::total_cmp);
             println!(
-                "  {:<34} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
+                "  {:<44} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
                 format!("{order:?}: {name}"),
                 percentile(&x, 0.5),
                 percentile(&x, 0.99),
                 percentile(&x, 0.999),
                 x[x.len() - 1]
             );
-            if name == "hierarchy" {
-                hierarchy_median = percentile(&x, 0.5);
-            }
-            if name == "model update" {
-                update_median = percentile(&x, 0.5);
+            if k < 3 {
+                medians[k] = percentile(&x, 0.5);
             }
         }
         println!(
-            "  {:<34} {:>8.1}×",
+            "  {:<44} {:>8.1}× (to the torque: {:.1}×)",
             format!("{order:?}: hierarchy / model update"),
-            hierarchy_median / update_median
+            medians[1] / medians[0],
+            medians[2] / medians[0]
         );
     }
     if let Some(p) = pin_update {

@@ -106,6 +106,9 @@ struct Workspace {
     /// The Gram (A Aᵀ or Aᵀ A), a copy for its Cholesky factor, and scratch of both sizes.
     gram: DMatrix<f64>,
     gram2: DMatrix<f64>,
+    /// Each level's Gram whose eigenvalues [`Hierarchy::spectra`] still owes (its size).
+    saved: Vec<DMatrix<f64>>,
+    pending: Vec<Option<usize>>,
     z: Vec<f64>,
     y: Vec<f64>,
     eig: SymmetricEigen,
@@ -179,6 +182,8 @@ impl Hierarchy {
                 // The Gram is the smaller of m × m and rc × rc: never more than n × n.
                 gram: DMatrix::zeros(n, n),
                 gram2: DMatrix::zeros(n, n),
+                saved: (0..caps.len()).map(|_| DMatrix::zeros(n, n)).collect(),
+                pending: vec![None; caps.len()],
                 z: vec![0.0; m],
                 y: vec![0.0; n],
                 eig: SymmetricEigen::new(n),
@@ -205,9 +210,19 @@ impl Hierarchy {
         self.primitives.iter_mut().find(|p| p.name == name)
     }
 
-    /// One control cycle: Γ into `self.torque`. `data` must hold
+    /// One control cycle: Γ into `self.torque` and every level's report. `data` must hold
     /// [`compute_all_terms`](crate::model::dynamics::compute_all_terms) at (q, v).
     pub fn update(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {
+        self.control(model, data, q, v);
+        self.spectra();
+        &self.torque
+    }
+
+    /// The torque part of [`Hierarchy::update`]: Γ, each level's rank and feasibility, and
+    /// the eigenvalues of the levels that needed them (a fade acts). The eigenvalues of the
+    /// others, for the report only, wait for [`Hierarchy::spectra`], so that an RT loop can
+    /// send the torque first.
+    pub fn control(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {
         let ws = &mut self.ws;
         let n = ws.n;
         let space: &mut dyn Reduced = match &mut self.support {
@@ -243,6 +258,7 @@ impl Hierarchy {
             }
             self.parts.fill(0.0);
             self.torque.fill(0.0);
+            ws.pending.fill(None);
             return &self.torque;
         }
         ws.r = space.dim();
@@ -261,6 +277,7 @@ impl Hierarchy {
             let report = &mut self.reports[l];
             report.rows = task.rows;
             let mut tau = self.parts.column_mut(l + 1);
+            ws.pending[l] = None;
             if task.rows == 0 {
                 tau.fill(0.0);
                 report.rank = 0;
@@ -269,9 +286,12 @@ impl Hierarchy {
                 continue;
             }
             let last = Some(l) == last;
-            level(
+            if let Some(k) = level(
                 ws, space, model, data, task, report, self.fade, last, damping,
-            );
+            ) {
+                copy_block(&ws.gram, &mut ws.saved[l], k, k);
+                ws.pending[l] = Some(k);
+            }
             space.torque(model, data, ws.g.as_slice(), tau.as_mut_slice());
         }
         // Residual null space: damping that no level above can see.
@@ -298,6 +318,18 @@ impl Hierarchy {
             );
         }
         &self.torque
+    }
+
+    /// The eigenvalues and condition numbers [`Hierarchy::control`] left for later, from
+    /// the Grams it kept.
+    pub fn spectra(&mut self) {
+        let ws = &mut self.ws;
+        for (l, report) in self.reports.iter_mut().enumerate() {
+            if let Some(k) = ws.pending[l].take() {
+                ws.eig.eigenvalues(&mut ws.saved[l], k);
+                fill_spectrum(report, &ws.eig.values[..k], report.rows);
+            }
+        }
     }
 
     /// Limit the torque to the model's URDF efforts (joints without one stay unlimited).
@@ -343,7 +375,7 @@ fn level(
     fade: Fade,
     last: bool,
     damping: bool,
-) {
+) -> Option<usize> {
     let (m, r) = (task.rows, ws.r);
     let rc = if ws.fresh { r } else { ws.rc };
     // B_k rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians may
@@ -372,30 +404,17 @@ fn level(
     let left = m <= rc;
     let k = if left { m } else { rc };
     gram(ws, m, rc, left);
-    // Eigenvalues first. A level whose every direction is above the fade (the usual case)
-    // needs no eigenvectors: (A Aᵀ)⁻¹ or (Aᵀ A)⁻¹ by Cholesky, and C loses span Aᵀ.
+    // A level whose every eigenvalue is above the fade (the usual case: G − hi·I positive
+    // definite) needs no eigenvectors: (A Aᵀ)⁻¹ or (Aᵀ A)⁻¹ by Cholesky, and C loses span
+    // Aᵀ; its eigenvalues, for the report only, are left to [`Hierarchy::spectra`].
     copy_block(&ws.gram, &mut ws.gram2, k, k);
-    ws.eig.eigenvalues(&mut ws.gram, k);
-    let mut rank = 0;
-    let (mut vmin, mut vmax) = (f64::INFINITY, 0.0f64);
-    for a in 0..m {
-        // Aᵀ A misses m − rc eigenvalues of A Aᵀ: all zero.
-        let s = if a < k { ws.eig.values[a] } else { 0.0 };
-        report.eigenvalues[a] = s;
-        vmin = vmin.min(s);
-        vmax = vmax.max(s);
-        if a < k && s >= fade.hi {
-            rank += 1;
-        }
+    for a in 0..k {
+        ws.gram2[(a, a)] -= fade.hi;
     }
-    sort_ascending(&mut report.eigenvalues[..m]);
-    report.rank = rank;
-    report.condition = if vmin > 0.0 {
-        vmax / vmin
-    } else {
-        f64::INFINITY
+    let full = cholesky::dense_decompose(&mut ws.gram2, k) && {
+        copy_block(&ws.gram, &mut ws.gram2, k, k);
+        cholesky::dense_decompose(&mut ws.gram2, k)
     };
-    report.infeasible = rank < m;
     let damped = last && damping;
     if damped {
         // q = Cᵀ P v_a, the damped velocity seen from what the levels above left.
@@ -408,12 +427,18 @@ fn level(
             };
         }
     }
-    let full = rank == k && cholesky::dense_decompose(&mut ws.gram2, k);
     let kept = if full {
+        report.rank = k;
+        report.infeasible = k < m;
         full_rank_force(ws, m, rc, left, damped);
         0
     } else {
-        faded_force(ws, m, rc, left, last, damped, fade)
+        let kept = faded_force(ws, m, rc, left, last, damped, fade);
+        let values = &ws.eig.values[..k];
+        report.rank = values.iter().filter(|&&s| s >= fade.hi).count();
+        report.infeasible = report.rank < m;
+        fill_spectrum(report, values, m);
+        kept
     };
     let g = &mut ws.g.as_mut_slice()[..r];
     times_c(ws.fresh, &ws.c, r, &ws.h[..rc], g);
@@ -428,7 +453,7 @@ fn level(
                 &mut ws.damp.as_mut_slice()[..r],
             );
         }
-        return;
+        return full.then_some(k);
     }
     // C ← C (I − V W Vᵀ)^½ (Eq. 19): the directions taken in full leave C, the faded ones
     // stay scaled by √(1 − w).
@@ -444,6 +469,25 @@ fn level(
         let w = &ws.w;
         let keep = |a: usize| (1.0 - w[a]).max(0.0).sqrt();
         shrink(&mut ws.c, r, rc, &mut ws.v, kept, keep, &mut ws.y)
+    };
+    full.then_some(k)
+}
+
+/// The report's eigenvalues from the `values` of the smaller Gram (the m − k missing ones
+/// are zero), ascending, and the condition number.
+fn fill_spectrum(report: &mut LevelReport, values: &[f64], m: usize) {
+    let e = &mut report.eigenvalues[..m];
+    e.fill(0.0);
+    e[..values.len()].copy_from_slice(values);
+    sort_ascending(e);
+    let (vmin, vmax) = (
+        e.first().copied().unwrap_or(0.0),
+        e.last().copied().unwrap_or(0.0),
+    );
+    report.condition = if vmin > 0.0 {
+        vmax / vmin
+    } else {
+        f64::INFINITY
     };
 }
 
@@ -494,7 +538,6 @@ fn faded_force(
     fade: Fade,
 ) -> usize {
     let k = if left { m } else { rc };
-    gram(ws, m, rc, left);
     let implicit = last && !left;
     if implicit {
         ws.eig.decompose_values(&mut ws.gram, k);

@@ -280,7 +280,7 @@ impl Law for WholeBody {
         let new = self
             .behavior
             .hierarchy
-            .update(model, data, q.as_slice(), v.as_slice());
+            .control(model, data, q.as_slice(), v.as_slice());
         if let Some(j) = new.iter().position(|x| !x.is_finite()) {
             return Err(LawError::NonFinite(j));
         }
@@ -308,7 +308,9 @@ impl Law for WholeBody {
         Ok(())
     }
 
-    fn diagnostics(&self, out: &mut shm_types::Diagnostics) {
+    /// The levels' spectra are completed here, after the torque went out.
+    fn diagnostics(&mut self, out: &mut shm_types::Diagnostics) {
+        self.behavior.hierarchy.spectra();
         let h = &self.behavior.hierarchy;
         let n = h.primitives.len().min(out.task_error.len());
         self.task_errors(&mut out.task_error[..n]);

@@ -191,7 +191,7 @@ impl Law for Served {
         self.law.update(model, data, q, v, tau)
     }
 
-    fn diagnostics(&self, out: &mut shm_types::Diagnostics) {
+    fn diagnostics(&mut self, out: &mut shm_types::Diagnostics) {
         self.law.diagnostics(out);
     }
 }

@@ -28,6 +28,8 @@ pub trait Law {
     ) -> Result<(), LawError>;
 
     /// Fills the per-cycle diagnostics (task errors, level feasibility) of the last
-    /// [`update`](Law::update); the loop fills seq, timings and mode. Must not allocate.
-    fn diagnostics(&self, _out: &mut shm_types::Diagnostics) {}
+    /// [`update`](Law::update); the loop fills seq, timings and mode. The loop calls it
+    /// after sending the torque, so work needed only for the report belongs here. Must not
+    /// allocate.
+    fn diagnostics(&mut self, _out: &mut shm_types::Diagnostics) {}
 }
