@@ -364,6 +364,8 @@ fn weight(fade: Fade, s: f64) -> f64 {
 /// One level of the recursion (Eq. 15, 16, 20–23, 19): its force g_k into `ws.g`, added to
 /// `ws.g_acc`; C updated unless `last`. The last level instead leaves in `ws.damp` the
 /// damped velocity's force through what no level controls, C (I − V W Vᵀ) Cᵀ P v_a.
+/// Returns the size of the level's Gram (left in `ws.gram`) when its eigenvalues are still
+/// owed to the report, i.e. when the fade did not act.
 #[allow(clippy::too_many_arguments)]
 fn level(
     ws: &mut Workspace,
