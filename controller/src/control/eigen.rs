@@ -1,6 +1,8 @@
 //! Eigen-decomposition of a small symmetric matrix without allocation, for the feasibility
 //! analysis of Eq. 22–23: Householder reduction to tridiagonal form, then implicit QR steps
-//! with Wilkinson shifts (Golub & Van Loan, Alg. 8.3.1 and 8.3.3).
+//! with Wilkinson shifts (Golub & Van Loan, Alg. 8.3.1 and 8.3.3); for the eigenvalues alone,
+//! the same steps in their root-free form (Pal–Walker–Kahan; Parlett, *The Symmetric
+//! Eigenvalue Problem*, Sec. 8-15), which needs no square root per rotation.
 //!
 //! The eigenvectors U = Q G₁ G₂ … (Q the Householder product, Gᵢ the QR rotations) are either
 //! accumulated ([`SymmetricEigen::decompose`]) or kept implicit
@@ -17,8 +19,6 @@ enum Rotations {
     Accumulate,
     /// Log them, to apply U later.
     Log,
-    /// Nothing: eigenvalues only.
-    Drop,
 }
 
 /// One Givens rotation of the QR steps, acting on entries `k`, `k + 1`.
@@ -85,7 +85,7 @@ impl SymmetricEigen {
     /// `values`, without U.
     pub fn eigenvalues(&mut self, a: &mut DMatrix<f64>, n: usize) {
         self.tridiagonalize(a, n);
-        self.tridiagonal_qr(n, Rotations::Drop);
+        self.tridiagonal_values(n);
     }
 
     /// Like [`SymmetricEigen::decompose`] but leaves `vectors` alone: U is applied with
@@ -337,12 +337,84 @@ impl SymmetricEigen {
                         *p = c * u + s * w;
                         *q = c * w - s * u;
                     }
-                } else if rotations == Rotations::Log {
+                } else {
                     log.push(Rotation { k, c, s });
                 }
             }
         }
         true
+    }
+
+    /// Eigenvalues of the tridiagonal (values, off) into `values`: the shifted QR steps of
+    /// [`SymmetricEigen::tridiagonal_qr`] carried on the squared off-diagonal e², where a
+    /// rotation needs c², s² only (one reciprocal, no square root), and a 2 × 2 block is
+    /// solved in closed form.
+    fn tridiagonal_values(&mut self, n: usize) {
+        let (d, e2) = (&mut self.values[..n], &mut self.off[..n]);
+        // The deflation test of the QR steps, |e| ≤ ε‖T‖, squared.
+        let norm = (0..n)
+            .map(|i| d[i].abs() + e2[i].abs() + if i > 0 { e2[i - 1].abs() } else { 0.0 })
+            .fold(0.0, f64::max);
+        let tol2 = (f64::EPSILON * norm).powi(2);
+        for e in e2.iter_mut() {
+            *e *= *e;
+        }
+        let mut hi = n.saturating_sub(1);
+        let mut iterations = 0;
+        while hi > 0 && iterations < 64 * n {
+            if e2[hi - 1] <= tol2 {
+                e2[hi - 1] = 0.0;
+                hi -= 1;
+                continue;
+            }
+            let mut lo = hi - 1;
+            while lo > 0 && e2[lo - 1] > tol2 {
+                lo -= 1;
+            }
+            iterations += 1;
+            let delta = 0.5 * (d[hi - 1] - d[hi]);
+            let b2 = e2[hi - 1];
+            let root = (delta * delta + b2).sqrt();
+            if lo + 1 == hi {
+                // The eigenvalues of [[a, b], [b, c]]: (a + c)/2 ± √(δ² + b²).
+                let mid = 0.5 * (d[lo] + d[hi]);
+                d[lo] = mid + root;
+                d[hi] = mid - root;
+                e2[lo] = 0.0;
+                if lo == 0 {
+                    break;
+                }
+                hi = lo - 1;
+                continue;
+            }
+            // Wilkinson shift, then the bulge chase with c² = p / r, s² = e² / r.
+            let sigma = d[hi] - b2 / (delta + root.copysign(delta));
+            let (mut c, mut s) = (1.0, 0.0);
+            let mut gamma = d[lo] - sigma;
+            let mut p = gamma * gamma;
+            for k in lo..hi {
+                let bb = e2[k];
+                let r = p + bb;
+                if k > lo {
+                    e2[k - 1] = s * r;
+                }
+                let old_c = c;
+                let inv = 1.0 / r;
+                c = p * inv;
+                s = bb * inv;
+                let old_gamma = gamma;
+                let alpha = d[k + 1];
+                gamma = c * (alpha - sigma) - s * old_gamma;
+                d[k] = old_gamma + (alpha - gamma);
+                p = if c != 0.0 {
+                    gamma * gamma / c
+                } else {
+                    old_c * bb
+                };
+            }
+            e2[hi - 1] = s * p;
+            d[hi] = sigma + gamma;
+        }
     }
 }
 
@@ -388,12 +460,21 @@ mod tests {
             (v.transpose() * v - DMatrix::identity(n, n)).amax() < 1e-13,
             "V not orthonormal"
         );
-        // The values alone are the same numbers (the same QR steps, no rotations kept).
+        // The values alone (root-free steps) are the same to the accuracy of either, ε‖A‖.
         let mut b = DMatrix::zeros(capacity, capacity);
         b.view_mut((0, 0), (n, n)).copy_from(m);
         let mut alone = SymmetricEigen::new(capacity);
         alone.eigenvalues(&mut b, n);
-        assert_eq!(alone.values[..n], eig.values[..n], "eigenvalues alone");
+        let mut got = alone.values[..n].to_vec();
+        let mut want = eig.values[..n].to_vec();
+        got.sort_by(f64::total_cmp);
+        want.sort_by(f64::total_cmp);
+        for (g, w) in got.iter().zip(&want) {
+            assert!(
+                (g - w).abs() <= 1e-13 * scale,
+                "eigenvalue alone {g} vs {w}"
+            );
+        }
         eig.values[..n].to_vec()
     }
 

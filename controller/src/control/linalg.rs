@@ -50,6 +50,18 @@ pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f
     gemv_acc_at(alpha, a, 0, rows, x, y);
 }
 
+/// y ← y + α L x for a lower-triangular `l` (column c zero above row c; its leading
+/// `rows × x.len()` block): each block of eight rows skips the columns that are zero there.
+#[inline]
+pub fn gemv_lower(alpha: f64, l: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
+    let (a, ld) = (l.as_slice(), l.nrows());
+    for i in (0..rows).step_by(8) {
+        let cols = x.len().min(i + 8);
+        let block = (rows - i).min(8);
+        gemv_kernel(alpha, &a[i..], ld, block, &x[..cols], &mut y[i..]);
+    }
+}
+
 /// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`.
 #[inline]
 pub fn gemv_acc_at(

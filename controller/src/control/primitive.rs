@@ -75,8 +75,12 @@ pub struct TaskRows {
 }
 
 impl TaskRows {
-    /// Row `r` ← the unit row of actuated joint `j` (velocity `base_v + j`).
+    /// Row `r` ← the unit row of actuated joint `j` (velocity `base_v + j`). A row flagged
+    /// `Some(j)` already holds it (every other writer clears the flag), so it is left alone.
     fn set_unit_row(&mut self, r: usize, base_v: usize, j: usize) {
+        if self.unit[r] == Some(j) {
+            return;
+        }
         let ld = self.jacobian.nrows();
         for x in self.jacobian.as_mut_slice()[r..].iter_mut().step_by(ld) {
             *x = 0.0;

@@ -16,7 +16,7 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc, set_identity};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_lower, set_identity};
 use super::primitive::TaskRows;
 use super::space::Reduced;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -208,12 +208,7 @@ impl SupportSpace {
             self.pinned = false;
             return;
         }
-        for i in 0..r {
-            let c = col_mut(&mut self.linv, i, r);
-            c.fill(0.0);
-            c[i] = 1.0;
-            cholesky::dense_solve_lower(&self.l, r, c);
-        }
+        cholesky::dense_inverse_lower(&self.l, r, self.tmp_b.as_mut_slice(), &mut self.linv);
         // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
         self.f.copy_from(&data.nle);
         gemv_acc(
@@ -382,7 +377,7 @@ impl Reduced for SupportSpace {
                 Role::Dependent(p) => {
                     b.fill(0.0);
                     let kp = col(&self.kdep_t, p, self.nc);
-                    gemv_acc(1.0, &self.linv, r, kp, b);
+                    gemv_lower(1.0, &self.linv, r, kp, b);
                 }
             }
             return task.drift[row] + self.qdd0[nb + j];
@@ -401,7 +396,7 @@ impl Reduced for SupportSpace {
             *x += dot(col(&self.kdep, i, rank), jdep);
         }
         b.fill(0.0);
-        gemv_acc(1.0, &self.linv, r, kj, b);
+        gemv_lower(1.0, &self.linv, r, kj, b);
         task.drift[row] + dot(jr, self.qdd0.as_slice())
     }
 
@@ -439,7 +434,7 @@ impl Reduced for SupportSpace {
         }
         let out = &mut out[..r];
         out.fill(0.0);
-        gemv_acc(1.0, &self.linv, r, kw, out);
+        gemv_lower(1.0, &self.linv, r, kw, out);
     }
 }
 

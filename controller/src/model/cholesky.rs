@@ -183,6 +183,29 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     }
 }
 
+/// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block, zero above
+/// the diagonal; `recip`: n entries of scratch). Column j of L⁻¹ is L⁻¹ e_j, zero above row
+/// j: a forward solve on the trailing block only, with the reciprocal diagonal taken once.
+pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, recip: &mut [f64], inv: &mut DMatrix<f64>) {
+    let (ld, ldi) = (l.nrows(), inv.nrows());
+    let a = l.as_slice();
+    let recip = &mut recip[..n];
+    for (i, d) in recip.iter_mut().enumerate() {
+        *d = 1.0 / a[i * ld + i];
+    }
+    let out = inv.as_mut_slice();
+    for j in 0..n {
+        let c = &mut out[j * ldi..j * ldi + n];
+        c.fill(0.0);
+        c[j] = 1.0;
+        for i in j..n {
+            let xi = c[i] * recip[i];
+            c[i] = xi;
+            axpy(-xi, &a[i * ld + i + 1..i * ld + n], &mut c[i + 1..]);
+        }
+    }
+}
+
 /// x ← L x with the factor of [`dense_decompose`] (undoes [`dense_solve_lower`]).
 pub fn dense_mul_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     let ld = l.nrows();
