@@ -75,36 +75,46 @@ pub fn gemv_acc_at(
     gemv_kernel(alpha, &a.as_slice()[row0..], a.nrows(), rows, x, y);
 }
 
-/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): eight entries of y at a
-/// time stay in registers while the columns stream by.
+/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight rows,
+/// then four, two and one, whose sums stay in registers while the columns stream by.
 #[inline]
 pub fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
-    let y = &mut y[..rows];
     let mut i = 0;
     while i + 8 <= rows {
-        let mut acc = [0.0; 8];
-        for (c, &xc) in x.iter().enumerate() {
-            let ac = &a[c * ld + i..c * ld + i + 8];
-            for k in 0..8 {
-                acc[k] += xc * ac[k];
-            }
-        }
-        for (y, s) in y[i..i + 8].iter_mut().zip(acc) {
-            *y += alpha * s;
-        }
+        gemv_block::<8>(alpha, a, ld, i, x, y);
         i += 8;
     }
+    if i + 4 <= rows {
+        gemv_block::<4>(alpha, a, ld, i, x, y);
+        i += 4;
+    }
+    if i + 2 <= rows {
+        gemv_block::<2>(alpha, a, ld, i, x, y);
+        i += 2;
+    }
     if i < rows {
-        let mut acc = [0.0; 8];
-        let r = rows - i;
-        for (c, &xc) in x.iter().enumerate() {
-            let ac = &a[c * ld + i..c * ld + rows];
-            for (s, v) in acc[..r].iter_mut().zip(ac) {
-                *s += xc * v;
-            }
+        gemv_block::<1>(alpha, a, ld, i, x, y);
+    }
+}
+
+/// Rows i..i + B of [`gemv_kernel`].
+#[inline(always)]
+fn gemv_block<const B: usize>(
+    alpha: f64,
+    a: &[f64],
+    ld: usize,
+    i: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    let mut acc = [0.0; B];
+    for (c, &xc) in x.iter().enumerate() {
+        let ac = &a[c * ld + i..c * ld + i + B];
+        for k in 0..B {
+            acc[k] += xc * ac[k];
         }
-        for (y, s) in y[i..].iter_mut().zip(acc) {
-            *y += alpha * s;
-        }
+    }
+    for (y, s) in y[i..i + B].iter_mut().zip(acc) {
+        *y += alpha * s;
     }
 }
