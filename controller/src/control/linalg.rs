@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-pub(crate) use crate::model::cholesky::{axpy, dot};
+pub(crate) use crate::model::cholesky::{axpy, dot, gemv_kernel};
 
 /// Column `c` of `m`, its first `rows` entries.
 #[inline]
@@ -73,48 +73,4 @@ pub fn gemv_acc_at(
     y: &mut [f64],
 ) {
     gemv_kernel(alpha, &a.as_slice()[row0..], a.nrows(), rows, x, y);
-}
-
-/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight rows,
-/// then four, two and one, whose sums stay in registers while the columns stream by.
-#[inline]
-pub fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
-    let mut i = 0;
-    while i + 8 <= rows {
-        gemv_block::<8>(alpha, a, ld, i, x, y);
-        i += 8;
-    }
-    if i + 4 <= rows {
-        gemv_block::<4>(alpha, a, ld, i, x, y);
-        i += 4;
-    }
-    if i + 2 <= rows {
-        gemv_block::<2>(alpha, a, ld, i, x, y);
-        i += 2;
-    }
-    if i < rows {
-        gemv_block::<1>(alpha, a, ld, i, x, y);
-    }
-}
-
-/// Rows i..i + B of [`gemv_kernel`].
-#[inline(always)]
-fn gemv_block<const B: usize>(
-    alpha: f64,
-    a: &[f64],
-    ld: usize,
-    i: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
-    let mut acc = [0.0; B];
-    for (c, &xc) in x.iter().enumerate() {
-        let ac = &a[c * ld + i..c * ld + i + B];
-        for k in 0..B {
-            acc[k] += xc * ac[k];
-        }
-    }
-    for (y, s) in y[i..i + B].iter_mut().zip(acc) {
-        *y += alpha * s;
-    }
 }

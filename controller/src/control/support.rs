@@ -65,8 +65,6 @@ pub struct SupportSpace {
     pivot: Vec<f64>,
     pivot_row: Vec<usize>,
     row_done: Vec<bool>,
-    /// The columns (of `seen`) that have a pivot.
-    col_done: Vec<bool>,
     /// The velocities with a nonzero column in J_s, and the column of each coupled free one.
     seen: Vec<usize>,
     free_col: Vec<usize>,
@@ -122,7 +120,6 @@ impl SupportSpace {
             pivot: vec![0.0; nv + 1],
             pivot_row: vec![0; ms],
             row_done: vec![false; ms],
-            col_done: vec![false; nv],
             seen: vec![0; nv],
             free_col: vec![0; nv],
             nc: 0,
@@ -252,11 +249,11 @@ impl SupportSpace {
         let mut ns = 0;
         let mut scale = f64::MIN_POSITIVE;
         for c in 0..nv {
-            let jc = col(&self.js, c, ms);
-            if jc.iter().any(|x| *x != 0.0) {
+            let m = max_abs(col(&self.js, c, ms));
+            if m > 0.0 {
                 self.seen[ns] = c;
                 ns += 1;
-                scale = jc.iter().fold(scale, |m, x| m.max(x.abs()));
+                scale = scale.max(m);
             }
         }
         let ld = ns + 1;
@@ -273,40 +270,38 @@ impl SupportSpace {
         // Free(usize::MAX) marks a velocity not yet taken as a pivot.
         self.role.fill(Role::Free(usize::MAX));
         self.row_done.fill(false);
-        self.col_done.fill(false);
         self.rank = 0;
+        // The base's columns come first in `seen`; while some are left, the pivot is
+        // searched among them only.
         let split = self.seen[..ns].iter().take_while(|&&c| c < nb).count();
+        let mut base_left = split;
         for p in 0..ms {
             let mut best = (0.0, 0, 0);
-            for group in [0..split, split..ns] {
-                for i in (0..ms).filter(|&i| !self.row_done[i]) {
-                    let wi = &w[i * ld..i * ld + ns];
-                    for k in group.clone() {
-                        let a = wi[k].abs();
-                        if a > best.0 && !self.col_done[k] {
-                            best = (a, i, k);
-                        }
-                    }
+            if base_left > 0 {
+                best = pivot_search(w, ld, &self.row_done, 0..split);
+                if best.0 <= tol {
+                    base_left = 0; // the supports do not pin the rest of the base
                 }
-                if best.0 > tol {
-                    break;
-                }
+            }
+            if base_left == 0 {
+                best = pivot_search(w, ld, &self.row_done, split..ns);
             }
             let (mag, row, k) = best;
             if mag <= tol {
                 break;
             }
+            if k < split {
+                base_left -= 1;
+            }
             let c = self.seen[k];
-            self.col_done[k] = true;
             self.role[c] = Role::Dependent(p);
             self.row_done[row] = true;
             self.dep[p] = c;
             self.pivot_row[p] = row;
             let pivot = &mut self.pivot[..ld];
-            pivot.copy_from_slice(&w[row * ld..row * ld + ld]);
-            let inv = 1.0 / pivot[k];
-            for x in pivot.iter_mut() {
-                *x *= inv;
+            let inv = 1.0 / w[row * ld + k];
+            for (p, x) in pivot.iter_mut().zip(&w[row * ld..row * ld + ld]) {
+                *p = x * inv;
             }
             pivot[k] = 1.0;
             for i in 0..ms {
@@ -354,6 +349,52 @@ impl SupportSpace {
             }
         }
     }
+}
+
+/// The entry of largest magnitude, over the rows of `w` (by rows, `ld` apart) not yet
+/// done and the columns `cols`: (|w_ik|, i, k). A column that has its pivot is zero in every
+/// row not done (Gauss–Jordan cleared it), so it needs no mask.
+fn pivot_search(
+    w: &[f64],
+    ld: usize,
+    row_done: &[bool],
+    cols: std::ops::Range<usize>,
+) -> (f64, usize, usize) {
+    let mut best = (0.0, 0, 0);
+    for (i, wi) in w.chunks_exact(ld).enumerate() {
+        if row_done[i] {
+            continue;
+        }
+        let wi = &wi[cols.clone()];
+        let m = max_abs(wi);
+        if m > best.0 {
+            let k = wi.iter().position(|x| x.abs() == m).unwrap_or(0);
+            best = (m, i, cols.start + k);
+        }
+    }
+    best
+}
+
+/// max |x_i| (0 for none), in four independent lanes: a single running maximum would make
+/// every comparison wait for the one before.
+fn max_abs(x: &[f64]) -> f64 {
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = x.chunks_exact(4);
+    for c in &mut chunks {
+        for (m, v) in lanes.iter_mut().zip(c) {
+            let a = v.abs();
+            if a > *m {
+                *m = a;
+            }
+        }
+    }
+    for (m, v) in lanes.iter_mut().zip(chunks.remainder()) {
+        let a = v.abs();
+        if a > *m {
+            *m = a;
+        }
+    }
+    lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
 impl Reduced for SupportSpace {

@@ -137,22 +137,66 @@ pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight rows,
+/// then four, two and one, whose sums stay in registers while the columns stream by.
+#[inline]
+pub(crate) fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
+    let mut i = 0;
+    while i + 8 <= rows {
+        gemv_block::<8>(alpha, a, ld, i, x, y);
+        i += 8;
+    }
+    if i + 4 <= rows {
+        gemv_block::<4>(alpha, a, ld, i, x, y);
+        i += 4;
+    }
+    if i + 2 <= rows {
+        gemv_block::<2>(alpha, a, ld, i, x, y);
+        i += 2;
+    }
+    if i < rows {
+        gemv_block::<1>(alpha, a, ld, i, x, y);
+    }
+}
+
+/// Rows i..i + B of [`gemv_kernel`].
+#[inline(always)]
+fn gemv_block<const B: usize>(
+    alpha: f64,
+    a: &[f64],
+    ld: usize,
+    i: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    let mut acc = [0.0; B];
+    for (c, &xc) in x.iter().enumerate() {
+        let ac = &a[c * ld + i..c * ld + i + B];
+        for k in 0..B {
+            acc[k] += xc * ac[k];
+        }
+    }
+    for (y, s) in y[i..i + B].iter_mut().zip(acc) {
+        *y += alpha * s;
+    }
+}
+
 /// Dense Cholesky in place of the leading `n × n` block of a symmetric positive-definite
-/// matrix: its lower triangle becomes L with M = L Lᵀ (the strict upper triangle is not
-/// read). `false` if M is not positive definite.
+/// matrix: its lower triangle becomes L with M = L Lᵀ. The strict upper triangle is not read
+/// and serves as scratch (it holds garbage afterwards). `false` if M is not positive definite.
 pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
     let ld = m.nrows();
     let a = m.as_mut_slice();
     for j in 0..n {
-        // Column j (rows j..n) ← M[j.., j] − Σ_{k<j} L[j.., k] L[j, k], column axpys.
-        let (done, rest) = a.split_at_mut(j * ld);
-        let cj = &mut rest[j..n];
+        // Column j (rows j..n) ← M[j.., j] − L[j.., ..j] L[j, ..j]ᵀ: row j of L goes to the
+        // column's unused upper part, then one register-blocked product (no chain of axpys
+        // on the same column).
         for k in 0..j {
-            let ck = &done[k * ld + j..k * ld + n];
-            if ck[0] != 0.0 {
-                axpy(-ck[0], ck, cj);
-            }
+            a[j * ld + k] = a[k * ld + j];
         }
+        let (done, rest) = a.split_at_mut(j * ld);
+        let (x, cj) = rest[..n].split_at_mut(j);
+        gemv_kernel(-1.0, &done[j..], ld, n - j, x, cj);
         let d = cj[0];
         if d.is_nan() || d <= 0.0 {
             return false;
@@ -186,6 +230,7 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
 /// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block, zero above
 /// the diagonal; `recip`: n entries of scratch). Column j of L⁻¹ is L⁻¹ e_j, zero above row
 /// j: a forward solve on the trailing block only, with the reciprocal diagonal taken once.
+/// Four columns go together, so that four independent solves hide each other's latency.
 pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, recip: &mut [f64], inv: &mut DMatrix<f64>) {
     let (ld, ldi) = (l.nrows(), inv.nrows());
     let a = l.as_slice();
@@ -194,14 +239,43 @@ pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, recip: &mut [f64], inv: &
         *d = 1.0 / a[i * ld + i];
     }
     let out = inv.as_mut_slice();
-    for j in 0..n {
-        let c = &mut out[j * ldi..j * ldi + n];
-        c.fill(0.0);
-        c[j] = 1.0;
-        for i in j..n {
-            let xi = c[i] * recip[i];
-            c[i] = xi;
-            axpy(-xi, &a[i * ld + i + 1..i * ld + n], &mut c[i + 1..]);
+    for j0 in (0..n).step_by(4) {
+        let nb = (n - j0).min(4);
+        let block = &mut out[j0 * ldi..(j0 + nb - 1) * ldi + n];
+        for c in 0..nb {
+            let col = &mut block[c * ldi..c * ldi + n];
+            col.fill(0.0);
+            col[j0 + c] = 1.0;
+        }
+        for i in j0..n {
+            let li = &a[i * ld + i + 1..i * ld + n];
+            let mut x = [0.0; 4];
+            for (c, x) in x[..nb].iter_mut().enumerate() {
+                let e = &mut block[c * ldi + i];
+                *e *= recip[i];
+                *x = *e;
+            }
+            if nb == 4 {
+                let (c0, rest) = block.split_at_mut(ldi);
+                let (c1, rest) = rest.split_at_mut(ldi);
+                let (c2, c3) = rest.split_at_mut(ldi);
+                let ys = (
+                    &mut c0[i + 1..n],
+                    &mut c1[i + 1..n],
+                    &mut c2[i + 1..n],
+                    &mut c3[i + 1..n],
+                );
+                for (t, &lt) in li.iter().enumerate() {
+                    ys.0[t] -= x[0] * lt;
+                    ys.1[t] -= x[1] * lt;
+                    ys.2[t] -= x[2] * lt;
+                    ys.3[t] -= x[3] * lt;
+                }
+            } else {
+                for (c, &xc) in x[..nb].iter().enumerate() {
+                    axpy(-xc, li, &mut block[c * ldi + i + 1..c * ldi + n]);
+                }
+            }
         }
     }
 }
