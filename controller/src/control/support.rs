@@ -446,8 +446,8 @@ impl Reduced for SupportSpace {
         let (nv, r) = (self.nv, self.r);
         let nb = nv - self.na;
         let u = &mut self.tmp_r.as_mut_slice()[..r];
-        u.copy_from_slice(&g[..r]);
-        cholesky::dense_mul_lower(&self.l, r, u);
+        u.fill(0.0);
+        gemv_lower(1.0, &self.l, r, &g[..r], u);
         cholesky::dense_solve(&self.ka, self.nc, u); // I beyond nc
         for (j, t) in tau[..self.na].iter_mut().enumerate() {
             *t = match self.role[nb + j] {

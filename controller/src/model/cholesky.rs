@@ -182,8 +182,9 @@ fn gemv_block<const B: usize>(
 }
 
 /// Dense Cholesky in place of the leading `n × n` block of a symmetric positive-definite
-/// matrix: its lower triangle becomes L with M = L Lᵀ. The strict upper triangle is not read
-/// and serves as scratch (it holds garbage afterwards). `false` if M is not positive definite.
+/// matrix: its lower triangle becomes L with M = L Lᵀ, and the strict upper triangle (not
+/// read; scratch on the way) becomes zero, so the block is L itself. `false` if M is not
+/// positive definite (the block is then left half done).
 pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
     let ld = m.nrows();
     let a = m.as_mut_slice();
@@ -197,6 +198,7 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
         let (done, rest) = a.split_at_mut(j * ld);
         let (x, cj) = rest[..n].split_at_mut(j);
         gemv_kernel(-1.0, &done[j..], ld, n - j, x, cj);
+        x.fill(0.0);
         let d = cj[0];
         if d.is_nan() || d <= 0.0 {
             return false;
@@ -280,19 +282,6 @@ pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, recip: &mut [f64], inv: &
     }
 }
 
-/// x ← L x with the factor of [`dense_decompose`] (undoes [`dense_solve_lower`]).
-pub fn dense_mul_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
-    let ld = l.nrows();
-    let a = l.as_slice();
-    // From the last entry up, so that every x_i is read before it is overwritten.
-    for i in (0..n).rev() {
-        let c = &a[i * ld + i..i * ld + n];
-        let xi = x[i];
-        axpy(xi, &c[1..], &mut x[i + 1..n]);
-        x[i] = c[0] * xi;
-    }
-}
-
 /// x ← M⁻¹ x with the factor of [`dense_decompose`].
 pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     dense_solve_lower(l, n, x);
@@ -360,6 +349,7 @@ mod tests {
         }
         assert!(dense_decompose(&mut m, n));
         let l = DMatrix::from_fn(n, n, |i, j| if i >= j { m[(i, j)] } else { 0.0 });
+        assert_eq!(m.view((0, 0), (n, n)), l.view((0, 0), (n, n)), "zero above");
         assert!((&l * l.transpose() - &spd).amax() < 1e-13);
         let rhs: Vec<f64> = (0..n).map(|i| i as f64 - 2.5).collect();
         let mut x = rhs.clone();
@@ -370,11 +360,6 @@ mod tests {
         let low = &l * nalgebra::DVector::from_column_slice(&y);
         for i in 0..n {
             assert!((back[i] - rhs[i]).abs() < 1e-12 && (low[i] - rhs[i]).abs() < 1e-12);
-        }
-        let mut z = y.clone();
-        dense_mul_lower(&m, n, &mut z);
-        for i in 0..n {
-            assert!((z[i] - rhs[i]).abs() < 1e-12, "L (L⁻¹ x) = x");
         }
         let mut not_pd = DMatrix::from_diagonal_element(3, 3, 1.0);
         not_pd[(1, 1)] = -1.0;
