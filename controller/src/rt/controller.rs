@@ -536,7 +536,8 @@ pub fn run(
         last_state = taken;
         last_stamp = state.stamp_ns;
         have_state = true;
-        if last_answered == Some((state.session, state.seq)) {
+        let shutdown = state.status & status::SHUTTING_DOWN != 0;
+        if last_answered == Some((state.session, state.seq)) && !shutdown {
             // A lockstep driver re-sent the state: answer it again, do not run the law twice.
             c.stats.repeats += 1;
             c.cmd.stamp_ns = now_ns();
@@ -545,7 +546,7 @@ pub fn run(
         }
 
         let age = taken.saturating_sub(state.stamp_ns);
-        let verdict = if state.status & status::SHUTTING_DOWN != 0 {
+        let verdict = if shutdown {
             Err(SafeReason::Shutdown)
         } else if let Err(e) = state.validate(peer.dof) {
             c.stats.invalid += 1;

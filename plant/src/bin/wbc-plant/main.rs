@@ -564,8 +564,10 @@ fn real_main() -> anyhow::Result<()> {
         }
     }
 
-    // Last word: the final state says we are going; the plant holds damping meanwhile.
-    d.fill_state(k, status::SHUTTING_DOWN | status::DAMPING);
+    // Last word: the final state says we are going; the plant holds damping meanwhile. Its
+    // seq is the next unused one (states 0..n were sent; a stop while waiting for the answer
+    // to state k leaves k unstepped), so that no controller takes it for a repeat of k.
+    d.fill_state(d.n.states, status::SHUTTING_DOWN | status::DAMPING);
     d.publish()?;
     eprintln!("{WHO}: stopping after {k} cycles: holding safe damping, final state sent");
     if let (Some(path), Some(log)) = (&args.log, &log) {
