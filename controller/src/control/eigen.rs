@@ -398,8 +398,10 @@ impl SymmetricEigen {
                 if k > lo {
                     e2[k - 1] = s * r;
                 }
+                // γ² / c with c = p / r is γ² r / p: 1 / p is taken beside 1 / r, so one
+                // division, not two, lies on the chain from one step to the next.
+                let (inv, inv_p) = (1.0 / r, 1.0 / p);
                 let old_c = c;
-                let inv = 1.0 / r;
                 c = p * inv;
                 s = bb * inv;
                 let old_gamma = gamma;
@@ -407,7 +409,7 @@ impl SymmetricEigen {
                 gamma = c * (alpha - sigma) - s * old_gamma;
                 d[k] = old_gamma + (alpha - gamma);
                 p = if c != 0.0 {
-                    gamma * gamma / c
+                    gamma * gamma * (r * inv_p)
                 } else {
                     old_c * bb
                 };
