@@ -140,7 +140,8 @@ fn check_ours(s: &Value) {
         cycles - counter(s, "controller", "out_of_order") + counter(s, "controller", "lost"),
         last - first + 1
     );
-    assert!(last <= counter(s, "plant", "cycles"));
+    // The plant sent states 0..states − 1, then its shutdown notice as seq `states`.
+    assert!(last <= states);
     assert!(answered <= cycles);
     assert_eq!(
         counter(s, "controller", "normal") + counter(s, "controller", "safe"),

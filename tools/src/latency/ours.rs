@@ -193,8 +193,9 @@ pub fn accounting(
             })(),
         ),
         (
-            "controller saw no seq the plant did not send (last seq <= plant cycles)",
-            (|| Some(c("last_seq")? <= p("cycles")?))(),
+            "controller saw no seq the plant did not send (last seq <= plant states: \
+             states 0..states - 1, then the shutdown notice)",
+            (|| Some(c("last_seq")? <= p("states")?))(),
         ),
         (
             "plant answered no more states than the controller computed",
