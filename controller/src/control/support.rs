@@ -79,7 +79,8 @@ pub struct SupportSpace {
     /// transposed.
     kdep: DMatrix<f64>,
     kdep_t: DMatrix<f64>,
-    /// A's dependent columns (nv × rank), A K (nv × r) and its dependent rows (rank × r).
+    /// A's dependent columns (nv × rank), A K's coupled columns (nv × nc) and their dependent
+    /// rows (rank × nc).
     a_dep: DMatrix<f64>,
     ak: DMatrix<f64>,
     ak_dep: DMatrix<f64>,
@@ -160,31 +161,35 @@ impl SupportSpace {
             return;
         }
         let (rank, r) = (self.rank, self.r);
-        // A's dependent columns, then A K = A[:, free] + A[:, dep] K_dep, one gemv a column.
+        // A's dependent columns, then A K = A[:, free] + A[:, dep] K_dep for the coupled free
+        // coordinates, one gemv a column (the others' columns of A K are A's own).
         let a = &data.mass_matrix;
         for p in 0..rank {
             col_mut(&mut self.a_dep, p, nv).copy_from_slice(col(a, self.dep[p], nv));
         }
         let nc = self.nc;
-        for i in 0..r {
+        for i in 0..nc {
             let aki = col_mut(&mut self.ak, i, nv);
             aki.copy_from_slice(col(a, self.free[i], nv));
-            if i < nc {
-                gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
-                for p in 0..rank {
-                    self.ak_dep[(p, i)] = aki[self.dep[p]];
-                }
+            gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
+            for p in 0..rank {
+                self.ak_dep[(p, i)] = aki[self.dep[p]];
             }
         }
-        // H = Kᵀ (A K), lower triangle, and its factor.
+        // H = Kᵀ (A K), lower triangle, column by column, and its factor.
+        let ldl = self.l.nrows();
+        let l = self.l.as_mut_slice();
         for j in 0..r {
-            for i in j..r {
-                let coupled = if i < nc {
-                    dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank))
-                } else {
-                    0.0
-                };
-                self.l[(i, j)] = self.ak[(self.free[i], j)] + coupled;
+            let (akj, lj) = if j < nc {
+                (col(&self.ak, j, nv), &mut l[j * ldl..j * ldl + r])
+            } else {
+                (col(a, self.free[j], nv), &mut l[j * ldl..j * ldl + r])
+            };
+            for (i, h) in lj.iter_mut().enumerate().skip(j) {
+                *h = akj[self.free[i]];
+            }
+            for (i, h) in lj[..nc].iter_mut().enumerate().skip(j) {
+                *h += dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank));
             }
         }
         // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I
