@@ -333,6 +333,27 @@ mod tests {
         }
     }
 
+    /// L⁻¹ in blocks of four columns, for every size up to two blocks and a remainder of
+    /// each length: L L⁻¹ = I, and zeros above the diagonal (the output starts as NaN).
+    #[test]
+    fn dense_inverse_of_the_factor() {
+        let mut rng = configuration::SplitMix64::new(9);
+        for n in 1..=11 {
+            let ld = n + 2;
+            let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
+            let mut m = DMatrix::zeros(ld, ld);
+            m.view_mut((0, 0), (n, n))
+                .copy_from(&(&b * b.transpose() + DMatrix::identity(n, n)));
+            assert!(dense_decompose(&mut m, n));
+            let mut inv = DMatrix::from_element(ld + 1, ld, f64::NAN);
+            let mut recip = vec![0.0; n];
+            dense_inverse_lower(&m, n, &mut recip, &mut inv);
+            let (l, x) = (m.view((0, 0), (n, n)), inv.view((0, 0), (n, n)));
+            assert!((l * x - DMatrix::identity(n, n)).amax() < 1e-12, "n = {n}");
+            assert!((0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0)), "n = {n}");
+        }
+    }
+
     /// The dense factor rebuilds M from its lower triangle alone, both solves invert their
     /// factors, and a matrix that is not positive definite is refused.
     #[test]
