@@ -3,6 +3,7 @@
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::SupportSpace;
 use controller::model::{builtin, configuration, dynamics, kinematics, BaseKind, Data};
 use std::hint::black_box;
 use std::time::Instant;
@@ -111,9 +112,15 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
         if let Some(hand) = h.primitive_mut("hand") {
             hand.goal.copy_from_slice(&target);
         }
+        // The support reduction the hierarchy starts with, timed apart on a twin of its own.
+        let mut support = h
+            .support
+            .as_ref()
+            .map(|s| SupportSpace::new(&model, s.frames.clone(), model.joint_names.len()));
         let mut update = Vec::with_capacity(cycles);
         let mut torque = Vec::with_capacity(cycles);
         let mut spectra = Vec::with_capacity(cycles);
+        let mut reduction = Vec::with_capacity(cycles);
         for i in 0..cycles + 1000 {
             let (q, v) = &states[i % states.len()];
             let t0 = Instant::now();
@@ -123,10 +130,15 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
             let t2 = Instant::now();
             h.spectra();
             let t3 = Instant::now();
+            if let Some(s) = support.as_mut() {
+                s.update(&model, &data, v);
+            }
+            let t4 = Instant::now();
             if i >= 1000 {
                 update.push((t1 - t0).as_secs_f64() * 1e6);
                 torque.push((t2 - t1).as_secs_f64() * 1e6);
                 spectra.push((t3 - t2).as_secs_f64() * 1e6);
+                reduction.push((t4 - t3).as_secs_f64() * 1e6);
             }
         }
         let law: Vec<f64> = torque.iter().zip(&spectra).map(|(a, b)| a + b).collect();
@@ -138,12 +150,16 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
             ("hierarchy", law),
             ("  of which: to the torque", torque),
             ("  of which: level spectra", spectra),
+            ("  of which: supports (timed apart)", reduction),
             ("whole cycle", total),
             ("state → torque (update + torque)", to_torque),
         ]
         .into_iter()
         .enumerate()
         {
+            if x.is_empty() {
+                continue; // no supports: no reduction to time
+            }
             x.sort_by(f64::total_cmp);
             println!(
                 "  {:<44} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
