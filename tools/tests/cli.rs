@@ -1,4 +1,5 @@
-//! `wbc model` as a user runs it: JSON oracle output, and bad input as one clear error line.
+//! `wbc model` and `wbc control bench` as a user runs them: JSON oracle output, every part
+//! of the cycle timed, and bad input as one clear error line.
 
 use std::process::Command;
 
@@ -117,4 +118,45 @@ fn bad_input_is_one_error_line_and_a_failure_code() {
         assert!(!err.contains("panicked"), "{err}");
     }
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `wbc control bench` prints every part of the cycle for both paper behaviors, each with
+/// four positive figures (what the numbers are is the benchmark's business, not a test's).
+#[test]
+fn control_bench_prints_every_part_of_the_cycle() {
+    let out = wbc(&["control", "bench", "--cycles", "200"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for order in ["CogFirst", "Shared"] {
+        for part in [
+            "model update",
+            "hierarchy",
+            "of which: to the torque",
+            "of which: level spectra",
+            "of which: supports (timed apart)",
+            "whole cycle",
+            "state → torque",
+        ] {
+            let label = format!("{order}: ");
+            let line = text
+                .lines()
+                .find(|l| l.contains(&label) && l.contains(part))
+                .unwrap_or_else(|| panic!("no line for {order} {part}:\n{text}"));
+            let figures: Vec<f64> = line
+                .split_whitespace()
+                .rev()
+                .take(4)
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            assert!(figures.iter().all(|x| *x > 0.0), "{line}");
+        }
+        assert!(
+            text.contains(&format!("{order}: hierarchy / model update")),
+            "{text}"
+        );
+    }
 }
