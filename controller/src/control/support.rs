@@ -232,7 +232,13 @@ impl SupportSpace {
             };
             *u = -(self.f[self.free[i]] + coupled);
         }
-        cholesky::dense_solve(&self.l, r, u0);
+        // u̇₀ = L⁻ᵀ (L⁻¹ ·): two products with L⁻¹, not two chains of substitutions.
+        let y = &mut self.tmp_b.as_mut_slice()[..r];
+        y.fill(0.0);
+        gemv_lower(1.0, &self.linv, r, u0, y);
+        for (i, u) in u0.iter_mut().enumerate() {
+            *u = dot(&col(&self.linv, i, r)[i..], &y[i..]);
+        }
         for i in 0..r {
             self.qdd0[self.free[i]] = u0[i];
         }
