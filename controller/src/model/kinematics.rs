@@ -145,7 +145,10 @@ pub fn point_jacobian(
     p: &Vector3<f64>,
     mut out: DMatrixViewMut<'_, f64>,
 ) {
-    out.fill(0.0);
+    // Column by column: a view's own fill goes entry by entry through its strides.
+    for c in 0..out.ncols() {
+        out.column_mut(c).as_mut_slice().fill(0.0);
+    }
     let angular = out.nrows() >= 6;
     let Some(top) = last_dof(model, body) else {
         return;
