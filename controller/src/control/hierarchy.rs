@@ -16,9 +16,7 @@
 //! base adds h.
 
 use super::eigen::SymmetricEigen;
-use super::linalg::{
-    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity, zero_block,
-};
+use super::linalg::{axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced};
@@ -618,17 +616,17 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
         }
         return;
     }
-    zero_block(&mut ws.gram, rc, rc);
-    for i in 0..m {
-        let a = col(&ws.at, i, rc);
-        for (j, &aj) in a.iter().enumerate() {
-            axpy(aj, &a[j..], &mut col_mut(&mut ws.gram, j, rc)[j..]);
-        }
-    }
+    // Column j of Aᵀ A is Aᵀ (A e_j): row j of the stored Aᵀ, then one register-blocked
+    // product with it.
+    let lda = ws.at.nrows();
     for j in 0..rc {
-        for i in j + 1..rc {
-            ws.gram[(j, i)] = ws.gram[(i, j)];
+        let x = &mut ws.z[..m];
+        for (i, x) in x.iter_mut().enumerate() {
+            *x = ws.at.as_slice()[i * lda + j];
         }
+        let g = col_mut(&mut ws.gram, j, rc);
+        g.fill(0.0);
+        gemv_kernel(1.0, ws.at.as_slice(), lda, rc, x, g);
     }
 }
 

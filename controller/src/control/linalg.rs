@@ -28,13 +28,6 @@ pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols:
     }
 }
 
-/// The leading `rows × cols` block of `m` ← 0.
-pub fn zero_block(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
-    for c in 0..cols {
-        col_mut(m, c, rows).fill(0.0);
-    }
-}
-
 /// The leading `n × n` block of `m` ← I (the rest untouched).
 pub fn set_identity(m: &mut DMatrix<f64>, n: usize) {
     for j in 0..n {
