@@ -98,6 +98,7 @@ pub struct SupportSpace {
     tmp_ms: DVector<f64>,
     tmp_r: DVector<f64>,
     tmp_b: DVector<f64>,
+    scratch: Vec<f64>,
 }
 
 impl SupportSpace {
@@ -142,6 +143,7 @@ impl SupportSpace {
             tmp_ms: DVector::zeros(ms),
             tmp_r: DVector::zeros(nv),
             tmp_b: DVector::zeros(nv),
+            scratch: vec![0.0; 2 * nv],
         }
     }
 
@@ -210,7 +212,7 @@ impl SupportSpace {
             self.pinned = false;
             return;
         }
-        cholesky::dense_inverse_lower(&self.l, r, self.tmp_b.as_mut_slice(), &mut self.linv);
+        cholesky::dense_inverse_lower(&self.l, r, &mut self.scratch, &mut self.linv);
         // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
         self.f.copy_from(&data.nle);
         gemv_acc(

@@ -230,54 +230,35 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
 }
 
 /// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block, zero above
-/// the diagonal; `recip`: n entries of scratch). Column j of L⁻¹ is L⁻¹ e_j, zero above row
-/// j: a forward solve on the trailing block only, with the reciprocal diagonal taken once.
-/// Four columns go together, so that four independent solves hide each other's latency.
-pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, recip: &mut [f64], inv: &mut DMatrix<f64>) {
+/// the diagonal; `scratch`: 2n entries). U = L⁻ᵀ is built column by column from U Lᵀ = I,
+/// U e_i = (e_i − U[:, ..i] L[i, ..i]ᵀ) / L_ii: one register-blocked product per column on
+/// the columns before it, then L⁻¹ = Uᵀ in place.
+pub fn dense_inverse_lower(
+    l: &DMatrix<f64>,
+    n: usize,
+    scratch: &mut [f64],
+    inv: &mut DMatrix<f64>,
+) {
     let (ld, ldi) = (l.nrows(), inv.nrows());
     let a = l.as_slice();
-    let recip = &mut recip[..n];
+    let (recip, x) = scratch[..2 * n].split_at_mut(n);
     for (i, d) in recip.iter_mut().enumerate() {
         *d = 1.0 / a[i * ld + i];
     }
-    let out = inv.as_mut_slice();
-    for j0 in (0..n).step_by(4) {
-        let nb = (n - j0).min(4);
-        let block = &mut out[j0 * ldi..(j0 + nb - 1) * ldi + n];
-        for c in 0..nb {
-            let col = &mut block[c * ldi..c * ldi + n];
-            col.fill(0.0);
-            col[j0 + c] = 1.0;
+    let u = inv.as_mut_slice();
+    for i in 0..n {
+        for (k, x) in x[..i].iter_mut().enumerate() {
+            *x = a[k * ld + i];
         }
-        for i in j0..n {
-            let li = &a[i * ld + i + 1..i * ld + n];
-            let mut x = [0.0; 4];
-            for (c, x) in x[..nb].iter_mut().enumerate() {
-                let e = &mut block[c * ldi + i];
-                *e *= recip[i];
-                *x = *e;
-            }
-            if nb == 4 {
-                let (c0, rest) = block.split_at_mut(ldi);
-                let (c1, rest) = rest.split_at_mut(ldi);
-                let (c2, c3) = rest.split_at_mut(ldi);
-                let ys = (
-                    &mut c0[i + 1..n],
-                    &mut c1[i + 1..n],
-                    &mut c2[i + 1..n],
-                    &mut c3[i + 1..n],
-                );
-                for (t, &lt) in li.iter().enumerate() {
-                    ys.0[t] -= x[0] * lt;
-                    ys.1[t] -= x[1] * lt;
-                    ys.2[t] -= x[2] * lt;
-                    ys.3[t] -= x[3] * lt;
-                }
-            } else {
-                for (c, &xc) in x[..nb].iter().enumerate() {
-                    axpy(-xc, li, &mut block[c * ldi + i + 1..c * ldi + n]);
-                }
-            }
+        let (done, rest) = u.split_at_mut(i * ldi);
+        let ui = &mut rest[..n];
+        ui.fill(0.0);
+        gemv_kernel(-recip[i], done, ldi, i, &x[..i], ui);
+        ui[i] = recip[i];
+    }
+    for j in 0..n {
+        for i in j + 1..n {
+            u.swap(j * ldi + i, i * ldi + j);
         }
     }
 }
@@ -333,8 +314,8 @@ mod tests {
         }
     }
 
-    /// L⁻¹ in blocks of four columns, for every size up to two blocks and a remainder of
-    /// each length: L L⁻¹ = I, and zeros above the diagonal (the output starts as NaN).
+    /// L⁻¹ for every size up to 11 (the products' blocks of eight, four, two and one rows):
+    /// L L⁻¹ = I, and zeros above the diagonal (the output starts as NaN).
     #[test]
     fn dense_inverse_of_the_factor() {
         let mut rng = configuration::SplitMix64::new(9);
@@ -346,8 +327,8 @@ mod tests {
                 .copy_from(&(&b * b.transpose() + DMatrix::identity(n, n)));
             assert!(dense_decompose(&mut m, n));
             let mut inv = DMatrix::from_element(ld + 1, ld, f64::NAN);
-            let mut recip = vec![0.0; n];
-            dense_inverse_lower(&m, n, &mut recip, &mut inv);
+            let mut scratch = vec![0.0; 2 * n];
+            dense_inverse_lower(&m, n, &mut scratch, &mut inv);
             let (l, x) = (m.view((0, 0), (n, n)), inv.view((0, 0), (n, n)));
             assert!((l * x - DMatrix::identity(n, n)).amax() < 1e-12, "n = {n}");
             assert!((0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0)), "n = {n}");
