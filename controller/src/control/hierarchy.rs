@@ -19,7 +19,7 @@ use super::eigen::SymmetricEigen;
 use super::linalg::{axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
-use super::space::{FixedBase, Reduced};
+use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::model::{cholesky, Data, Model};
 use nalgebra::{DMatrix, DVector};
@@ -378,26 +378,21 @@ fn level(
 ) -> Option<usize> {
     let (m, r) = (task.rows, ws.r);
     let rc = if ws.fresh { r } else { ws.rc };
-    // B_k rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians may
-    // share a level), S e with the higher levels' forces compensated, and A = S B C.
-    for i in 0..m {
-        let b = col_mut(&mut ws.bt, i, r);
-        let c = space.row(model, data, task, i, b);
-        let b = col(&ws.bt, i, r);
-        let norm2 = dot(b, b);
-        let s = if norm2 > 0.0 { 1.0 / norm2.sqrt() } else { 0.0 };
-        ws.se[i] = s * (task.xddot_ref[i] - c - dot(b, &ws.g_acc.as_slice()[..r]));
-        let a = col_mut(&mut ws.at, i, rc);
-        if ws.fresh {
-            for (a, b) in a.iter_mut().zip(b) {
-                *a = s * b;
-            }
-        } else {
-            for (j, a) in a.iter_mut().enumerate() {
-                *a = s * dot(col(&ws.c, j, r), b);
-            }
-        }
-    }
+    // B_k's rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians
+    // may share a level), S e with the higher levels' forces compensated, and A = S B C.
+    space.scaled_rows(
+        model,
+        data,
+        task,
+        Scaled {
+            c: (!ws.fresh).then_some(&ws.c),
+            rc,
+            g_acc: &ws.g_acc.as_slice()[..r],
+            bt: &mut ws.bt,
+            at: &mut ws.at,
+            se: &mut ws.se,
+        },
+    );
     // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
     // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last
     // level through Aᵀ A applies V to two vectors only: V stays implicit there.

@@ -11,9 +11,66 @@
 //!   c_k = J̇_k v (the base torque h cancels the rest), τ = U g;
 //! * floating base on supports: [`SupportSpace`](super::SupportSpace).
 
+use super::linalg::{col, col_mut, dot};
 use super::primitive::TaskRows;
 use super::support::task_row;
 use crate::model::{cholesky, Data, Model};
+use nalgebra::DMatrix;
+
+/// A level's rows as the recursion takes them (see [`hierarchy`](super::hierarchy)): A = S B C
+/// by rows and S e with e = ẍ_ref − c − B g_acc, for S = diag(1 / ‖B_i‖) (0 for a zero row).
+pub(crate) struct Scaled<'a> {
+    /// C of Φ_p = C Cᵀ (its leading r × rc block); `None`: C = I (rc = r).
+    pub c: Option<&'a DMatrix<f64>>,
+    pub rc: usize,
+    /// Σ g of the levels above (r entries).
+    pub g_acc: &'a [f64],
+    /// Scratch for B's rows (r entries each).
+    pub bt: &'a mut DMatrix<f64>,
+    /// Row i of A into column i (rc entries), and S e.
+    pub at: &'a mut DMatrix<f64>,
+    pub se: &'a mut [f64],
+}
+
+/// 1 / ‖b‖ from ‖b‖², 0 for a zero row.
+#[inline]
+pub(crate) fn inverse_norm(norm2: f64) -> f64 {
+    if norm2 > 0.0 {
+        1.0 / norm2.sqrt()
+    } else {
+        0.0
+    }
+}
+
+/// [`Reduced::scaled_rows`] one row of B at a time, through [`Reduced::row`].
+pub(crate) fn scaled_rows_by_row<S: Reduced + ?Sized>(
+    space: &mut S,
+    model: &Model,
+    data: &Data,
+    task: &TaskRows,
+    out: Scaled<'_>,
+) {
+    let (r, rc) = (space.dim(), out.rc);
+    for i in 0..task.rows {
+        let c = space.row(model, data, task, i, col_mut(out.bt, i, r));
+        let b = col(out.bt, i, r);
+        let s = inverse_norm(dot(b, b));
+        out.se[i] = s * (task.xddot_ref[i] - c - dot(b, &out.g_acc[..r]));
+        let a = col_mut(out.at, i, rc);
+        match out.c {
+            None => {
+                for (a, b) in a.iter_mut().zip(b) {
+                    *a = s * b;
+                }
+            }
+            Some(c) => {
+                for (j, a) in a.iter_mut().enumerate() {
+                    *a = s * dot(col(c, j, r), b);
+                }
+            }
+        }
+    }
+}
 
 /// What the hierarchy needs from the coordinates of one cycle.
 pub(crate) trait Reduced {
@@ -30,6 +87,10 @@ pub(crate) trait Reduced {
         row: usize,
         b: &mut [f64],
     ) -> f64;
+    /// Every row of `task` as the recursion takes it: A = S B C and S e (see [`Scaled`]).
+    fn scaled_rows(&mut self, model: &Model, data: &Data, task: &TaskRows, out: Scaled<'_>) {
+        scaled_rows_by_row(self, model, data, task, out);
+    }
     /// τ = P⁺ g (`tau`: the torque entries, every velocity fixed base, actuated floating).
     fn torque(&mut self, model: &Model, data: &Data, g: &[f64], tau: &mut [f64]);
     /// P w for a vector w of torque space (`w`: torque entries; `out`: r entries).

@@ -16,9 +16,9 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_lower, set_identity};
+use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_kernel, gemv_lower, set_identity};
 use super::primitive::TaskRows;
-use super::space::Reduced;
+use super::space::{inverse_norm, scaled_rows_by_row, Reduced, Scaled};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -88,6 +88,10 @@ pub struct SupportSpace {
     /// every solve of a cycle is then a product, and a free joint's row of B a column of it.
     l: DMatrix<f64>,
     linv: DMatrix<f64>,
+    /// ‖L⁻¹ e_i‖², the squared norm of a free joint's row of B.
+    linv_norm2: Vec<f64>,
+    /// Cᵀ of the level in [`Reduced::scaled_rows`] (rc × r).
+    ct: DMatrix<f64>,
     /// Cholesky factor of K_aᵀ K_a's leading nc × nc block (the rest is I).
     ka: DMatrix<f64>,
     /// q̈_p on the dependent velocities; q̈₀; scratch.
@@ -135,6 +139,8 @@ impl SupportSpace {
             ak_dep: DMatrix::zeros(ms, nv),
             l: DMatrix::zeros(nv, nv),
             linv: DMatrix::zeros(nv, nv),
+            linv_norm2: vec![0.0; nv],
+            ct: DMatrix::zeros(nv, nv),
             ka: DMatrix::zeros(nv, nv),
             qdd_p: DVector::zeros(ms),
             qdd0: DVector::zeros(nv),
@@ -213,6 +219,10 @@ impl SupportSpace {
             return;
         }
         cholesky::dense_inverse_lower(&self.l, r, &mut self.scratch, &mut self.linv);
+        for (i, n2) in self.linv_norm2[..r].iter_mut().enumerate() {
+            let c = &col(&self.linv, i, r)[i..];
+            *n2 = dot(c, c);
+        }
         // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
         self.f.copy_from(&data.nle);
         gemv_acc(
@@ -454,6 +464,66 @@ impl Reduced for SupportSpace {
         task.drift[row] + dot(jr, self.qdd0.as_slice())
     }
 
+    /// A level of unit rows (joint posture, joint limits) without B: a free joint's row of B
+    /// is a column of L⁻¹ (its norm kept from the update), a dependent one's is L⁻¹ k_p;
+    /// B g_acc = K_a (L⁻ᵀ g_acc) with one product; and A's row s Cᵀ b skips the zeros of b.
+    /// Other levels go row by row.
+    fn scaled_rows(&mut self, model: &Model, data: &Data, task: &TaskRows, out: Scaled<'_>) {
+        let rows = task.rows;
+        if task.unit[..rows].iter().any(Option::is_none) {
+            return scaled_rows_by_row(self, model, data, task, out);
+        }
+        let (r, rc, nc) = (self.r, out.rc, self.nc);
+        let nb = self.nv - self.na;
+        let y = &mut self.tmp_b.as_mut_slice()[..r];
+        for (i, y) in y.iter_mut().enumerate() {
+            *y = dot(&col(&self.linv, i, r)[i..], &out.g_acc[i..r]);
+        }
+        let ldt = self.ct.nrows();
+        if let Some(c) = out.c {
+            let ct = self.ct.as_mut_slice();
+            for j in 0..rc {
+                for (k, &x) in col(c, j, r).iter().enumerate() {
+                    ct[k * ldt + j] = x;
+                }
+            }
+        }
+        for (i, joint) in task.unit[..rows].iter().enumerate() {
+            let Some(j) = *joint else { continue };
+            // b (zero before entry `first`), ‖b‖² and b · g_acc.
+            let (b, first, norm2, bg) = match self.role[nb + j] {
+                Role::Free(f) => (col(&self.linv, f, r), f, self.linv_norm2[f], self.tmp_b[f]),
+                Role::Dependent(p) => {
+                    let kp = col(&self.kdep_t, p, nc);
+                    let w = &mut self.tmp_r.as_mut_slice()[..r];
+                    w.fill(0.0);
+                    gemv_lower(1.0, &self.linv, r, kp, w);
+                    let (norm2, bg) = (dot(w, w), dot(kp, &self.tmp_b.as_slice()[..nc]));
+                    (&self.tmp_r.as_slice()[..r], 0, norm2, bg)
+                }
+            };
+            let s = inverse_norm(norm2);
+            let c = task.drift[i] + self.qdd0[nb + j];
+            out.se[i] = s * (task.xddot_ref[i] - c - bg);
+            let a = col_mut(out.at, i, rc);
+            if out.c.is_some() {
+                a.fill(0.0);
+                gemv_kernel(
+                    s,
+                    &self.ct.as_slice()[first * ldt..],
+                    ldt,
+                    rc,
+                    &b[first..],
+                    a,
+                );
+            } else {
+                for (a, b) in a.iter_mut().zip(b) {
+                    *a = s * b;
+                }
+            }
+        }
+    }
+
     /// τ = K_a (K_aᵀ K_a)⁻¹ L g.
     fn torque(&mut self, _: &Model, _: &Data, g: &[f64], tau: &mut [f64]) {
         let (nv, r) = (self.nv, self.r);
@@ -545,6 +615,61 @@ mod tests {
     fn close(what: &str, got: &[f64], want: &[f64], scale: f64) {
         for (i, (g, w)) in got.iter().zip(want).enumerate() {
             assert!((g - w).abs() <= 1e-9 * scale, "{what}[{i}]: {g} vs {w}");
+        }
+    }
+
+    /// A level of unit rows (free and dependent joints) gives the same A = S B C and S e
+    /// without B as row by row, for C = I and for a C of fewer columns.
+    #[test]
+    fn unit_rows_without_b() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let (nv, na) = (model.nv, model.joint_names.len());
+        let nb = nv - na;
+        let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
+        let (data, v) = stance(&model, 4);
+        let mut s = SupportSpace::new(&model, feet.to_vec(), na);
+        s.update(&model, &data, &v);
+        let r = s.dim();
+        let mut rng = configuration::SplitMix64::new(11);
+        let mut task = TaskRows::new(na, nv);
+        task.rows = na;
+        task.jacobian.fill(0.0);
+        for j in 0..na {
+            task.jacobian[(j, nb + j)] = 1.0;
+            task.unit[j] = Some(j);
+            task.drift[j] = rng.uniform() - 0.5;
+            task.xddot_ref[j] = 3.0 * (rng.uniform() - 0.5);
+        }
+        assert!(
+            (0..na).any(|j| matches!(s.role[nb + j], Role::Dependent(_))),
+            "the level has dependent joints"
+        );
+        let g_acc: Vec<f64> = (0..r).map(|_| rng.uniform() - 0.5).collect();
+        let rc = r - 7;
+        let c = DMatrix::from_fn(nv, nv, |_, _| rng.uniform() - 0.5);
+        for (c, rc) in [(None, r), (Some(&c), rc)] {
+            let mut results = Vec::new();
+            for unit in [true, false] {
+                let (mut bt, mut at) = (DMatrix::zeros(nv, na), DMatrix::zeros(nv, na));
+                let mut se = vec![0.0; na];
+                let out = Scaled {
+                    c,
+                    rc,
+                    g_acc: &g_acc,
+                    bt: &mut bt,
+                    at: &mut at,
+                    se: &mut se,
+                };
+                if unit {
+                    s.scaled_rows(&model, &data, &task, out);
+                } else {
+                    scaled_rows_by_row(&mut s, &model, &data, &task, out);
+                }
+                results.push((at.rows(0, rc).into_owned(), se));
+            }
+            let (unit, by_row) = (&results[0], &results[1]);
+            close("A", unit.0.as_slice(), by_row.0.as_slice(), 1.0);
+            close("S e", &unit.1, &by_row.1, 1.0);
         }
     }
 
