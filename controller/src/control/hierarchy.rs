@@ -612,16 +612,22 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
         return;
     }
     // Column j of Aᵀ A is Aᵀ (A e_j): row j of the stored Aᵀ, then one register-blocked
-    // product with it.
-    let lda = ws.at.nrows();
+    // product with it, on and below the diagonal; the upper triangle is mirrored.
+    let (lda, ldg) = (ws.at.nrows(), ws.gram.nrows());
     for j in 0..rc {
         let x = &mut ws.z[..m];
         for (i, x) in x.iter_mut().enumerate() {
             *x = ws.at.as_slice()[i * lda + j];
         }
-        let g = col_mut(&mut ws.gram, j, rc);
+        let g = &mut col_mut(&mut ws.gram, j, rc)[j..];
         g.fill(0.0);
-        gemv_kernel(1.0, ws.at.as_slice(), lda, rc, x, g);
+        gemv_kernel(1.0, &ws.at.as_slice()[j..], lda, rc - j, x, g);
+    }
+    let g = ws.gram.as_mut_slice();
+    for j in 0..rc {
+        for i in j + 1..rc {
+            g[i * ldg + j] = g[j * ldg + i];
+        }
     }
 }
 
