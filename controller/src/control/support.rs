@@ -3,7 +3,7 @@
 //! [`space`](super::space).
 //!
 //! The supports, J_s q̈ + J̇_s v = 0, leave r = nv − m_s velocities u free (actuated joints);
-//! every other velocity follows from them, v = K u. A Gauss–Jordan elimination of J_s picks
+//! every other velocity follows from them, v = K u. A Gaussian elimination of J_s picks
 //! the dependent velocities, the base's first, and gives K and an acceleration q̈_p that keeps
 //! the supports. On the motions the supports allow, with K_a the actuated rows of K,
 //!
@@ -58,13 +58,17 @@ pub struct SupportSpace {
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
     /// [J_s | −J̇_s v] on the velocities the supports see, by rows (m_s rows of ns + 1
-    /// entries, packed), reduced by Gauss–Jordan: the dependent columns become unit columns.
+    /// entries, packed), brought to echelon form by the elimination (each pivot row scaled to
+    /// a unit pivot).
     elim: DMatrix<f64>,
-    /// The pivot row of one elimination step, the row of each pivot and the rows that have
-    /// one.
+    /// The pivot row of one elimination step, the row and column of each pivot and the rows
+    /// that have one.
     pivot: Vec<f64>,
     pivot_row: Vec<usize>,
+    pivot_col: Vec<usize>,
     row_done: Vec<bool>,
+    /// The pivot rows on the coupled free columns and the drift, packed (back substitution).
+    reduced: Vec<f64>,
     /// The velocities with a nonzero column in J_s, and the column of each coupled free one.
     seen: Vec<usize>,
     free_col: Vec<usize>,
@@ -125,7 +129,9 @@ impl SupportSpace {
             elim: DMatrix::zeros(nv + 1, ms),
             pivot: vec![0.0; nv + 1],
             pivot_row: vec![0; ms],
+            pivot_col: vec![0; ms],
             row_done: vec![false; ms],
+            reduced: vec![0.0; ms * (nv + 1)],
             seen: vec![0; nv],
             free_col: vec![0; nv],
             nc: 0,
@@ -259,12 +265,17 @@ impl SupportSpace {
         }
     }
 
-    /// Gauss–Jordan on [J_s | −J̇_s v] with complete pivoting, base columns first: the pivot
-    /// columns are the dependent velocities, the others the free ones, and K_dep, q̈_p are
-    /// read off the reduced matrix. Rows without a pivot (redundant supports) are dropped.
-    /// Only the velocities the supports see take part (the legs and the base: arms and torso
-    /// are free with a zero column of K_dep, and are numbered last). The matrix is kept by
-    /// rows, so a step is one axpy per row; rows are not swapped, `pivot_row` remembers.
+    /// Gaussian elimination of [J_s | −J̇_s v], base columns first, then a back substitution:
+    /// the pivot columns are the dependent velocities, the others the free ones, and K_dep,
+    /// q̈_p are read off the reduced matrix. Rows without a pivot (redundant supports) are
+    /// dropped. Only the velocities the supports see take part (the legs and the base: arms
+    /// and torso are free with a zero column of K_dep, and are numbered last).
+    ///
+    /// A base that the supports pin has every column dependent, so the base takes its pivots
+    /// column by column, each the largest entry of its column (partial pivoting); the legs
+    /// then by complete pivoting, which picks the dependent joints. The matrix is kept by
+    /// rows, so a step is one axpy per remaining row; rows are not swapped, `pivot_row`
+    /// remembers.
     fn eliminate(&mut self) {
         let (nv, ms) = (self.nv, self.ms);
         let nb = nv - self.na;
@@ -294,44 +305,47 @@ impl SupportSpace {
         self.role.fill(Role::Free(usize::MAX));
         self.row_done.fill(false);
         self.rank = 0;
-        // The base's columns come first in `seen`; while some are left, the pivot is
-        // searched among them only.
+        // The base's columns come first in `seen`.
         let split = self.seen[..ns].iter().take_while(|&&c| c < nb).count();
-        let mut base_left = split;
+        let mut base_next = 0;
         for p in 0..ms {
             let mut best = (0.0, 0, 0);
-            if base_left > 0 {
-                best = pivot_search(w, ld, &self.row_done, 0..split);
-                if best.0 <= tol {
-                    base_left = 0; // the supports do not pin the rest of the base
+            if base_next < split {
+                best = column_max(w, ld, &self.row_done, base_next);
+                if best.0 > tol {
+                    base_next += 1;
+                } else {
+                    base_next = split; // the supports do not pin the base
                 }
             }
-            if base_left == 0 {
+            if best.0 <= tol {
                 best = pivot_search(w, ld, &self.row_done, split..ns);
             }
             let (mag, row, k) = best;
             if mag <= tol {
                 break;
             }
-            if k < split {
-                base_left -= 1;
-            }
             let c = self.seen[k];
             self.role[c] = Role::Dependent(p);
             self.row_done[row] = true;
             self.dep[p] = c;
             self.pivot_row[p] = row;
+            self.pivot_col[p] = k;
             let pivot = &mut self.pivot[..ld];
-            let inv = 1.0 / w[row * ld + k];
-            for (p, x) in pivot.iter_mut().zip(&w[row * ld..row * ld + ld]) {
-                *p = x * inv;
+            let wr = &mut w[row * ld..row * ld + ld];
+            let inv = 1.0 / wr[k];
+            for (p, x) in pivot.iter_mut().zip(wr.iter_mut()) {
+                *x *= inv;
+                *p = *x;
             }
+            wr[k] = 1.0;
             pivot[k] = 1.0;
-            for i in 0..ms {
-                let wi = &mut w[i * ld..i * ld + ld];
-                if i == row {
-                    wi.copy_from_slice(pivot);
-                } else if wi[k] != 0.0 {
+            for (wi, _) in w
+                .chunks_exact_mut(ld)
+                .zip(&self.row_done)
+                .filter(|(_, &done)| !done)
+            {
+                if wi[k] != 0.0 {
                     axpy(-wi[k], pivot, wi);
                     wi[k] = 0.0;
                 }
@@ -353,7 +367,8 @@ impl SupportSpace {
                 i += 1;
             }
         }
-        self.nc = i;
+        let nc = i;
+        self.nc = nc;
         for c in 0..nv {
             if self.role[c] == Role::Free(usize::MAX) {
                 self.role[c] = Role::Free(i);
@@ -361,22 +376,57 @@ impl SupportSpace {
                 i += 1;
             }
         }
+        // The pivot rows on the coupled free columns and the drift, packed (nc + 1 each);
+        // back substitution clears the later pivots from every pivot row, on those only (the
+        // pivot columns end as I).
+        let ldr = nc + 1;
+        let red = &mut self.reduced[..rank * ldr];
+        for (p, rp) in red.chunks_exact_mut(ldr).enumerate() {
+            let wrow = &w[self.pivot_row[p] * ld..self.pivot_row[p] * ld + ld];
+            for (x, &k) in rp.iter_mut().zip(&self.free_col[..nc]) {
+                *x = wrow[k];
+            }
+            rp[nc] = wrow[ns];
+        }
+        for p in (1..rank).rev() {
+            let (above, rest) = red.split_at_mut(p * ldr);
+            let rp = &rest[..ldr];
+            let k = self.pivot_col[p];
+            for (q, rq) in above.chunks_exact_mut(ldr).enumerate() {
+                let u = w[self.pivot_row[q] * ld + k];
+                if u != 0.0 {
+                    axpy(-u, rp, rq);
+                }
+            }
+        }
         let (ldk, ldt) = (self.kdep.nrows(), self.kdep_t.nrows());
         let (kdep, kdep_t) = (self.kdep.as_mut_slice(), self.kdep_t.as_mut_slice());
-        for p in 0..rank {
-            let wrow = &w[self.pivot_row[p] * ld..self.pivot_row[p] * ld + ld];
-            self.qdd_p[p] = wrow[ns];
-            for (i, &k) in self.free_col[..self.nc].iter().enumerate() {
-                kdep[i * ldk + p] = -wrow[k];
-                kdep_t[p * ldt + i] = -wrow[k];
+        for (p, rp) in red.chunks_exact(ldr).enumerate() {
+            self.qdd_p[p] = rp[nc];
+            for (i, &x) in rp[..nc].iter().enumerate() {
+                kdep[i * ldk + p] = -x;
+                kdep_t[p * ldt + i] = -x;
             }
         }
     }
 }
 
+/// The entry of largest magnitude in column `k` of `w` (by rows, `ld` apart), over the rows
+/// not yet done: (|w_ik|, i, k).
+fn column_max(w: &[f64], ld: usize, row_done: &[bool], k: usize) -> (f64, usize, usize) {
+    let mut best = (0.0, 0, k);
+    for (i, (wi, &done)) in w.chunks_exact(ld).zip(row_done).enumerate() {
+        let m = wi[k].abs();
+        if !done && m > best.0 {
+            best = (m, i, k);
+        }
+    }
+    best
+}
+
 /// The entry of largest magnitude, over the rows of `w` (by rows, `ld` apart) not yet
 /// done and the columns `cols`: (|w_ik|, i, k). A column that has its pivot is zero in every
-/// row not done (Gauss–Jordan cleared it), so it needs no mask.
+/// row not done (the elimination cleared it), so it needs no mask.
 fn pivot_search(
     w: &[f64],
     ld: usize,
