@@ -398,18 +398,21 @@ impl SymmetricEigen {
                 if k > lo {
                     e2[k - 1] = s * r;
                 }
-                // γ² / c with c = p / r is γ² r / p: 1 / p is taken beside 1 / r, so one
-                // division, not two, lies on the chain from one step to the next.
+                // γ = c (α − σ) − s γ_old with c = p / r, s = e² / r is ν / r for
+                // ν = p (α − σ) − e² γ_old, and the next p = γ² / c is ν² / (r p). ν and
+                // 1 / p are formed while 1 / r is: the chain from one p to the next is one
+                // addition, one division and one product.
+                let alpha = d[k + 1];
+                let nu = p * (alpha - sigma) - bb * gamma;
                 let (inv, inv_p) = (1.0 / r, 1.0 / p);
                 let old_c = c;
                 c = p * inv;
                 s = bb * inv;
                 let old_gamma = gamma;
-                let alpha = d[k + 1];
-                gamma = c * (alpha - sigma) - s * old_gamma;
+                gamma = nu * inv;
                 d[k] = old_gamma + (alpha - gamma);
-                p = if c != 0.0 {
-                    gamma * gamma * (r * inv_p)
+                p = if p != 0.0 {
+                    nu * nu * inv_p * inv
                 } else {
                     old_c * bb
                 };
