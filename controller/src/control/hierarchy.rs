@@ -101,9 +101,11 @@ struct Workspace {
     at: DMatrix<f64>,
     /// S e_k.
     se: Vec<f64>,
-    /// The Gram (A Aᵀ or Aᵀ A), a copy for its Cholesky factor, and scratch of both sizes.
+    /// The Gram G (A Aᵀ or Aᵀ A), a copy for its Cholesky factor and one for that of
+    /// G − hi·I.
     gram: DMatrix<f64>,
     gram2: DMatrix<f64>,
+    shifted: DMatrix<f64>,
     /// Each level's Gram whose eigenvalues [`Hierarchy::spectra`] still owes (its size).
     saved: Vec<DMatrix<f64>>,
     pending: Vec<Option<usize>>,
@@ -180,6 +182,7 @@ impl Hierarchy {
                 // The Gram is the smaller of m × m and rc × rc: never more than n × n.
                 gram: DMatrix::zeros(n, n),
                 gram2: DMatrix::zeros(n, n),
+                shifted: DMatrix::zeros(n, n),
                 saved: (0..caps.len()).map(|_| DMatrix::zeros(n, n)).collect(),
                 pending: vec![None; caps.len()],
                 z: vec![0.0; m],
@@ -402,14 +405,14 @@ fn level(
     // A level whose every eigenvalue is above the fade (the usual case: G − hi·I positive
     // definite) needs no eigenvectors: (A Aᵀ)⁻¹ or (Aᵀ A)⁻¹ by Cholesky, and C loses span
     // Aᵀ; its eigenvalues, for the report only, are left to [`Hierarchy::spectra`].
+    // The shifted Gram's factor tells (G − hi·I positive definite), and G's own is the one
+    // the solves use; the two are factored side by side.
     copy_block(&ws.gram, &mut ws.gram2, k, k);
+    copy_block(&ws.gram, &mut ws.shifted, k, k);
     for a in 0..k {
-        ws.gram2[(a, a)] -= fade.hi;
+        ws.shifted[(a, a)] -= fade.hi;
     }
-    let full = cholesky::dense_decompose(&mut ws.gram2, k) && {
-        copy_block(&ws.gram, &mut ws.gram2, k, k);
-        cholesky::dense_decompose(&mut ws.gram2, k)
-    };
+    let full = cholesky::dense_decompose_pair(&mut ws.shifted, &mut ws.gram2, k) == [true; 2];
     let damped = last && damping;
     if damped {
         // q = Cᵀ P v_a, the damped velocity seen from what the levels above left.

@@ -188,27 +188,49 @@ fn gemv_block<const B: usize>(
 pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
     let ld = m.nrows();
     let a = m.as_mut_slice();
+    (0..n).all(|j| decompose_column(a, ld, n, j))
+}
+
+/// [`dense_decompose`] of two matrices at once, column by column: each column ends in a
+/// square root and a division whose latency the other matrix's column fills. Returns
+/// whether each is positive definite (a matrix that is not is left half done).
+pub fn dense_decompose_pair(m1: &mut DMatrix<f64>, m2: &mut DMatrix<f64>, n: usize) -> [bool; 2] {
+    let (ld1, ld2) = (m1.nrows(), m2.nrows());
+    let (a1, a2) = (m1.as_mut_slice(), m2.as_mut_slice());
+    let mut ok = [true; 2];
     for j in 0..n {
-        // Column j (rows j..n) ← M[j.., j] − L[j.., ..j] L[j, ..j]ᵀ: row j of L goes to the
-        // column's unused upper part, then one register-blocked product (no chain of axpys
-        // on the same column).
-        for k in 0..j {
-            a[j * ld + k] = a[k * ld + j];
+        ok[0] = ok[0] && decompose_column(a1, ld1, n, j);
+        ok[1] = ok[1] && decompose_column(a2, ld2, n, j);
+        if ok == [false; 2] {
+            break;
         }
-        let (done, rest) = a.split_at_mut(j * ld);
-        let (x, cj) = rest[..n].split_at_mut(j);
-        gemv_kernel(-1.0, &done[j..], ld, n - j, x, cj);
-        x.fill(0.0);
-        let d = cj[0];
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        let d = d.sqrt();
-        cj[0] = d;
-        let inv = 1.0 / d;
-        for x in &mut cj[1..] {
-            *x *= inv;
-        }
+    }
+    ok
+}
+
+/// Column j of [`dense_decompose`] (columns before it done): `false` if its pivot is not
+/// positive.
+#[inline(always)]
+fn decompose_column(a: &mut [f64], ld: usize, n: usize, j: usize) -> bool {
+    // Column j (rows j..n) ← M[j.., j] − L[j.., ..j] L[j, ..j]ᵀ: row j of L goes to the
+    // column's unused upper part, then one register-blocked product (no chain of axpys on
+    // the same column).
+    for k in 0..j {
+        a[j * ld + k] = a[k * ld + j];
+    }
+    let (done, rest) = a.split_at_mut(j * ld);
+    let (x, cj) = rest[..n].split_at_mut(j);
+    gemv_kernel(-1.0, &done[j..], ld, n - j, x, cj);
+    x.fill(0.0);
+    let d = cj[0];
+    if d.is_nan() || d <= 0.0 {
+        return false;
+    }
+    let d = d.sqrt();
+    cj[0] = d;
+    let inv = 1.0 / d;
+    for x in &mut cj[1..] {
+        *x *= inv;
     }
     true
 }
