@@ -93,9 +93,12 @@ struct Workspace {
     c: DMatrix<f64>,
     rc: usize,
     fresh: bool,
-    /// Σ g_i of the levels so far.
+    /// Σ g_i of the levels so far, and g of the current level.
     g_acc: DVector<f64>,
     g: DVector<f64>,
+    /// The forces g of the columns of `parts` (the levels and the damping; r entries each),
+    /// mapped to torques in one pass at the end of the cycle.
+    forces: DMatrix<f64>,
     /// B_k rows (r entries) and A_k = S B_k C rows (rc entries).
     bt: DMatrix<f64>,
     at: DMatrix<f64>,
@@ -176,6 +179,7 @@ impl Hierarchy {
                 fresh: true,
                 g_acc: DVector::zeros(n),
                 g: DVector::zeros(n),
+                forces: DMatrix::zeros(n, contributions),
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
                 se: vec![0.0; m],
@@ -277,10 +281,10 @@ impl Hierarchy {
         for (l, task) in self.tasks.iter().enumerate() {
             let report = &mut self.reports[l];
             report.rows = task.rows;
-            let mut tau = self.parts.column_mut(l + 1);
             ws.pending[l] = None;
+            let g = col_mut(&mut ws.forces, l + 1, ws.r);
             if task.rows == 0 {
-                tau.fill(0.0);
+                g.fill(0.0);
                 report.rank = 0;
                 report.condition = 1.0;
                 report.infeasible = false;
@@ -293,19 +297,21 @@ impl Hierarchy {
                 copy_block(&ws.gram, &mut ws.saved[l], k, k);
                 ws.pending[l] = Some(k);
             }
-            space.torque(model, data, ws.g.as_slice(), tau.as_mut_slice());
+            let r = ws.r;
+            col_mut(&mut ws.forces, l + 1, r).copy_from_slice(&ws.g.as_slice()[..r]);
         }
         // Residual null space: damping that no level above can see.
+        let r = ws.r;
+        let g = col_mut(&mut ws.forces, damp, r);
         if damping {
-            let r = ws.r;
-            for x in &mut ws.damp.as_mut_slice()[..r] {
-                *x *= -self.damping;
+            for (g, x) in g.iter_mut().zip(&ws.damp.as_slice()[..r]) {
+                *g = -self.damping * x;
             }
-            let mut tau = self.parts.column_mut(damp);
-            space.torque(model, data, ws.damp.as_slice(), tau.as_mut_slice());
         } else {
-            self.parts.column_mut(damp).fill(0.0);
+            g.fill(0.0);
         }
+        // Γ_k = P⁺ g_k for every level and the damping, in one pass.
+        space.torques(model, data, &mut ws.forces, 1..damp + 1, &mut self.parts);
         self.torque.fill(0.0);
         for k in 0..self.parts.ncols() {
             self.torque += self.parts.column(k);

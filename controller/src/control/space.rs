@@ -93,6 +93,21 @@ pub(crate) trait Reduced {
     }
     /// τ = P⁺ g (`tau`: the torque entries, every velocity fixed base, actuated floating).
     fn torque(&mut self, model: &Model, data: &Data, g: &[f64], tau: &mut [f64]);
+    /// τ = P⁺ g for columns `cols` of `g` (r entries each; destroyed) into the same columns
+    /// of `tau`.
+    fn torques(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        g: &mut DMatrix<f64>,
+        cols: std::ops::Range<usize>,
+        tau: &mut DMatrix<f64>,
+    ) {
+        let (r, n) = (self.dim(), tau.nrows());
+        for c in cols {
+            self.torque(model, data, col(g, c, r), col_mut(tau, c, n));
+        }
+    }
     /// P w for a vector w of torque space (`w`: torque entries; `out`: r entries).
     fn project(&mut self, model: &Model, data: &Data, w: &[f64], out: &mut [f64]);
 }

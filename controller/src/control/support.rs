@@ -590,6 +590,44 @@ impl Reduced for SupportSpace {
         }
     }
 
+    /// [`Reduced::torque`] of several forces in one pass: U = (K_aᵀ K_a)⁻¹ L G column by
+    /// column (in place of G), then K_a, joint by joint over all columns.
+    fn torques(
+        &mut self,
+        _: &Model,
+        _: &Data,
+        g: &mut DMatrix<f64>,
+        cols: std::ops::Range<usize>,
+        tau: &mut DMatrix<f64>,
+    ) {
+        let (nv, r, nc) = (self.nv, self.r, self.nc);
+        let nb = nv - self.na;
+        let (ldu, ldt) = (g.nrows(), tau.nrows());
+        for c in cols.clone() {
+            let u = &mut self.tmp_r.as_mut_slice()[..r];
+            u.fill(0.0);
+            gemv_lower(1.0, &self.l, r, col(g, c, r), u);
+            cholesky::dense_solve(&self.ka, nc, u); // I beyond nc
+            col_mut(g, c, r).copy_from_slice(u);
+        }
+        let (u, t) = (g.as_slice(), tau.as_mut_slice());
+        for j in 0..self.na {
+            match self.role[nb + j] {
+                Role::Free(i) => {
+                    for c in cols.clone() {
+                        t[c * ldt + j] = u[c * ldu + i];
+                    }
+                }
+                Role::Dependent(p) => {
+                    let kp = col(&self.kdep_t, p, nc);
+                    for c in cols.clone() {
+                        t[c * ldt + j] = dot(kp, &u[c * ldu..c * ldu + nc]);
+                    }
+                }
+            }
+        }
+    }
+
     /// P w = L⁻¹ K_aᵀ w.
     fn project(&mut self, _: &Model, _: &Data, w: &[f64], out: &mut [f64]) {
         let (nv, rank, r) = (self.nv, self.rank, self.r);
