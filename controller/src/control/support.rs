@@ -700,6 +700,13 @@ mod tests {
         (data, v)
     }
 
+    /// The built-in humanoid and its two soles.
+    fn humanoid_on_feet() -> (Model, [FrameId; 2]) {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
+        (model, feet)
+    }
+
     fn close(what: &str, got: &[f64], want: &[f64], scale: f64) {
         for (i, (g, w)) in got.iter().zip(want).enumerate() {
             assert!((g - w).abs() <= 1e-9 * scale, "{what}[{i}]: {g} vs {w}");
@@ -707,13 +714,13 @@ mod tests {
     }
 
     /// A level of unit rows (free and dependent joints) gives the same A = S B C and S e
-    /// without B as row by row, for C = I and for a C of fewer columns.
+    /// without B as row by row, for C = I and for a C of fewer columns (random, not
+    /// orthonormal: the identity is algebraic).
     #[test]
     fn unit_rows_without_b() {
-        let model = builtin::humanoid(BaseKind::Floating);
+        let (model, feet) = humanoid_on_feet();
         let (nv, na) = (model.nv, model.joint_names.len());
         let nb = nv - na;
-        let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
         let (data, v) = stance(&model, 4);
         let mut s = SupportSpace::new(&model, feet.to_vec(), na);
         s.update(&model, &data, &v);
@@ -766,10 +773,9 @@ mod tests {
     /// support and on one foot.
     #[test]
     fn matches_the_dense_formulas() {
-        let model = builtin::humanoid(BaseKind::Floating);
+        let (model, feet) = humanoid_on_feet();
         let (nv, na) = (model.nv, model.joint_names.len());
         let nb = nv - na;
-        let feet = ["l_sole", "r_sole"].map(|f| model.frame_id(f).expect("built-in frame"));
         for (seed, frames) in [
             (0, &feet[..]),
             (1, &feet[..]),
