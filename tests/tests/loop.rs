@@ -13,8 +13,10 @@ fn pause(ms: u64) {
     std::thread::sleep(Duration::from_millis(ms));
 }
 
-/// Lockstep plant for `cycles` with a log, against a fresh controller; returns the log.
-fn lockstep_run(test: &str, cycles: u64) -> Result<Vec<u8>> {
+/// Lockstep plant for `cycles` with a log, against a fresh controller; returns the log and
+/// the controller's output. `stalls`: the plant is stopped that many times for 80 ms, from
+/// when it accepts the controller.
+fn lockstep_run(test: &str, cycles: u64, stalls: usize) -> Result<(Vec<u8>, String)> {
     let d = TestDomain::new(test);
     let log = std::env::temp_dir().join(format!("{}.csv", d.name));
     let mut c = Proc::start(CONTROLLER, &d, &[])?;
@@ -24,6 +26,15 @@ fn lockstep_run(test: &str, cycles: u64) -> Result<Vec<u8>> {
         &d,
         &["--cycles", &n, "--log", log.to_str().unwrap_or_default()],
     )?;
+    if stalls > 0 {
+        p.wait_for("accepted controller", PATIENCE)?;
+    }
+    for _ in 0..stalls {
+        p.signal(libc::SIGSTOP)?;
+        pause(80);
+        p.signal(libc::SIGCONT)?;
+        pause(20);
+    }
     assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
     c.wait_for("driver is shutting down", PATIENCE)?;
     assert!(c.terminate()?.success(), "{}", c.output());
@@ -37,16 +48,28 @@ fn lockstep_run(test: &str, cycles: u64) -> Result<Vec<u8>> {
     );
     let bytes = std::fs::read(&log)?;
     let _ = std::fs::remove_file(&log);
-    Ok(bytes)
+    Ok((bytes, c.output()))
 }
 
 #[test]
 fn lockstep_two_seconds_twice_bit_identical() -> Result<()> {
-    let a = lockstep_run("lockstep_a", 2000)?;
-    let b = lockstep_run("lockstep_b", 2000)?;
+    let (a, _) = lockstep_run("lockstep_a", 2000, 0)?;
+    let (b, _) = lockstep_run("lockstep_b", 2000, 0)?;
     let rows = a.iter().filter(|&&c| c == b'\n').count();
     assert_eq!(rows, 2001, "header + one row per cycle");
     assert!(a == b, "two lockstep runs produced different logs");
+    Ok(())
+}
+
+/// A lockstep plant that stalls (here stopped for 80 ms, longer than the wake deadline)
+/// changes nothing: the controller does not take the silence for a failure, so no safe
+/// command can overtake its answer, and the log is the one of an undisturbed run.
+#[test]
+fn lockstep_with_a_stalling_plant_is_bit_identical() -> Result<()> {
+    let (a, _) = lockstep_run("lockstep_calm", 4000, 0)?;
+    let (b, co) = lockstep_run("lockstep_stalls", 4000, 3)?;
+    assert!(!co.contains("wake deadline"), "{co}");
+    assert!(a == b, "a stalled lockstep run produced a different log");
     Ok(())
 }
 

@@ -518,8 +518,9 @@ pub fn run(
         }
         let Some(peer) = driver else { continue };
         if got == 0 || state.session != peer.session {
-            // Before the first state of a driver, silence is not a failure.
-            deadline_missed &= have_state;
+            // Before the first state of a driver, silence is not a failure, nor from a
+            // lockstep driver (it has no clock; its next state comes when it comes).
+            deadline_missed &= have_state && !peer.lockstep;
             let gap = taken.saturating_sub(last_state);
             let missing = have_state && gap > peer.missing_ns && !peer.lockstep;
             if c.safe.is_none() && (deadline_missed || missing) {
