@@ -93,9 +93,8 @@ struct Workspace {
     c: DMatrix<f64>,
     rc: usize,
     fresh: bool,
-    /// Σ g_i of the levels so far, and g of the current level.
+    /// Σ g_i of the levels so far.
     g_acc: DVector<f64>,
-    g: DVector<f64>,
     /// The forces g of the columns of `parts` (the levels and the damping; r entries each),
     /// mapped to torques in one pass at the end of the cycle.
     forces: DMatrix<f64>,
@@ -178,7 +177,6 @@ impl Hierarchy {
                 rc: n,
                 fresh: true,
                 g_acc: DVector::zeros(n),
-                g: DVector::zeros(n),
                 forces: DMatrix::zeros(n, contributions),
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
@@ -292,13 +290,20 @@ impl Hierarchy {
             }
             let last = Some(l) == last;
             if let Some(k) = level(
-                ws, space, model, data, task, report, self.fade, last, damping,
+                ws,
+                space,
+                model,
+                data,
+                task,
+                report,
+                self.fade,
+                l + 1,
+                last,
+                damping,
             ) {
                 copy_block(&ws.gram, &mut ws.saved[l], k, k);
                 ws.pending[l] = Some(k);
             }
-            let r = ws.r;
-            col_mut(&mut ws.forces, l + 1, r).copy_from_slice(&ws.g.as_slice()[..r]);
         }
         // Residual null space: damping that no level above can see.
         let r = ws.r;
@@ -368,8 +373,8 @@ fn weight(fade: Fade, s: f64) -> f64 {
     }
 }
 
-/// One level of the recursion (Eq. 15, 16, 20–23, 19): its force g_k into `ws.g`, added to
-/// `ws.g_acc`; C updated unless `last`. The last level instead leaves in `ws.damp` the
+/// One level of the recursion (Eq. 15, 16, 20–23, 19): its force g_k into column `out` of
+/// `ws.forces`, added to `ws.g_acc`; C updated unless `last`. The last level instead leaves in `ws.damp` the
 /// damped velocity's force through what no level controls, C (I − V W Vᵀ) Cᵀ P v_a.
 /// Returns the size of the level's Gram (left in `ws.gram`) when its eigenvalues are still
 /// owed to the report, i.e. when the fade did not act.
@@ -382,6 +387,7 @@ fn level(
     task: &TaskRows,
     report: &mut LevelReport,
     fade: Fade,
+    out: usize,
     last: bool,
     damping: bool,
 ) -> Option<usize> {
@@ -444,7 +450,7 @@ fn level(
         fill_spectrum(report, values, m);
         kept
     };
-    let g = &mut ws.g.as_mut_slice()[..r];
+    let g = col_mut(&mut ws.forces, out, r);
     times_c(ws.fresh, &ws.c, r, &ws.h[..rc], g);
     axpy(1.0, g, &mut ws.g_acc.as_mut_slice()[..r]);
     if last {

@@ -357,6 +357,32 @@ mod tests {
         }
     }
 
+    /// Two matrices factored side by side give each one's own factor, and one that is not
+    /// positive definite is reported without stopping the other.
+    #[test]
+    fn dense_factor_pair() {
+        let mut rng = configuration::SplitMix64::new(6);
+        let n = 9;
+        let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
+        let spd = &b * b.transpose() + DMatrix::identity(n, n);
+        let mut alone = spd.clone();
+        assert!(dense_decompose(&mut alone, n));
+        let mut shifted = spd.clone();
+        for i in 0..n {
+            shifted[(i, i)] -= 10.0; // below its smallest eigenvalue: not positive definite
+        }
+        let (mut m1, mut m2) = (spd.clone(), spd.clone());
+        assert_eq!(dense_decompose_pair(&mut m1, &mut m2, n), [true; 2]);
+        assert_eq!(m1, alone);
+        assert_eq!(m2, alone);
+        let mut m2 = spd.clone();
+        assert_eq!(
+            dense_decompose_pair(&mut shifted, &mut m2, n),
+            [false, true]
+        );
+        assert_eq!(m2, alone);
+    }
+
     /// The dense factor rebuilds M from its lower triangle alone, both solves invert their
     /// factors, and a matrix that is not positive definite is refused.
     #[test]
