@@ -223,7 +223,7 @@ fn humanoid_hierarchy(
         (false, true) => vec![vec![0], vec![1], vec![2]],
         (false, false) => vec![vec![0], vec![2]],
     };
-    let support = SupportSpace::new(model, feet.to_vec(), model.joint_names.len());
+    let support = SupportSpace::new(model, feet.to_vec());
     let mut h = Hierarchy::new(model, vec![cog, hand, posture], levels, Some(support));
     h.damping = 0.5;
     h

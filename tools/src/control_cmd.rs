@@ -116,7 +116,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
         let mut support = h
             .support
             .as_ref()
-            .map(|s| SupportSpace::new(&model, s.frames.clone(), model.joint_names.len()));
+            .map(|s| SupportSpace::new(&model, s.frames.clone()));
         let mut update = Vec::with_capacity(cycles);
         let mut torque = Vec::with_capacity(cycles);
         let mut spectra = Vec::with_capacity(cycles);

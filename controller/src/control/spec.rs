@@ -412,8 +412,7 @@ impl Reader<'_> {
             }
             levels.push(ids);
         }
-        let support = (!supports.is_empty())
-            .then(|| SupportSpace::new(model, supports, model.joint_names.len()));
+        let support = (!supports.is_empty()).then(|| SupportSpace::new(model, supports));
         let mut hierarchy = Hierarchy::new(model, prims, levels, support);
         if let Some(d) = &file.damping {
             hierarchy.damping = self.non_negative(d, "damping")?;

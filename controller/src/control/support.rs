@@ -16,7 +16,7 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_acc, gemv_kernel, gemv_lower, set_identity};
+use super::linalg::{axpy, col, col_mut, dot, gemv_kernel, gemv_lower, set_identity};
 use super::primitive::TaskRows;
 use super::space::{inverse_norm, scaled_rows_by_row, Reduced, Scaled};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -69,25 +69,32 @@ pub struct SupportSpace {
     row_done: Vec<bool>,
     /// The pivot rows on the coupled free columns and the drift, packed (back substitution).
     reduced: Vec<f64>,
-    /// The velocities with a nonzero column in J_s, and the column of each coupled free one.
+    /// The velocities J_s can see: the base and every ancestor of a support (ascending; the
+    /// set is closed under ancestors, so the others are closed under descendants). Fixed by
+    /// the model and the support frames.
     seen: Vec<usize>,
+    is_seen: Vec<bool>,
+    /// The column in `seen` of each coupled free coordinate.
     free_col: Vec<usize>,
-    /// Free coordinates coupled to the supports (the first `nc`; the others have a zero
-    /// column in K_dep).
+    /// Free coordinates coupled to the supports: the last `nc` (the first r − nc, the
+    /// velocities J_s cannot see, have a zero column in K_dep).
     nc: usize,
     role: Vec<Role>,
     /// Velocity of each dependent row (rank) and of each free coordinate (r).
     dep: Vec<usize>,
     free: Vec<usize>,
-    /// K's dependent rows (rank × r, columns beyond `nc` zero and not stored) and the same
-    /// transposed.
+    /// K's dependent rows on the coupled columns (rank × nc; K's other columns are zero
+    /// there) and the same transposed.
     kdep: DMatrix<f64>,
     kdep_t: DMatrix<f64>,
-    /// A's dependent columns (nv × rank), A K's coupled columns (nv × nc) and their dependent
-    /// rows (rank × nc).
-    a_dep: DMatrix<f64>,
-    ak: DMatrix<f64>,
-    ak_dep: DMatrix<f64>,
+    /// K's rows on the coupled columns, one column each (nc × nv), and the rows of
+    /// W = Uᵀ K there (A = U Uᵀ the tree factor) on the velocities J_s sees, as the columns
+    /// of `ws_rows` (nc × ns) and as the rows of `ws_cols` (ns × nc).
+    krow: DMatrix<f64>,
+    ws_rows: DMatrix<f64>,
+    ws_cols: DMatrix<f64>,
+    /// W's rows on the velocities J_s sees, summed: W_sᵀ W_s = L₂₂ L₂₂ᵀ (nc × nc).
+    g22: DMatrix<f64>,
     /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r), and L⁻¹ (zero above the diagonal):
     /// every solve of a cycle is then a product, and a free joint's row of B a column of it.
     l: DMatrix<f64>,
@@ -110,11 +117,25 @@ pub struct SupportSpace {
 }
 
 impl SupportSpace {
-    /// Supports at `frames`. (`_max_task_rows`: kept for the callers; nothing is sized by it.)
-    pub fn new(model: &Model, frames: Vec<FrameId>, _max_task_rows: usize) -> Self {
+    /// Supports at `frames`.
+    pub fn new(model: &Model, frames: Vec<FrameId>) -> Self {
         let nv = model.nv;
         let na = model.joint_names.len();
         let ms = 6 * frames.len();
+        // J_s's columns that can be nonzero: the velocities of each support's body and of
+        // every body above it.
+        let mut is_seen = vec![false; nv];
+        for &f in &frames {
+            let body = &model.bodies[model.frames[f].body];
+            let own = body.idx_v..body.idx_v + body.joint.nv();
+            for d in own.clone() {
+                is_seen[d] = true;
+                for &a in model.ancestors(d) {
+                    is_seen[a] = true;
+                }
+            }
+        }
+        let seen = (0..nv).filter(|&d| is_seen[d]).collect();
         SupportSpace {
             frames,
             nv,
@@ -132,7 +153,8 @@ impl SupportSpace {
             pivot_col: vec![0; ms],
             row_done: vec![false; ms],
             reduced: vec![0.0; ms * (nv + 1)],
-            seen: vec![0; nv],
+            seen,
+            is_seen,
             free_col: vec![0; nv],
             nc: 0,
             role: vec![Role::Free(0); nv],
@@ -140,9 +162,10 @@ impl SupportSpace {
             free: vec![0; nv],
             kdep: DMatrix::zeros(ms, nv),
             kdep_t: DMatrix::zeros(nv, ms),
-            a_dep: DMatrix::zeros(nv, ms),
-            ak: DMatrix::zeros(nv, nv),
-            ak_dep: DMatrix::zeros(ms, nv),
+            krow: DMatrix::zeros(nv.div_ceil(TREE_BLOCK) * TREE_BLOCK, nv),
+            ws_rows: DMatrix::zeros(nv, nv),
+            ws_cols: DMatrix::zeros(nv, nv),
+            g22: DMatrix::zeros(nv, nv),
             l: DMatrix::zeros(nv, nv),
             linv: DMatrix::zeros(nv, nv),
             linv_norm2: vec![0.0; nv],
@@ -174,37 +197,73 @@ impl SupportSpace {
         if !self.pinned {
             return;
         }
-        let (rank, r) = (self.rank, self.r);
-        // A's dependent columns, then A K = A[:, free] + A[:, dep] K_dep for the coupled free
-        // coordinates, one gemv a column (the others' columns of A K are A's own).
-        let a = &data.mass_matrix;
-        for p in 0..rank {
-            col_mut(&mut self.a_dep, p, nv).copy_from_slice(col(a, self.dep[p], nv));
-        }
-        let nc = self.nc;
-        for i in 0..nc {
-            let aki = col_mut(&mut self.ak, i, nv);
-            aki.copy_from_slice(col(a, self.free[i], nv));
-            gemv_acc(1.0, &self.a_dep, nv, col(&self.kdep, i, rank), aki);
-            for p in 0..rank {
-                self.ak_dep[(p, i)] = aki[self.dep[p]];
+        let (rank, r, nc) = (self.rank, self.r, self.nc);
+        let nu = r - nc;
+        // H = Kᵀ A K = Wᵀ W with W = Uᵀ K (A = U Uᵀ, the tree factor). The first nu free
+        // coordinates are the velocities J_s cannot see, highest first: K's columns there
+        // are unit vectors, W's are rows of U, nonzero on those velocities only (they are
+        // closed under descendants), and reversed they are already triangular. So
+        //   L₁₁ = U on them (reversed), L₂₁ = W's rows there on the coupled columns,
+        //   L₂₂ L₂₂ᵀ = W_sᵀ W_s over the rows J_s sees,
+        // and only W's coupled columns are computed, through U's sparsity.
+        let ldk = self.krow.nrows();
+        let krow = self.krow.as_mut_slice();
+        for (c, role) in self.role.iter().enumerate() {
+            let kc = &mut krow[c * ldk..c * ldk + nc];
+            match *role {
+                Role::Free(i) if i >= nu => {
+                    kc.fill(0.0);
+                    kc[i - nu] = 1.0;
+                }
+                Role::Free(_) => kc.fill(0.0),
+                Role::Dependent(p) => kc.copy_from_slice(col(&self.kdep_t, p, nc)),
             }
         }
-        // H = Kᵀ (A K), lower triangle, column by column, and its factor.
+        let (u, ldu) = (data.chol_u.as_slice(), data.chol_u.nrows());
         let ldl = self.l.nrows();
         let l = self.l.as_mut_slice();
-        for j in 0..r {
-            let (akj, lj) = if j < nc {
-                (col(&self.ak, j, nv), &mut l[j * ldl..j * ldl + r])
-            } else {
-                (col(a, self.free[j], nv), &mut l[j * ldl..j * ldl + r])
-            };
-            for (i, h) in lj.iter_mut().enumerate().skip(j) {
-                *h = akj[self.free[i]];
+        let (ldw, ldt) = (self.ws_rows.nrows(), self.ws_cols.nrows());
+        let (ws_rows, ws_cols) = (self.ws_rows.as_mut_slice(), self.ws_cols.as_mut_slice());
+        let mut q = 0; // position in `seen`
+        for k in 0..nv {
+            // Row k of W: Σ over k and its ancestors a of U[a, k] K[a, :].
+            let wk = &mut self.tmp_nv.as_mut_slice()[..nc];
+            tree_row(&u[k * ldu..], k, model.ancestors(k), krow, ldk, wk);
+            match self.role[k] {
+                Role::Free(j) if j < nu => {
+                    // L₂₁[:, j], and L₁₁[:, j] = U[free[j..], k] (zero above the diagonal).
+                    let lj = &mut l[j * ldl..j * ldl + r];
+                    lj[..j].fill(0.0);
+                    for (x, &fi) in lj[j..nu].iter_mut().zip(&self.free[j..nu]) {
+                        *x = u[k * ldu + fi];
+                    }
+                    lj[nu..].copy_from_slice(wk);
+                }
+                _ => {
+                    ws_rows[q * ldw..q * ldw + nc].copy_from_slice(wk);
+                    for (t, &x) in wk.iter().enumerate() {
+                        ws_cols[t * ldt + q] = x;
+                    }
+                    q += 1;
+                }
             }
-            for (i, h) in lj[..nc].iter_mut().enumerate().skip(j) {
-                *h += dot(col(&self.kdep, i, rank), col(&self.ak_dep, j, rank));
-            }
+        }
+        // W_sᵀ W_s, column by column.
+        let ns = q;
+        for j in 0..nc {
+            let gj = col_mut(&mut self.g22, j, nc);
+            gj.fill(0.0);
+            gemv_kernel(1.0, ws_rows, ldw, nc, &ws_cols[j * ldt..j * ldt + ns], gj);
+        }
+        let g22 = &mut self.g22;
+        if !cholesky::dense_decompose(g22, nc) {
+            self.pinned = false;
+            return;
+        }
+        for t in 0..nc {
+            let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
+            lj[..nu + t].fill(0.0);
+            lj[nu + t..].copy_from_slice(&col(g22, t, nc)[t..]);
         }
         // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I
         // beyond the leading nc × nc block (k_p is zero there).
@@ -218,9 +277,7 @@ impl SupportSpace {
                 axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, r)[j..]);
             }
         }
-        if !cholesky::dense_decompose(&mut self.l, r)
-            || !cholesky::dense_decompose(&mut self.ka, nc)
-        {
+        if !cholesky::dense_decompose(&mut self.ka, nc) {
             self.pinned = false;
             return;
         }
@@ -231,20 +288,22 @@ impl SupportSpace {
         }
         // q̈₀ = q̈_p + K u̇₀ with H u̇₀ = −Kᵀ (A q̈_p + h).
         self.f.copy_from(&data.nle);
-        gemv_acc(
-            1.0,
-            &self.a_dep,
-            nv,
-            &self.qdd_p.as_slice()[..rank],
-            self.f.as_mut_slice(),
-        );
+        let a = &data.mass_matrix;
+        for p in 0..rank {
+            axpy(
+                self.qdd_p[p],
+                col(a, self.dep[p], nv),
+                self.f.as_mut_slice(),
+            );
+        }
         for p in 0..rank {
             self.tmp_ms[p] = self.f[self.dep[p]];
         }
+        let fdep = &self.tmp_ms.as_slice()[..rank];
         let u0 = &mut self.tmp_r.as_mut_slice()[..r];
         for (i, u) in u0.iter_mut().enumerate() {
-            let coupled = if i < nc {
-                dot(col(&self.kdep, i, rank), &self.tmp_ms.as_slice()[..rank])
+            let coupled = if i >= nu {
+                dot(col(&self.kdep, i - nu, rank), fdep)
             } else {
                 0.0
             };
@@ -261,7 +320,7 @@ impl SupportSpace {
             self.qdd0[self.free[i]] = u0[i];
         }
         for p in 0..rank {
-            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, nc), u0);
+            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, nc), &u0[nu..]);
         }
     }
 
@@ -279,21 +338,15 @@ impl SupportSpace {
     fn eliminate(&mut self) {
         let (nv, ms) = (self.nv, self.ms);
         let nb = nv - self.na;
-        // The velocities the supports see, and [J_s | −J̇_s v] on them, by rows.
-        let mut ns = 0;
+        // [J_s | −J̇_s v] on the velocities the supports see, by rows.
+        let ns = self.seen.len();
         let mut scale = f64::MIN_POSITIVE;
-        for c in 0..nv {
-            let m = max_abs(col(&self.js, c, ms));
-            if m > 0.0 {
-                self.seen[ns] = c;
-                ns += 1;
-                scale = scale.max(m);
-            }
-        }
         let ld = ns + 1;
         let w = &mut self.elim.as_mut_slice()[..ms * ld];
-        for (k, &c) in self.seen[..ns].iter().enumerate() {
-            for (i, &x) in col(&self.js, c, ms).iter().enumerate() {
+        for (k, &c) in self.seen.iter().enumerate() {
+            let jc = col(&self.js, c, ms);
+            scale = scale.max(max_abs(jc));
+            for (i, &x) in jc.iter().enumerate() {
                 w[i * ld + k] = x;
             }
         }
@@ -306,7 +359,7 @@ impl SupportSpace {
         self.row_done.fill(false);
         self.rank = 0;
         // The base's columns come first in `seen`.
-        let split = self.seen[..ns].iter().take_while(|&&c| c < nb).count();
+        let split = self.seen.iter().take_while(|&&c| c < nb).count();
         let mut base_next = 0;
         for p in 0..ms {
             let mut best = (0.0, 0, 0);
@@ -356,26 +409,25 @@ impl SupportSpace {
         self.pinned = (0..nb).all(|c| self.role[c] != Role::Free(usize::MAX));
         self.rank_null = rank.saturating_sub(nb);
         self.r = nv - rank;
-        // Free coordinates: the coupled ones (seen by the supports) first, in `seen` order.
+        // Free coordinates: the velocities the supports cannot see first, highest first (see
+        // `update`), then the coupled ones in `seen` order.
         let mut i = 0;
-        for k in 0..ns {
-            let c = self.seen[k];
+        for c in (0..nv).rev().filter(|&c| !self.is_seen[c]) {
+            self.role[c] = Role::Free(i);
+            self.free[i] = c;
+            i += 1;
+        }
+        let nu = i;
+        for (k, &c) in self.seen.iter().enumerate() {
             if self.role[c] == Role::Free(usize::MAX) {
                 self.role[c] = Role::Free(i);
                 self.free[i] = c;
-                self.free_col[i] = k;
+                self.free_col[i - nu] = k;
                 i += 1;
             }
         }
-        let nc = i;
+        let nc = i - nu;
         self.nc = nc;
-        for c in 0..nv {
-            if self.role[c] == Role::Free(usize::MAX) {
-                self.role[c] = Role::Free(i);
-                self.free[i] = c;
-                i += 1;
-            }
-        }
         // The pivot rows on the coupled free columns and the drift, packed (nc + 1 each);
         // back substitution clears the later pivots from every pivot row, on those only (the
         // pivot columns end as I).
@@ -470,6 +522,65 @@ fn max_abs(x: &[f64]) -> f64 {
     lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
+/// out ← Σ over a ∈ {k} ∪ `anc` of U[a, k] K[a, :] (`uk`: column k of U; K's rows as the
+/// columns of `krow`, `ld` apart, `ld` a multiple of [`TREE_BLOCK`]): row k of W = Uᵀ K
+/// through U's sparsity. Blocks of eight columns, their sums in registers, in two sets (even
+/// and odd ancestors) so that the additions do not wait on each other.
+fn tree_row(uk: &[f64], k: usize, anc: &[usize], krow: &[f64], ld: usize, out: &mut [f64]) {
+    for (j, out) in out.chunks_mut(TREE_BLOCK).enumerate() {
+        let kb = &krow[j * TREE_BLOCK..];
+        let mut acc = [[0.0; TREE_BLOCK]; 2];
+        let terms = |a: usize| (uk[a], &kb[a * ld..a * ld + TREE_BLOCK]);
+        let (x, ka) = terms(k);
+        for t in 0..TREE_BLOCK {
+            acc[0][t] = x * ka[t];
+        }
+        let mut pairs = anc.chunks_exact(2);
+        for pair in &mut pairs {
+            let ((x0, k0), (x1, k1)) = (terms(pair[0]), terms(pair[1]));
+            for t in 0..TREE_BLOCK {
+                acc[1][t] += x0 * k0[t];
+                acc[0][t] += x1 * k1[t];
+            }
+        }
+        for &a in pairs.remainder() {
+            let (x, ka) = terms(a);
+            for t in 0..TREE_BLOCK {
+                acc[1][t] += x * ka[t];
+            }
+        }
+        for (o, (s0, s1)) in out.iter_mut().zip(acc[0].iter().zip(&acc[1])) {
+            *o = s0 + s1;
+        }
+    }
+}
+
+/// Columns of K_dep summed at once in [`tree_row`].
+const TREE_BLOCK: usize = 8;
+
+/// b = L⁻¹ k for a dependent joint's row k of K, which is zero on the first `nu` (unseen)
+/// coordinates: b is zero there too, and the rest is L⁻¹'s trailing block times k.
+fn dependent_b(linv: &DMatrix<f64>, nu: usize, r: usize, k: &[f64], b: &mut [f64]) {
+    let ld = linv.nrows();
+    b[..nu].fill(0.0);
+    let tail = &mut b[nu..r];
+    tail.fill(0.0);
+    gemv_kernel(1.0, &linv.as_slice()[nu * ld + nu..], ld, r - nu, k, tail);
+}
+
+impl SupportSpace {
+    /// Row of B of the dependent joint of row `p` of K_dep.
+    fn dependent_row(&self, p: usize, b: &mut [f64]) {
+        dependent_b(
+            &self.linv,
+            self.r - self.nc,
+            self.r,
+            col(&self.kdep_t, p, self.nc),
+            b,
+        );
+    }
+}
+
 impl Reduced for SupportSpace {
     fn dim(&self) -> usize {
         self.r
@@ -488,11 +599,7 @@ impl Reduced for SupportSpace {
         if let Some(j) = task.unit[row] {
             match self.role[nb + j] {
                 Role::Free(i) => b.copy_from_slice(col(&self.linv, i, r)),
-                Role::Dependent(p) => {
-                    b.fill(0.0);
-                    let kp = col(&self.kdep_t, p, self.nc);
-                    gemv_lower(1.0, &self.linv, r, kp, b);
-                }
+                Role::Dependent(p) => self.dependent_row(p, b),
             }
             return task.drift[row] + self.qdd0[nb + j];
         }
@@ -506,7 +613,7 @@ impl Reduced for SupportSpace {
         for (i, x) in kj.iter_mut().enumerate() {
             *x = jr[self.free[i]];
         }
-        for (i, x) in kj[..self.nc].iter_mut().enumerate() {
+        for (i, x) in kj[r - self.nc..].iter_mut().enumerate() {
             *x += dot(col(&self.kdep, i, rank), jdep);
         }
         b.fill(0.0);
@@ -544,12 +651,14 @@ impl Reduced for SupportSpace {
             let (b, first, norm2, bg) = match self.role[nb + j] {
                 Role::Free(f) => (col(&self.linv, f, r), f, self.linv_norm2[f], self.tmp_b[f]),
                 Role::Dependent(p) => {
-                    let kp = col(&self.kdep_t, p, nc);
+                    let nu = r - nc;
                     let w = &mut self.tmp_r.as_mut_slice()[..r];
-                    w.fill(0.0);
-                    gemv_lower(1.0, &self.linv, r, kp, w);
-                    let (norm2, bg) = (dot(w, w), dot(kp, &self.tmp_b.as_slice()[..nc]));
-                    (&self.tmp_r.as_slice()[..r], 0, norm2, bg)
+                    let (linv, kdep_t) = (&self.linv, &self.kdep_t);
+                    dependent_b(linv, nu, r, col(kdep_t, p, nc), w);
+                    let kp = col(&self.kdep_t, p, nc);
+                    let norm2 = dot(&w[nu..], &w[nu..]);
+                    let bg = dot(kp, &self.tmp_b.as_slice()[nu..r]);
+                    (&self.tmp_r.as_slice()[..r], nu, norm2, bg)
                 }
             };
             let s = inverse_norm(norm2);
@@ -581,11 +690,12 @@ impl Reduced for SupportSpace {
         let u = &mut self.tmp_r.as_mut_slice()[..r];
         u.fill(0.0);
         gemv_lower(1.0, &self.l, r, &g[..r], u);
-        cholesky::dense_solve(&self.ka, self.nc, u); // I beyond nc
+        let uc = &mut u[r - self.nc..];
+        cholesky::dense_solve(&self.ka, self.nc, uc); // I on the others
         for (j, t) in tau[..self.na].iter_mut().enumerate() {
             *t = match self.role[nb + j] {
                 Role::Free(i) => u[i],
-                Role::Dependent(p) => dot(col(&self.kdep_t, p, self.nc), u),
+                Role::Dependent(p) => dot(col(&self.kdep_t, p, self.nc), &u[r - self.nc..]),
             };
         }
     }
@@ -607,7 +717,7 @@ impl Reduced for SupportSpace {
             let u = &mut self.tmp_r.as_mut_slice()[..r];
             u.fill(0.0);
             gemv_lower(1.0, &self.l, r, col(g, c, r), u);
-            cholesky::dense_solve(&self.ka, nc, u); // I beyond nc
+            cholesky::dense_solve(&self.ka, nc, &mut u[r - nc..]); // I on the others
             col_mut(g, c, r).copy_from_slice(u);
         }
         let (u, t) = (g.as_slice(), tau.as_mut_slice());
@@ -621,7 +731,7 @@ impl Reduced for SupportSpace {
                 Role::Dependent(p) => {
                     let kp = col(&self.kdep_t, p, nc);
                     for c in cols.clone() {
-                        t[c * ldt + j] = dot(kp, &u[c * ldu..c * ldu + nc]);
+                        t[c * ldt + j] = dot(kp, &u[c * ldu + r - nc..c * ldu + r]);
                     }
                 }
             }
@@ -641,7 +751,7 @@ impl Reduced for SupportSpace {
         for (i, o) in kw.iter_mut().enumerate() {
             *o = w[self.free[i] - nb];
         }
-        for (i, o) in kw[..self.nc].iter_mut().enumerate() {
+        for (i, o) in kw[r - self.nc..].iter_mut().enumerate() {
             *o += dot(col(&self.kdep, i, rank), wdep);
         }
         let out = &mut out[..r];
@@ -722,7 +832,7 @@ mod tests {
         let (nv, na) = (model.nv, model.joint_names.len());
         let nb = nv - na;
         let (data, v) = stance(&model, 4);
-        let mut s = SupportSpace::new(&model, feet.to_vec(), na);
+        let mut s = SupportSpace::new(&model, feet.to_vec());
         s.update(&model, &data, &v);
         let r = s.dim();
         let mut rng = configuration::SplitMix64::new(11);
@@ -783,7 +893,7 @@ mod tests {
             (7, &feet[..1]),
         ] {
             let (data, v) = stance(&model, seed);
-            let mut s = SupportSpace::new(&model, frames.to_vec(), na);
+            let mut s = SupportSpace::new(&model, frames.to_vec());
             s.update(&model, &data, &v);
             assert!(s.ready());
             let r = s.dim();
