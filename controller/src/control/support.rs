@@ -255,18 +255,8 @@ impl SupportSpace {
             gj.fill(0.0);
             gemv_kernel(1.0, ws_rows, ldw, nc, &ws_cols[j * ldt..j * ldt + ns], gj);
         }
-        let g22 = &mut self.g22;
-        if !cholesky::dense_decompose(g22, nc) {
-            self.pinned = false;
-            return;
-        }
-        for t in 0..nc {
-            let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
-            lj[..nu + t].fill(0.0);
-            lj[nu + t..].copy_from_slice(&col(g22, t, nc)[t..]);
-        }
-        // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I
-        // beyond the leading nc × nc block (k_p is zero there).
+        // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I on
+        // the unseen coordinates (k_p is zero there): its coupled block, factored beside L₂₂.
         set_identity(&mut self.ka, nc);
         for p in 0..rank {
             if self.dep[p] < nv - self.na {
@@ -274,12 +264,17 @@ impl SupportSpace {
             }
             let kp = col(&self.kdep_t, p, nc);
             for (j, &kpj) in kp.iter().enumerate() {
-                axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, r)[j..]);
+                axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, nc)[j..]);
             }
         }
-        if !cholesky::dense_decompose(&mut self.ka, nc) {
+        if cholesky::dense_decompose_pair(&mut self.g22, &mut self.ka, nc) != [true; 2] {
             self.pinned = false;
             return;
+        }
+        for t in 0..nc {
+            let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
+            lj[..nu + t].fill(0.0);
+            lj[nu + t..].copy_from_slice(&col(&self.g22, t, nc)[t..]);
         }
         cholesky::dense_inverse_lower(&self.l, r, &mut self.scratch, &mut self.linv);
         for (i, n2) in self.linv_norm2[..r].iter_mut().enumerate() {
