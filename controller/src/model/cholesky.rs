@@ -139,29 +139,62 @@ pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
 
 /// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight rows,
 /// then four, two and one, whose sums stay in registers while the columns stream by.
+///
+/// On an x86-64 with AVX2 and FMA (checked once, then a cached flag) the same loops run
+/// compiled for them, with fused multiply-adds: four products per instruction instead of
+/// two, rounded once. Elsewhere the portable build's SSE2.
 #[inline]
 pub(crate) fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has both features, checked just above.
+        return unsafe { gemv_kernel_fma(alpha, a, ld, rows, x, y) };
+    }
+    gemv_rows::<false>(alpha, a, ld, rows, x, y);
+}
+
+/// [`gemv_kernel`] compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The CPU must support both.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gemv_kernel_fma(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
+    gemv_rows::<true>(alpha, a, ld, rows, x, y);
+}
+
+/// The body of [`gemv_kernel`]; `FMA`: fused multiply-adds (only where the CPU has them:
+/// elsewhere `mul_add` is a library call).
+#[inline(always)]
+fn gemv_rows<const FMA: bool>(
+    alpha: f64,
+    a: &[f64],
+    ld: usize,
+    rows: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
     let mut i = 0;
     while i + 8 <= rows {
-        gemv_block::<8>(alpha, a, ld, i, x, y);
+        gemv_block::<8, FMA>(alpha, a, ld, i, x, y);
         i += 8;
     }
     if i + 4 <= rows {
-        gemv_block::<4>(alpha, a, ld, i, x, y);
+        gemv_block::<4, FMA>(alpha, a, ld, i, x, y);
         i += 4;
     }
     if i + 2 <= rows {
-        gemv_block::<2>(alpha, a, ld, i, x, y);
+        gemv_block::<2, FMA>(alpha, a, ld, i, x, y);
         i += 2;
     }
     if i < rows {
-        gemv_block::<1>(alpha, a, ld, i, x, y);
+        gemv_block::<1, FMA>(alpha, a, ld, i, x, y);
     }
 }
 
 /// Rows i..i + B of [`gemv_kernel`].
 #[inline(always)]
-fn gemv_block<const B: usize>(
+fn gemv_block<const B: usize, const FMA: bool>(
     alpha: f64,
     a: &[f64],
     ld: usize,
@@ -169,11 +202,35 @@ fn gemv_block<const B: usize>(
     x: &[f64],
     y: &mut [f64],
 ) {
+    let col = |c: usize| &a[c * ld + i..c * ld + i + B];
     let mut acc = [0.0; B];
-    for (c, &xc) in x.iter().enumerate() {
-        let ac = &a[c * ld + i..c * ld + i + B];
+    if FMA {
+        // A fused multiply-add waits four cycles for its sum and does four rows: two sets
+        // of sums (even and odd columns) keep two of them in flight per register.
+        let mut odd = [0.0; B];
+        let mut pairs = x.chunks_exact(2);
+        for (p, xp) in (&mut pairs).enumerate() {
+            let (a0, a1) = (col(2 * p), col(2 * p + 1));
+            for k in 0..B {
+                acc[k] = xp[0].mul_add(a0[k], acc[k]);
+                odd[k] = xp[1].mul_add(a1[k], odd[k]);
+            }
+        }
+        if let [xl] = pairs.remainder() {
+            let al = col(x.len() - 1);
+            for k in 0..B {
+                acc[k] = xl.mul_add(al[k], acc[k]);
+            }
+        }
         for k in 0..B {
-            acc[k] += xc * ac[k];
+            acc[k] += odd[k];
+        }
+    } else {
+        for (c, &xc) in x.iter().enumerate() {
+            let ac = col(c);
+            for k in 0..B {
+                acc[k] += xc * ac[k];
+            }
         }
     }
     for (y, s) in y[i..i + B].iter_mut().zip(acc) {
