@@ -416,6 +416,37 @@ mod tests {
 
     /// Two matrices factored side by side give each one's own factor, and one that is not
     /// positive definite is reported without stopping the other.
+    /// Both bodies of gemv_kernel (portable, and AVX2 + FMA where this CPU has them) against
+    /// a plain sum, for every block remainder and odd and even column counts.
+    #[test]
+    fn gemv_both_paths() {
+        let mut rng = crate::model::configuration::SplitMix64::new(5);
+        let ld = 20;
+        let a: Vec<f64> = (0..ld * 9).map(|_| rng.uniform() - 0.5).collect();
+        let x: Vec<f64> = (0..9).map(|_| rng.uniform() - 0.5).collect();
+        #[cfg(target_arch = "x86_64")]
+        let fma = std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma");
+        for rows in 0..=ld {
+            for cols in [0, 1, 2, 7, 9] {
+                let want: Vec<f64> = (0..rows)
+                    .map(|i| 1.0 + 0.5 * (0..cols).map(|c| a[c * ld + i] * x[c]).sum::<f64>())
+                    .collect();
+                let mut y = vec![1.0; rows];
+                gemv_rows::<false>(0.5, &a, ld, rows, &x[..cols], &mut y);
+                let close = |y: &[f64]| y.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-14);
+                assert!(close(&y), "portable, {rows} × {cols}");
+                #[cfg(target_arch = "x86_64")]
+                if fma {
+                    let mut y = vec![1.0; rows];
+                    // SAFETY: the CPU has AVX2 and FMA, checked above.
+                    unsafe { gemv_kernel_fma(0.5, &a, ld, rows, &x[..cols], &mut y) };
+                    assert!(close(&y), "AVX2 + FMA, {rows} × {cols}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn dense_factor_pair() {
         let mut rng = configuration::SplitMix64::new(6);
