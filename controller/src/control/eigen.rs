@@ -10,6 +10,7 @@
 //! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
 use super::linalg::{dot, gemv_kernel};
+use crate::model::cholesky::{fma_dispatch, madd};
 use nalgebra::DMatrix;
 
 /// What the QR steps do with their rotations.
@@ -220,10 +221,7 @@ impl SymmetricEigen {
             for (wi, vi) in w[..m].iter_mut().zip(v.iter()) {
                 *wi -= vp * vi;
             }
-            for j in 0..m {
-                let (vj, wj) = (2.0 * v[j], 2.0 * w[j]);
-                rank2_update(&mut a[t0 + j * lda..t0 + j * lda + m], v, wj, &w[..m], vj);
-            }
+            syr2_kernel(&mut a[t0..], lda, v, &w[..m]);
         }
         for i in 0..n {
             self.values[i] = a[i * lda + i];
@@ -423,25 +421,21 @@ impl SymmetricEigen {
     }
 }
 
-/// x ← x − (a u + b w), four entries at a time.
-#[inline]
-fn rank2_update(x: &mut [f64], u: &[f64], a: f64, w: &[f64], b: f64) {
-    let n = x.len().min(u.len()).min(w.len());
-    let (x, u, w) = (&mut x[..n], &u[..n], &w[..n]);
-    let mut cx = x.chunks_exact_mut(4);
-    let (mut cu, mut cw) = (u.chunks_exact(4), w.chunks_exact(4));
-    for ((x, u), w) in (&mut cx).zip(&mut cu).zip(&mut cw) {
-        for k in 0..4 {
-            x[k] -= a * u[k] + b * w[k];
+fma_dispatch! {
+    /// A ← A − 2 v wᵀ − 2 w vᵀ on the leading `v.len()` square block of A (column-major, `ld`
+    /// apart): one fused update a column (fused multiply-adds where the CPU has them).
+    fn syr2_kernel, syr2_kernel_fma => syr2_columns(a: &mut [f64], ld: usize, v: &[f64], w: &[f64])
+}
+
+/// The body of [`syr2_kernel`].
+#[inline(always)]
+fn syr2_columns<const FMA: bool>(a: &mut [f64], ld: usize, v: &[f64], w: &[f64]) {
+    let m = v.len().min(w.len());
+    for j in 0..m {
+        let (vj, wj) = (-2.0 * v[j], -2.0 * w[j]);
+        for ((x, &vi), &wi) in a[j * ld..j * ld + m].iter_mut().zip(v).zip(w) {
+            *x = madd::<FMA>(vj, wi, madd::<FMA>(wj, vi, *x));
         }
-    }
-    for ((x, u), w) in cx
-        .into_remainder()
-        .iter_mut()
-        .zip(cu.remainder())
-        .zip(cw.remainder())
-    {
-        *x -= a * u + b * w;
     }
 }
 
@@ -449,6 +443,30 @@ fn rank2_update(x: &mut [f64], u: &[f64], a: f64, w: &[f64], b: f64) {
 mod tests {
     use super::*;
     use nalgebra::DVector;
+
+    /// Both bodies of syr2_kernel against A − 2 v wᵀ − 2 w vᵀ.
+    #[test]
+    fn syr2_both_paths() {
+        let (ld, m) = (9, 7);
+        let a0 = DMatrix::from_fn(ld, m, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.5);
+        let v = DVector::from_fn(m, |i, _| (i as f64 * 0.37).sin());
+        let w = DVector::from_fn(m, |i, _| (i as f64 * 0.71).cos());
+        let mut want = a0.clone();
+        let update = 2.0 * (&v * w.transpose() + &w * v.transpose());
+        let mut block = want.view_mut((0, 0), (m, m));
+        block -= &update;
+        let close = |a: &DMatrix<f64>| (a - &want).amax() < 1e-15;
+        let mut a = a0.clone();
+        syr2_columns::<false>(a.as_mut_slice(), ld, v.as_slice(), w.as_slice());
+        assert!(close(&a), "portable");
+        #[cfg(target_arch = "x86_64")]
+        if crate::model::cholesky::has_avx2_fma() {
+            let mut a = a0.clone();
+            // SAFETY: the CPU has AVX2 and FMA, checked above.
+            unsafe { syr2_kernel_fma(a.as_mut_slice(), ld, v.as_slice(), w.as_slice()) };
+            assert!(close(&a), "AVX2 + FMA");
+        }
+    }
 
     fn check(m: &DMatrix<f64>, capacity: usize) -> Vec<f64> {
         let n = m.nrows();

@@ -21,7 +21,8 @@ use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
-use crate::model::{cholesky, Data, Model};
+use crate::model::cholesky::{self, ger_kernel};
+use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 
 /// Feasibility of one level this cycle (Sec. 4.3).
@@ -685,10 +686,8 @@ fn shrink(
         }
         // Columns a..rc of C ← C (I − 2 u uᵀ).
         y.fill(0.0);
-        gemv_kernel(1.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
-        for (j, &uj) in u.iter().enumerate() {
-            axpy(-2.0 * uj, y, col_mut(c, a + j, r));
-        }
+        gemv_kernel(-2.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
+        ger_kernel(&mut c.as_mut_slice()[a * ldc..], ldc, y, u);
     }
     let mut j = 0;
     for a in 0..rc {

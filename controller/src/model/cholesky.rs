@@ -137,34 +137,84 @@ pub(crate) fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight rows,
-/// then four, two and one, whose sums stay in registers while the columns stream by.
-///
-/// On an x86-64 with AVX2 and FMA (checked once, then a cached flag) the same loops run
-/// compiled for them, with fused multiply-adds: four products per instruction instead of
-/// two, rounded once. Elsewhere the portable build's SSE2.
-#[inline]
-pub(crate) fn gemv_kernel(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has both features, checked just above.
-        return unsafe { gemv_kernel_fma(alpha, a, ld, rows, x, y) };
-    }
-    gemv_rows::<false>(alpha, a, ld, rows, x, y);
-}
-
-/// [`gemv_kernel`] compiled for AVX2 and FMA.
-///
-/// # Safety
-/// The CPU must support both.
+/// This CPU has AVX2 and FMA (the standard library detects once and caches the answer).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn gemv_kernel_fma(alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]) {
-    gemv_rows::<true>(alpha, a, ld, rows, x, y);
+#[inline]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-/// The body of [`gemv_kernel`]; `FMA`: fused multiply-adds (only where the CPU has them:
-/// elsewhere `mul_add` is a library call).
+/// `a · b + c`, fused where `FMA` (only where the CPU has it: elsewhere `mul_add` is a
+/// library call).
+#[inline(always)]
+pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        c + a * b
+    }
+}
+
+/// `fn name(args)` running `body::<true>` compiled for AVX2 and FMA (as `fma_name`) on an
+/// x86-64 that has them, `body::<false>` (the portable build) elsewhere.
+macro_rules! fma_dispatch {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident($($arg:ident: $ty:ty),* $(,)?)) => {
+        $(#[$meta])*
+        #[inline]
+        $vis fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            if $crate::model::cholesky::has_avx2_fma() {
+                // SAFETY: the CPU has both features, checked just above.
+                return unsafe { $fma($($arg),*) };
+            }
+            $body::<false>($($arg),*)
+        }
+
+        /// The AVX2 + FMA build of the function of the same name without `fma_`.
+        ///
+        /// # Safety
+        /// The CPU must support AVX2 and FMA.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn $fma($($arg: $ty),*) {
+            $body::<true>($($arg),*)
+        }
+    };
+}
+pub(crate) use fma_dispatch;
+
+fma_dispatch! {
+    /// y ← y + α A x with A[i, c] = a[c · ld + i] (i < rows, c < x.len()): blocks of eight
+    /// rows, then four, two and one, whose sums stay in registers while the columns stream by.
+    ///
+    /// On an x86-64 with AVX2 and FMA (checked once, then a cached flag) the same loops run
+    /// compiled for them, with fused multiply-adds: four products per instruction instead of
+    /// two, rounded once. Elsewhere the portable build's SSE2.
+    pub(crate) fn gemv_kernel, gemv_kernel_fma => gemv_rows(
+        alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]
+    )
+}
+
+fma_dispatch! {
+    /// A ← A + x yᵀ for A[i, c] = a[c · ld + i] (i < x.len(), c < y.len()): one axpy a column
+    /// (fused where the CPU has it).
+    pub(crate) fn ger_kernel, ger_kernel_fma => ger_columns(
+        a: &mut [f64], ld: usize, x: &[f64], y: &[f64]
+    )
+}
+
+/// The body of [`ger_kernel`].
+#[inline(always)]
+fn ger_columns<const FMA: bool>(a: &mut [f64], ld: usize, x: &[f64], y: &[f64]) {
+    let n = x.len();
+    for (c, &yc) in y.iter().enumerate() {
+        for (ai, &xi) in a[c * ld..c * ld + n].iter_mut().zip(x) {
+            *ai = madd::<FMA>(xi, yc, *ai);
+        }
+    }
+}
+
+/// The body of [`gemv_kernel`]; `FMA`: fused multiply-adds.
 #[inline(always)]
 fn gemv_rows<const FMA: bool>(
     alpha: f64,
@@ -212,14 +262,14 @@ fn gemv_block<const B: usize, const FMA: bool>(
         for (p, xp) in (&mut pairs).enumerate() {
             let (a0, a1) = (col(2 * p), col(2 * p + 1));
             for k in 0..B {
-                acc[k] = xp[0].mul_add(a0[k], acc[k]);
-                odd[k] = xp[1].mul_add(a1[k], odd[k]);
+                acc[k] = madd::<true>(xp[0], a0[k], acc[k]);
+                odd[k] = madd::<true>(xp[1], a1[k], odd[k]);
             }
         }
         if let [xl] = pairs.remainder() {
             let al = col(x.len() - 1);
             for k in 0..B {
-                acc[k] = xl.mul_add(al[k], acc[k]);
+                acc[k] = madd::<true>(*xl, al[k], acc[k]);
             }
         }
         for k in 0..B {
@@ -425,8 +475,7 @@ mod tests {
         let a: Vec<f64> = (0..ld * 9).map(|_| rng.uniform() - 0.5).collect();
         let x: Vec<f64> = (0..9).map(|_| rng.uniform() - 0.5).collect();
         #[cfg(target_arch = "x86_64")]
-        let fma = std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma");
+        let fma = has_avx2_fma();
         for rows in 0..=ld {
             for cols in [0, 1, 2, 7, 9] {
                 let want: Vec<f64> = (0..rows)
@@ -444,6 +493,33 @@ mod tests {
                     assert!(close(&y), "AVX2 + FMA, {rows} × {cols}");
                 }
             }
+        }
+    }
+
+    /// Both bodies of ger_kernel against a plain sum.
+    #[test]
+    fn ger_both_paths() {
+        let mut rng = crate::model::configuration::SplitMix64::new(6);
+        let ld = 13;
+        let a0: Vec<f64> = (0..ld * 5).map(|_| rng.uniform() - 0.5).collect();
+        let x: Vec<f64> = (0..11).map(|_| rng.uniform() - 0.5).collect();
+        let y: Vec<f64> = (0..5).map(|_| rng.uniform() - 0.5).collect();
+        let mut want = a0.clone();
+        for c in 0..5 {
+            for i in 0..11 {
+                want[c * ld + i] += x[i] * y[c];
+            }
+        }
+        let close = |a: &[f64]| a.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-15);
+        let mut a = a0.clone();
+        ger_columns::<false>(&mut a, ld, &x, &y);
+        assert!(close(&a), "portable");
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            let mut a = a0.clone();
+            // SAFETY: the CPU has AVX2 and FMA, checked above.
+            unsafe { ger_kernel_fma(&mut a, ld, &x, &y) };
+            assert!(close(&a), "AVX2 + FMA");
         }
     }
 
