@@ -103,8 +103,12 @@ pub struct SupportSpace {
     linv_norm2: Vec<f64>,
     /// Cᵀ of the level in [`Reduced::scaled_rows`] (rc × r).
     ct: DMatrix<f64>,
-    /// Cholesky factor of K_aᵀ K_a's leading nc × nc block (the rest is I).
+    /// Cholesky factor of K_aᵀ K_a's coupled block (nc × nc; the rest is I), its inverse,
+    /// and the block's inverse (K_aᵀ K_a)⁻¹ itself: the torques multiply by it instead of
+    /// running two chains of substitutions.
     ka: DMatrix<f64>,
+    ka_linv: DMatrix<f64>,
+    ka_inv: DMatrix<f64>,
     /// q̈_p on the dependent velocities; q̈₀; scratch.
     qdd_p: DVector<f64>,
     qdd0: DVector<f64>,
@@ -171,6 +175,8 @@ impl SupportSpace {
             linv_norm2: vec![0.0; nv],
             ct: DMatrix::zeros(nv, nv),
             ka: DMatrix::zeros(nv, nv),
+            ka_linv: DMatrix::zeros(nv, nv),
+            ka_inv: DMatrix::zeros(nv, nv),
             qdd_p: DVector::zeros(ms),
             qdd0: DVector::zeros(nv),
             f: DVector::zeros(nv),
@@ -275,6 +281,15 @@ impl SupportSpace {
             let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
             lj[..nu + t].fill(0.0);
             lj[nu + t..].copy_from_slice(&col(&self.g22, t, nc)[t..]);
+        }
+        cholesky::dense_inverse_lower(&self.ka, nc, &mut self.scratch, &mut self.ka_linv);
+        for j in 0..nc {
+            for i in j..nc {
+                let m = &self.ka_linv;
+                let x = dot(&col(m, i, nc)[i..], &col(m, j, nc)[i..]);
+                self.ka_inv[(i, j)] = x;
+                self.ka_inv[(j, i)] = x;
+            }
         }
         cholesky::dense_inverse_lower(&self.l, r, &mut self.scratch, &mut self.linv);
         for (i, n2) in self.linv_norm2[..r].iter_mut().enumerate() {
@@ -553,6 +568,15 @@ fn tree_row(uk: &[f64], k: usize, anc: &[usize], krow: &[f64], ld: usize, out: &
 /// Columns of K_dep summed at once in [`tree_row`].
 const TREE_BLOCK: usize = 8;
 
+/// u ← (K_aᵀ K_a)⁻¹ u on the coupled coordinates (`inv`: the block's inverse; `tmp`: as
+/// long as u). The others are unchanged: K_aᵀ K_a is I there.
+fn times_inverse(inv: &DMatrix<f64>, u: &mut [f64], tmp: &mut [f64]) {
+    let tmp = &mut tmp[..u.len()];
+    tmp.fill(0.0);
+    gemv_kernel(1.0, inv.as_slice(), inv.nrows(), u.len(), u, tmp);
+    u.copy_from_slice(tmp);
+}
+
 /// b = L⁻¹ k for a dependent joint's row k of K, which is zero on the first `nu` (unseen)
 /// coordinates: b is zero there too, and the rest is L⁻¹'s trailing block times k.
 fn dependent_b(linv: &DMatrix<f64>, nu: usize, r: usize, k: &[f64], b: &mut [f64]) {
@@ -685,8 +709,11 @@ impl Reduced for SupportSpace {
         let u = &mut self.tmp_r.as_mut_slice()[..r];
         u.fill(0.0);
         gemv_lower(1.0, &self.l, r, &g[..r], u);
-        let uc = &mut u[r - self.nc..];
-        cholesky::dense_solve(&self.ka, self.nc, uc); // I on the others
+        times_inverse(
+            &self.ka_inv,
+            &mut u[r - self.nc..],
+            self.tmp_b.as_mut_slice(),
+        );
         for (j, t) in tau[..self.na].iter_mut().enumerate() {
             *t = match self.role[nb + j] {
                 Role::Free(i) => u[i],
@@ -712,7 +739,7 @@ impl Reduced for SupportSpace {
             let u = &mut self.tmp_r.as_mut_slice()[..r];
             u.fill(0.0);
             gemv_lower(1.0, &self.l, r, col(g, c, r), u);
-            cholesky::dense_solve(&self.ka, nc, &mut u[r - nc..]); // I on the others
+            times_inverse(&self.ka_inv, &mut u[r - nc..], self.tmp_b.as_mut_slice());
             col_mut(g, c, r).copy_from_slice(u);
         }
         let (u, t) = (g.as_slice(), tau.as_mut_slice());
