@@ -9,7 +9,7 @@ CALLS=${1:-10000}; REPS=${2:-7}
 PINBENCH=${PINBENCH:-/tmp/pinbench}
 CPU=${BENCH_CPU:-1}
 OUT=${OUT:-target/side_by_side}
-mkdir -p "$OUT"
+mkdir -p "$OUT" "$PINBENCH/models"
 cargo build --release -q -p tools
 wbc=target/release/wbc
 # tag | URDF (ours) | hand frame
