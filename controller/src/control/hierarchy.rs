@@ -269,14 +269,13 @@ impl Hierarchy {
         ws.fresh = true;
         ws.g_acc.fill(0.0);
         let base = model.base_nv();
-        let damping = self.damping > 0.0;
-        if damping {
-            // N_pᵀ v after the last level, in g: N_p P v_a (DESIGN.md section 3).
-            let nu = &mut ws.nu.as_mut_slice()[..ws.r];
-            space.project(model, data, &v[base..base + n], nu);
-            ws.damp.as_mut_slice()[..ws.r].copy_from_slice(nu);
-        }
+        // N_pᵀ v after the last level, in g: N_p P v_a (DESIGN.md section 3), into ws.damp.
+        // The last level projects v_a itself, and only when something is left to damp.
+        let damping = (self.damping > 0.0).then_some(&v[base..base + n]);
         let last = self.tasks.iter().rposition(|t| t.rows > 0);
+        if let (Some(v_a), None) = (damping, last) {
+            space.project(model, data, v_a, &mut ws.damp.as_mut_slice()[..ws.r]);
+        }
         for (l, task) in self.tasks.iter().enumerate() {
             let report = &mut self.reports[l];
             report.rows = task.rows;
@@ -309,7 +308,7 @@ impl Hierarchy {
         // Residual null space: damping that no level above can see.
         let r = ws.r;
         let g = col_mut(&mut ws.forces, damp, r);
-        if damping {
+        if damping.is_some() {
             for (g, x) in g.iter_mut().zip(&ws.damp.as_slice()[..r]) {
                 *g = -self.damping * x;
             }
@@ -375,8 +374,9 @@ fn weight(fade: Fade, s: f64) -> f64 {
 }
 
 /// One level of the recursion (Eq. 15, 16, 20–23, 19): its force g_k into column `out` of
-/// `ws.forces`, added to `ws.g_acc`; C updated unless `last`. The last level instead leaves in `ws.damp` the
-/// damped velocity's force through what no level controls, C (I − V W Vᵀ) Cᵀ P v_a.
+/// `ws.forces`, added to `ws.g_acc`; C updated unless `last`. The last level instead leaves
+/// in `ws.damp` the damped velocity's force through what no level controls,
+/// C (I − V W Vᵀ) Cᵀ P v_a, when `damping` holds v_a (the actuated velocities).
 /// Returns the size of the level's Gram (left in `ws.gram`) when its eigenvalues are still
 /// owed to the report, i.e. when the fade did not act.
 #[allow(clippy::too_many_arguments)]
@@ -390,7 +390,7 @@ fn level(
     fade: Fade,
     out: usize,
     last: bool,
-    damping: bool,
+    damping: Option<&[f64]>,
 ) -> Option<usize> {
     let (m, r) = (task.rows, ws.r);
     let rc = if ws.fresh { r } else { ws.rc };
@@ -426,7 +426,18 @@ fn level(
         ws.shifted[(a, a)] -= fade.hi;
     }
     let full = cholesky::dense_decompose_pair(&mut ws.shifted, &mut ws.gram2, k) == [true; 2];
-    let damped = last && damping;
+    // A last level of full column rank (Aᵀ A invertible) leaves nothing to damp.
+    let damped = match damping {
+        Some(v_a) if last && !(full && !left) => {
+            space.project(model, data, v_a, &mut ws.nu.as_mut_slice()[..r]);
+            true
+        }
+        Some(_) if last => {
+            ws.damp.as_mut_slice()[..r].fill(0.0);
+            false
+        }
+        _ => false,
+    };
     if damped {
         // q = Cᵀ P v_a, the damped velocity seen from what the levels above left.
         let nu = &ws.nu.as_slice()[..r];
@@ -503,7 +514,8 @@ fn fill_spectrum(report: &mut LevelReport, values: &[f64], m: usize) {
 }
 
 /// h = (Aᵀ A)⁻¹ Aᵀ S e for a level with every direction in full (the Gram's factor in
-/// `ws.gram2`), and q ← q − (Aᵀ A)⁺ Aᵀ A q when `damped`.
+/// `ws.gram2`), and q ← q − (Aᵀ A)⁺ Aᵀ A q when `damped` (through A Aᵀ only: with Aᵀ A
+/// invertible q would end zero, and is not asked for).
 fn full_rank_force(ws: &mut Workspace, m: usize, rc: usize, left: bool, damped: bool) {
     let h = &mut ws.h[..rc];
     if left {
@@ -531,7 +543,6 @@ fn full_rank_force(ws: &mut Workspace, m: usize, rc: usize, left: bool, damped: 
             axpy(ws.se[i], col(&ws.at, i, rc), h);
         }
         cholesky::dense_solve(&ws.gram2, rc, h);
-        ws.q[..rc].fill(0.0);
     }
 }
 
