@@ -498,10 +498,14 @@ fn level(
 /// The report's eigenvalues from the `values` of the smaller Gram (the m − k missing ones
 /// are zero), ascending, and the condition number.
 fn fill_spectrum(report: &mut LevelReport, values: &[f64], m: usize) {
-    let e = &mut report.eigenvalues[..m];
-    e.fill(0.0);
-    e[..values.len()].copy_from_slice(values);
-    sort_ascending(e);
+    // The values sorted, then the zeros slid in after the non-positive ones: the order a
+    // sort of all m would give.
+    let (e, k) = (&mut report.eigenvalues[..m], values.len());
+    e[..k].copy_from_slice(values);
+    sort_ascending(&mut e[..k]);
+    let np = e[..k].iter().take_while(|&&x| x <= 0.0).count();
+    e.copy_within(np..k, m - k + np);
+    e[np..m - k + np].fill(0.0);
     let (vmin, vmax) = (
         e.first().copied().unwrap_or(0.0),
         e.last().copied().unwrap_or(0.0),
@@ -523,25 +527,17 @@ fn full_rank_force(ws: &mut Workspace, m: usize, rc: usize, left: bool, damped: 
         let z = &mut ws.z[..m];
         z.copy_from_slice(&ws.se[..m]);
         cholesky::dense_solve(&ws.gram2, m, z);
-        h.fill(0.0);
-        for (i, &zi) in z.iter().enumerate() {
-            axpy(zi, col(&ws.at, i, rc), h);
-        }
+        times_at(&ws.at, rc, z, h);
         if damped {
             for (i, zi) in z.iter_mut().enumerate() {
                 *zi = dot(col(&ws.at, i, rc), &ws.q[..rc]);
             }
             cholesky::dense_solve(&ws.gram2, m, z);
-            for (i, &zi) in z.iter().enumerate() {
-                axpy(-zi, col(&ws.at, i, rc), &mut ws.q[..rc]);
-            }
+            gemv_acc(-1.0, &ws.at, rc, z, &mut ws.q[..rc]);
         }
     } else {
         // A has full column rank: h = (Aᵀ A)⁻¹ Aᵀ S e, and nothing is left to damp.
-        h.fill(0.0);
-        for i in 0..m {
-            axpy(ws.se[i], col(&ws.at, i, rc), h);
-        }
+        times_at(&ws.at, rc, &ws.se[..m], h);
         cholesky::dense_solve(&ws.gram2, rc, h);
     }
 }
@@ -567,10 +563,7 @@ fn faded_force(
         ws.eig.decompose(&mut ws.gram, k);
     }
     let t = &mut ws.t[..rc];
-    t.fill(0.0);
-    for i in 0..m {
-        axpy(ws.se[i], col(&ws.at, i, rc), t);
-    }
+    times_at(&ws.at, rc, &ws.se[..m], t);
     let h = &mut ws.h[..rc];
     if implicit {
         for j in 0..rc {
@@ -700,24 +693,39 @@ fn shrink(
         gemv_kernel(-2.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
         ger_kernel(&mut c.as_mut_slice()[a * ldc..], ldc, y, u);
     }
-    let mut j = 0;
-    for a in 0..rc {
-        let s = if a < k { keep(a) } else { 1.0 };
-        if s <= 0.0 {
-            continue;
-        }
-        if j != a {
-            let (lo, hi) = c.as_mut_slice().split_at_mut(a * ldc);
-            lo[j * ldc..j * ldc + r].copy_from_slice(&hi[..r]);
-        }
-        if s != 1.0 {
-            for e in col_mut(c, j, r) {
+    for a in 0..k {
+        let s = keep(a);
+        if s > 0.0 && s != 1.0 {
+            for e in col_mut(c, a, r) {
                 *e *= s;
             }
         }
-        j += 1;
     }
-    j
+    // Pack: each dropped column takes the last column still kept (only C Cᵀ counts, not
+    // the order of C's columns), so a level moves as many columns as it drops.
+    let dropped = |a: usize| a < k && keep(a) <= 0.0;
+    let (mut a, mut len) = (0, rc);
+    loop {
+        while len > a && dropped(len - 1) {
+            len -= 1;
+        }
+        while a < len && !dropped(a) {
+            a += 1;
+        }
+        if a >= len {
+            return len;
+        }
+        len -= 1;
+        let (lo, hi) = c.as_mut_slice().split_at_mut(len * ldc);
+        lo[a * ldc..a * ldc + r].copy_from_slice(&hi[..r]);
+        a += 1;
+    }
+}
+
+/// y ← Aᵀ x = Σ x_i (row i of A), A's rows the columns of `at` (rc entries).
+fn times_at(at: &DMatrix<f64>, rc: usize, x: &[f64], y: &mut [f64]) {
+    y[..rc].fill(0.0);
+    gemv_acc(1.0, at, rc, x, y);
 }
 
 /// y ← C x (`fresh`: C = I).
