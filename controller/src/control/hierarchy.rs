@@ -16,7 +16,9 @@
 //! base adds h.
 
 use super::eigen::SymmetricEigen;
-use super::linalg::{axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity};
+use super::linalg::{
+    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity, transpose,
+};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced, Scaled};
@@ -93,6 +95,8 @@ struct Workspace {
     /// C (r × rc) with Φ_p = C Cᵀ; `fresh`: no level with rows yet, C = I.
     c: DMatrix<f64>,
     rc: usize,
+    /// Cᵀ (rc × r), for the products of a level's rows with C.
+    ct: DMatrix<f64>,
     fresh: bool,
     /// Σ g_i of the levels so far.
     g_acc: DVector<f64>,
@@ -176,6 +180,7 @@ impl Hierarchy {
                 r: n,
                 c: DMatrix::zeros(n, n),
                 rc: n,
+                ct: DMatrix::zeros(n, n),
                 fresh: true,
                 g_acc: DVector::zeros(n),
                 forces: DMatrix::zeros(n, contributions),
@@ -396,12 +401,15 @@ fn level(
     let rc = if ws.fresh { r } else { ws.rc };
     // B_k's rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians
     // may share a level), S e with the higher levels' forces compensated, and A = S B C.
+    if !ws.fresh {
+        transpose(&ws.c, r, rc, &mut ws.ct);
+    }
     space.scaled_rows(
         model,
         data,
         task,
         Scaled {
-            c: (!ws.fresh).then_some(&ws.c),
+            ct: (!ws.fresh).then_some(&ws.ct),
             rc,
             g_acc: &ws.g_acc.as_slice()[..r],
             bt: &mut ws.bt,
@@ -428,7 +436,7 @@ fn level(
     let full = cholesky::dense_decompose_pair(&mut ws.shifted, &mut ws.gram2, k) == [true; 2];
     // A last level of full column rank (Aᵀ A invertible) leaves nothing to damp.
     let damped = match damping {
-        Some(v_a) if last && !(full && !left) => {
+        Some(v_a) if last && (left || !full) => {
             space.project(model, data, v_a, &mut ws.nu.as_mut_slice()[..r]);
             true
         }

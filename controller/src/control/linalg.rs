@@ -28,6 +28,17 @@ pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols:
     }
 }
 
+/// The leading `cols × rows` block of `dst` ← the transpose of that `rows × cols` of `src`.
+pub fn transpose(src: &DMatrix<f64>, rows: usize, cols: usize, dst: &mut DMatrix<f64>) {
+    let ld = dst.nrows();
+    let d = dst.as_mut_slice();
+    for j in 0..cols {
+        for (i, &x) in col(src, j, rows).iter().enumerate() {
+            d[i * ld + j] = x;
+        }
+    }
+}
+
 /// The leading `n × n` block of `m` ← I (the rest untouched).
 pub fn set_identity(m: &mut DMatrix<f64>, n: usize) {
     for j in 0..n {

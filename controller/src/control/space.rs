@@ -20,8 +20,9 @@ use nalgebra::DMatrix;
 /// A level's rows as the recursion takes them (see [`hierarchy`](super::hierarchy)): A = S B C
 /// by rows and S e with e = ẍ_ref − c − B g_acc, for S = diag(1 / ‖B_i‖) (0 for a zero row).
 pub(crate) struct Scaled<'a> {
-    /// C of Φ_p = C Cᵀ (its leading r × rc block); `None`: C = I (rc = r).
-    pub c: Option<&'a DMatrix<f64>>,
+    /// Cᵀ for Φ_p = C Cᵀ (its leading rc × r block; rows of A are then products with it);
+    /// `None`: C = I (rc = r).
+    pub ct: Option<&'a DMatrix<f64>>,
     pub rc: usize,
     /// Σ g of the levels above (r entries).
     pub g_acc: &'a [f64],
@@ -56,18 +57,31 @@ pub(crate) fn scaled_rows_by_row<S: Reduced + ?Sized>(
         let b = col(out.bt, i, r);
         let s = inverse_norm(dot(b, b));
         out.se[i] = s * (task.xddot_ref[i] - c - dot(b, &out.g_acc[..r]));
-        let a = col_mut(out.at, i, rc);
-        match out.c {
-            None => {
-                for (a, b) in a.iter_mut().zip(b) {
-                    *a = s * b;
-                }
+        a_row(out.ct, rc, s, b, 0, col_mut(out.at, i, rc));
+    }
+}
+
+/// A's row a = s Cᵀ b (`ct`: Cᵀ, `None`: C = I) for a row b of B that is zero before entry
+/// `first`.
+#[inline]
+pub(crate) fn a_row(
+    ct: Option<&DMatrix<f64>>,
+    rc: usize,
+    s: f64,
+    b: &[f64],
+    first: usize,
+    a: &mut [f64],
+) {
+    match ct {
+        None => {
+            for (a, b) in a.iter_mut().zip(b) {
+                *a = s * b;
             }
-            Some(c) => {
-                for (j, a) in a.iter_mut().enumerate() {
-                    *a = s * dot(col(c, j, r), b);
-                }
-            }
+        }
+        Some(ct) => {
+            let ld = ct.nrows();
+            a.fill(0.0);
+            cholesky::gemv_kernel(s, &ct.as_slice()[first * ld..], ld, rc, &b[first..], a);
         }
     }
 }

@@ -18,7 +18,7 @@
 
 use super::linalg::{axpy, col, col_mut, dot, gemv_kernel, gemv_lower, set_identity};
 use super::primitive::TaskRows;
-use super::space::{inverse_norm, scaled_rows_by_row, Reduced, Scaled};
+use super::space::{a_row, inverse_norm, scaled_rows_by_row, Reduced, Scaled};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -101,8 +101,6 @@ pub struct SupportSpace {
     linv: DMatrix<f64>,
     /// ‖L⁻¹ e_i‖², the squared norm of a free joint's row of B.
     linv_norm2: Vec<f64>,
-    /// Cᵀ of the level in [`Reduced::scaled_rows`] (rc × r).
-    ct: DMatrix<f64>,
     /// Cholesky factor of K_aᵀ K_a's coupled block (nc × nc; the rest is I), its inverse,
     /// and the block's inverse (K_aᵀ K_a)⁻¹ itself: the torques multiply by it instead of
     /// running two chains of substitutions.
@@ -173,7 +171,6 @@ impl SupportSpace {
             l: DMatrix::zeros(nv, nv),
             linv: DMatrix::zeros(nv, nv),
             linv_norm2: vec![0.0; nv],
-            ct: DMatrix::zeros(nv, nv),
             ka: DMatrix::zeros(nv, nv),
             ka_linv: DMatrix::zeros(nv, nv),
             ka_inv: DMatrix::zeros(nv, nv),
@@ -655,15 +652,6 @@ impl Reduced for SupportSpace {
         for (i, y) in y.iter_mut().enumerate() {
             *y = dot(&col(&self.linv, i, r)[i..], &out.g_acc[i..r]);
         }
-        let ldt = self.ct.nrows();
-        if let Some(c) = out.c {
-            let ct = self.ct.as_mut_slice();
-            for j in 0..rc {
-                for (k, &x) in col(c, j, r).iter().enumerate() {
-                    ct[k * ldt + j] = x;
-                }
-            }
-        }
         for (i, joint) in task.unit[..rows].iter().enumerate() {
             let Some(j) = *joint else { continue };
             // b (zero before entry `first`), ‖b‖² and b · g_acc.
@@ -683,22 +671,7 @@ impl Reduced for SupportSpace {
             let s = inverse_norm(norm2);
             let c = task.drift[i] + self.qdd0[nb + j];
             out.se[i] = s * (task.xddot_ref[i] - c - bg);
-            let a = col_mut(out.at, i, rc);
-            if out.c.is_some() {
-                a.fill(0.0);
-                gemv_kernel(
-                    s,
-                    &self.ct.as_slice()[first * ldt..],
-                    ldt,
-                    rc,
-                    &b[first..],
-                    a,
-                );
-            } else {
-                for (a, b) in a.iter_mut().zip(b) {
-                    *a = s * b;
-                }
-            }
+            a_row(out.ct, rc, s, b, first, col_mut(out.at, i, rc));
         }
     }
 
@@ -874,13 +847,14 @@ mod tests {
         let g_acc: Vec<f64> = (0..r).map(|_| rng.uniform() - 0.5).collect();
         let rc = r - 7;
         let c = DMatrix::from_fn(nv, nv, |_, _| rng.uniform() - 0.5);
-        for (c, rc) in [(None, r), (Some(&c), rc)] {
+        let ct = c.transpose();
+        for (ct, rc) in [(None, r), (Some(&ct), rc)] {
             let mut results = Vec::new();
             for unit in [true, false] {
                 let (mut bt, mut at) = (DMatrix::zeros(nv, na), DMatrix::zeros(nv, na));
                 let mut se = vec![0.0; na];
                 let out = Scaled {
-                    c,
+                    ct,
                     rc,
                     g_acc: &g_acc,
                     bt: &mut bt,
@@ -891,6 +865,15 @@ mod tests {
                     s.scaled_rows(&model, &data, &task, out);
                 } else {
                     scaled_rows_by_row(&mut s, &model, &data, &task, out);
+                    // Row by row, B's rows are kept: A = S B C from them, densely.
+                    for i in 0..na {
+                        let b = bt.view((0, i), (r, 1));
+                        let a = match ct {
+                            Some(_) => c.view((0, 0), (r, rc)).transpose() * b / b.norm(),
+                            None => b / b.norm(),
+                        };
+                        close("A = S B C", col(&at, i, rc), a.as_slice(), 1.0);
+                    }
                 }
                 results.push((at.rows(0, rc).into_owned(), se));
             }
