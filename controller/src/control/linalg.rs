@@ -28,11 +28,24 @@ pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols:
     }
 }
 
-/// The leading `cols × rows` block of `dst` ← the transpose of that `rows × cols` of `src`.
+/// The leading `cols × rows` block of `dst` ← the transpose of that `rows × cols` of `src`,
+/// four columns of `src` at a time: four reads in step, one run of four writes per row
+/// (one element at a time, every write lands `ld` apart from the last).
 pub fn transpose(src: &DMatrix<f64>, rows: usize, cols: usize, dst: &mut DMatrix<f64>) {
     let ld = dst.nrows();
     let d = dst.as_mut_slice();
-    for j in 0..cols {
+    let mut j = 0;
+    while j + 4 <= cols {
+        let c = [0, 1, 2, 3].map(|t| col(src, j + t, rows));
+        for i in 0..rows {
+            let o = &mut d[i * ld + j..i * ld + j + 4];
+            for t in 0..4 {
+                o[t] = c[t][i];
+            }
+        }
+        j += 4;
+    }
+    for j in j..cols {
         for (i, &x) in col(src, j, rows).iter().enumerate() {
             d[i * ld + j] = x;
         }
