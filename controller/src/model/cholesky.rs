@@ -464,8 +464,6 @@ mod tests {
         }
     }
 
-    /// Two matrices factored side by side give each one's own factor, and one that is not
-    /// positive definite is reported without stopping the other.
     /// Both bodies of gemv_kernel (portable, and AVX2 + FMA where this CPU has them) against
     /// a plain sum, for every block remainder and odd and even column counts.
     #[test]
@@ -523,6 +521,8 @@ mod tests {
         }
     }
 
+    /// Two matrices factored side by side give each one's own factor, and one that is not
+    /// positive definite is reported without stopping the other.
     #[test]
     fn dense_factor_pair() {
         let mut rng = configuration::SplitMix64::new(6);
