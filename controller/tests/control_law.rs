@@ -334,6 +334,70 @@ fn floating_humanoid_in_double_support() {
     }
 }
 
+/// The residual damping of a hierarchy that leaves directions free (COG, then hand, no
+/// posture): moves no level, and is the damping it claims to be. With τ_d its torque, Δa
+/// the actuated accelerations it causes in the plant (Δa = Φ τ_d, Φ = Pᵀ P) and
+/// g_d = P τ_d = −d N P v_a (N the projector onto what no level controls):
+/// v_aᵀ Φ τ_d = (P v_a)ᵀ g_d = −‖g_d‖² / d = −τ_dᵀ Φ τ_d / d, i.e. (d v_a + τ_d)ᵀ Δa = 0,
+/// with τ_dᵀ Δa > 0 (it dissipates).
+#[test]
+fn residual_damping_moves_no_level_and_dissipates() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    let (nb, na) = (model.base_nv(), model.joint_names.len());
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(23);
+    for trial in 0..20 {
+        let (q, v) = support_state(&model, &mut rng, &feet);
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let full = humanoid_hierarchy(&model, &mut rng, &feet, false, true, 0.0);
+        let mut h = Hierarchy::new(
+            &model,
+            full.primitives,
+            vec![vec![0], vec![1]],
+            full.support,
+        );
+        let d = 0.7;
+        h.damping = d;
+        let tau = h.update(&model, &data, &q, &v).clone();
+        for l in 0..2 {
+            assert_eq!(
+                h.reports[l].rank, h.tasks[l].rows,
+                "trial {trial}: level {l}"
+            );
+        }
+        let tau_d = h.parts.column(h.parts.ncols() - 1).into_owned();
+        let ddq = plant_ddq(&model, &q, &v, &tau, &feet);
+        let ddq_without = plant_ddq(&model, &q, &v, &(&tau - &tau_d), &feet);
+        for l in 0..2 {
+            assert_close(
+                &format!("trial {trial}: damping moves level {l}"),
+                &level_acc(&h, l, &ddq),
+                &level_acc(&h, l, &ddq_without),
+                PRIORITY_TOL,
+            );
+        }
+        let da: Vec<f64> = (0..na).map(|j| ddq[nb + j] - ddq_without[nb + j]).collect();
+        let v_a = &v[nb..];
+        let dissipated: f64 = tau_d.iter().zip(&da).map(|(t, a)| t * a).sum();
+        let power: f64 = v_a.iter().zip(&da).map(|(x, a)| d * x * a).sum();
+        let scale = common::max_abs(&da)
+            * (d * common::max_abs(v_a) + common::max_abs(tau_d.as_slice()))
+            * na as f64;
+        assert!(
+            dissipated > 1e-6 * scale,
+            "trial {trial}: no damping ({dissipated:e})"
+        );
+        assert!(
+            (power + dissipated).abs() <= 1e-9 * scale,
+            "trial {trial}: d v_aᵀ Δa = {power:e}, τ_dᵀ Δa = {dissipated:e}"
+        );
+    }
+}
+
 /// Feasibility (Sec. 4.3): a level that is singular by construction (the tool position
 /// twice, 6 rows of rank 3) is reported with its rank and eigenvalues, gives no NaN, and is
 /// still decoupled in its controllable directions.
