@@ -448,13 +448,12 @@ fn level(
     };
     if damped {
         // q = Cᵀ P v_a, the damped velocity seen from what the levels above left.
-        let nu = &ws.nu.as_slice()[..r];
-        for (j, q) in ws.q[..rc].iter_mut().enumerate() {
-            *q = if ws.fresh {
-                nu[j]
-            } else {
-                dot(col(&ws.c, j, r), nu)
-            };
+        let (nu, q) = (&ws.nu.as_slice()[..r], &mut ws.q[..rc]);
+        if ws.fresh {
+            q.copy_from_slice(nu);
+        } else {
+            q.fill(0.0);
+            gemv_acc(1.0, &ws.ct, rc, nu, q);
         }
     }
     let kept = if full {

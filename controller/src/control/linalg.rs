@@ -29,8 +29,8 @@ pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols:
 }
 
 /// The leading `cols × rows` block of `dst` ← the transpose of that `rows × cols` of `src`,
-/// four columns of `src` at a time: four reads in step, one run of four writes per row
-/// (one element at a time, every write lands `ld` apart from the last).
+/// four columns of `src` at a time: four reads in step and a run of four writes per row,
+/// instead of single writes a column of `dst` apart.
 pub fn transpose(src: &DMatrix<f64>, rows: usize, cols: usize, dst: &mut DMatrix<f64>) {
     let ld = dst.nrows();
     let d = dst.as_mut_slice();
