@@ -182,6 +182,16 @@ fn support_state(model: &Model, rng: &mut Rng, feet: &[usize]) -> (Vec<f64>, Vec
     ((q), (v0 - corr).as_slice().to_vec())
 }
 
+/// The built-in humanoid with a floating base, and its two soles.
+fn humanoid_on_both_feet() -> (Model, [usize; 2]) {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    (model, feet)
+}
+
 /// The humanoid on both feet: COG, then right hand, then posture.
 fn humanoid_hierarchy(
     model: &Model,
@@ -262,11 +272,7 @@ fn plant_ddq(
 
 #[test]
 fn floating_humanoid_in_double_support() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
+    let (model, feet) = humanoid_on_both_feet();
     let mut data = Data::new(&model);
     let mut rng = Rng::new(11);
     for trial in 0..30 {
@@ -342,11 +348,7 @@ fn floating_humanoid_in_double_support() {
 /// with τ_dᵀ Δa > 0 (it dissipates).
 #[test]
 fn residual_damping_moves_no_level_and_dissipates() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
+    let (model, feet) = humanoid_on_both_feet();
     let (nb, na) = (model.base_nv(), model.joint_names.len());
     let mut data = Data::new(&model);
     let mut rng = Rng::new(23);
