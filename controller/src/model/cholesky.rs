@@ -252,7 +252,18 @@ fn gemv_block<const B: usize, const FMA: bool>(
     x: &[f64],
     y: &mut [f64],
 ) {
-    let col = |c: usize| &a[c * ld + i..c * ld + i + B];
+    let Some(last) = x.len().checked_sub(1) else {
+        return;
+    };
+    // Every column's B entries lie in `a`, checked once here: a checked slice per column
+    // cost more instructions than the column's multiply-adds.
+    assert!(last * ld + i + B <= a.len(), "gemv: A is shorter than its columns");
+    let col = |c: usize| -> &[f64; B] {
+        debug_assert!(c <= last);
+        // SAFETY: c ≤ last, so c·ld + i + B ≤ last·ld + i + B ≤ a.len() (asserted above),
+        // and [f64; B] has f64's alignment.
+        unsafe { &*a.as_ptr().add(c * ld + i).cast::<[f64; B]>() }
+    };
     let mut acc = [0.0; B];
     if FMA {
         // A fused multiply-add waits four cycles for its sum and does four rows: two sets
