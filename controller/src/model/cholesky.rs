@@ -158,10 +158,10 @@ pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 /// `fn name(args)` running `body::<true>` compiled for AVX2 and FMA (as `fma_name`) on an
 /// x86-64 that has them, `body::<false>` (the portable build) elsewhere.
 macro_rules! fma_dispatch {
-    ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident($($arg:ident: $ty:ty),* $(,)?)) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
         $(#[$meta])*
         #[inline]
-        $vis fn $name($($arg: $ty),*) {
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             if $crate::model::cholesky::has_avx2_fma() {
                 // SAFETY: the CPU has both features, checked just above.
@@ -176,7 +176,7 @@ macro_rules! fma_dispatch {
         /// The CPU must support AVX2 and FMA.
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn $fma($($arg: $ty),*) {
+        unsafe fn $fma($($arg: $ty),*) $(-> $ret)? {
             $body::<true>($($arg),*)
         }
     };
@@ -257,7 +257,10 @@ fn gemv_block<const B: usize, const FMA: bool>(
     };
     // Every column's B entries lie in `a`, checked once here: a checked slice per column
     // cost more instructions than the column's multiply-adds.
-    assert!(last * ld + i + B <= a.len(), "gemv: A is shorter than its columns");
+    assert!(
+        last * ld + i + B <= a.len(),
+        "gemv: A is shorter than its columns"
+    );
     let col = |c: usize| -> &[f64; B] {
         debug_assert!(c <= last);
         // SAFETY: c ≤ last, so c·ld + i + B ≤ last·ld + i + B ≤ a.len() (asserted above),
@@ -305,8 +308,19 @@ fn gemv_block<const B: usize, const FMA: bool>(
 /// positive definite (the block is then left half done).
 pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
     let ld = m.nrows();
-    let a = m.as_mut_slice();
-    (0..n).all(|j| decompose_column(a, ld, n, j))
+    decompose_columns(m.as_mut_slice(), ld, n)
+}
+
+fma_dispatch! {
+    /// The columns of [`dense_decompose`] (on an x86-64 with AVX2 and FMA, compiled for them
+    /// whole, so that each column's product is inlined, not a call).
+    fn decompose_columns, decompose_columns_fma => decompose_all(a: &mut [f64], ld: usize, n: usize) -> bool
+}
+
+/// The body of [`decompose_columns`].
+#[inline(always)]
+fn decompose_all<const FMA: bool>(a: &mut [f64], ld: usize, n: usize) -> bool {
+    (0..n).all(|j| decompose_column::<FMA>(a, ld, n, j))
 }
 
 /// [`dense_decompose`] of two matrices at once, column by column: each column ends in a
@@ -314,11 +328,29 @@ pub fn dense_decompose(m: &mut DMatrix<f64>, n: usize) -> bool {
 /// whether each is positive definite (a matrix that is not is left half done).
 pub fn dense_decompose_pair(m1: &mut DMatrix<f64>, m2: &mut DMatrix<f64>, n: usize) -> [bool; 2] {
     let (ld1, ld2) = (m1.nrows(), m2.nrows());
-    let (a1, a2) = (m1.as_mut_slice(), m2.as_mut_slice());
+    decompose_two(m1.as_mut_slice(), ld1, m2.as_mut_slice(), ld2, n)
+}
+
+fma_dispatch! {
+    /// The columns of [`dense_decompose_pair`], compiled whole as [`decompose_columns`].
+    fn decompose_two, decompose_two_fma => decompose_pair_all(
+        a1: &mut [f64], ld1: usize, a2: &mut [f64], ld2: usize, n: usize
+    ) -> [bool; 2]
+}
+
+/// The body of [`decompose_two`].
+#[inline(always)]
+fn decompose_pair_all<const FMA: bool>(
+    a1: &mut [f64],
+    ld1: usize,
+    a2: &mut [f64],
+    ld2: usize,
+    n: usize,
+) -> [bool; 2] {
     let mut ok = [true; 2];
     for j in 0..n {
-        ok[0] = ok[0] && decompose_column(a1, ld1, n, j);
-        ok[1] = ok[1] && decompose_column(a2, ld2, n, j);
+        ok[0] = ok[0] && decompose_column::<FMA>(a1, ld1, n, j);
+        ok[1] = ok[1] && decompose_column::<FMA>(a2, ld2, n, j);
         if ok == [false; 2] {
             break;
         }
@@ -329,7 +361,7 @@ pub fn dense_decompose_pair(m1: &mut DMatrix<f64>, m2: &mut DMatrix<f64>, n: usi
 /// Column j of [`dense_decompose`] (columns before it done): `false` if its pivot is not
 /// positive.
 #[inline(always)]
-fn decompose_column(a: &mut [f64], ld: usize, n: usize, j: usize) -> bool {
+fn decompose_column<const FMA: bool>(a: &mut [f64], ld: usize, n: usize, j: usize) -> bool {
     // Column j (rows j..n) ← M[j.., j] − L[j.., ..j] L[j, ..j]ᵀ: row j of L goes to the
     // column's unused upper part, then one register-blocked product (no chain of axpys on
     // the same column).
@@ -338,7 +370,7 @@ fn decompose_column(a: &mut [f64], ld: usize, n: usize, j: usize) -> bool {
     }
     let (done, rest) = a.split_at_mut(j * ld);
     let (x, cj) = rest[..n].split_at_mut(j);
-    gemv_kernel(-1.0, &done[j..], ld, n - j, x, cj);
+    gemv_rows::<FMA>(-1.0, &done[j..], ld, n - j, x, cj);
     x.fill(0.0);
     let d = cj[0];
     if d.is_nan() || d <= 0.0 {
@@ -380,12 +412,30 @@ pub fn dense_inverse_lower(
     inv: &mut DMatrix<f64>,
 ) {
     let (ld, ldi) = (l.nrows(), inv.nrows());
-    let a = l.as_slice();
+    inverse_lower(l.as_slice(), ld, n, scratch, inv.as_mut_slice(), ldi);
+}
+
+fma_dispatch! {
+    /// The body of [`dense_inverse_lower`] on slices, compiled whole as [`decompose_columns`].
+    fn inverse_lower, inverse_lower_fma => inverse_lower_all(
+        a: &[f64], ld: usize, n: usize, scratch: &mut [f64], u: &mut [f64], ldi: usize
+    )
+}
+
+/// The body of [`inverse_lower`].
+#[inline(always)]
+fn inverse_lower_all<const FMA: bool>(
+    a: &[f64],
+    ld: usize,
+    n: usize,
+    scratch: &mut [f64],
+    u: &mut [f64],
+    ldi: usize,
+) {
     let (recip, x) = scratch[..2 * n].split_at_mut(n);
     for (i, d) in recip.iter_mut().enumerate() {
         *d = 1.0 / a[i * ld + i];
     }
-    let u = inv.as_mut_slice();
     for i in 0..n {
         for (k, x) in x[..i].iter_mut().enumerate() {
             *x = a[k * ld + i];
@@ -393,7 +443,7 @@ pub fn dense_inverse_lower(
         let (done, rest) = u.split_at_mut(i * ldi);
         let ui = &mut rest[..n];
         ui.fill(0.0);
-        gemv_kernel(-recip[i], done, ldi, i, &x[..i], ui);
+        gemv_rows::<FMA>(-recip[i], done, ldi, i, &x[..i], ui);
         ui[i] = recip[i];
     }
     for j in 0..n {
@@ -472,6 +522,59 @@ mod tests {
             let (l, x) = (m.view((0, 0), (n, n)), inv.view((0, 0), (n, n)));
             assert!((l * x - DMatrix::identity(n, n)).amax() < 1e-12, "n = {n}");
             assert!((0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0)), "n = {n}");
+        }
+    }
+
+    type Factor<'a> = &'a dyn Fn(&mut [f64]) -> bool;
+    type Pair<'a> = &'a dyn Fn(&mut [f64], &mut [f64]) -> [bool; 2];
+    type Invert<'a> = &'a dyn Fn(&[f64], &mut [f64], &mut [f64]);
+
+    /// Both bodies of the dense factor, its pair and the inverse of the factor (portable, and
+    /// AVX2 + FMA where this CPU has them), for every size up to 11: L Lᵀ = M, the pair
+    /// factors each matrix as alone, and L L⁻¹ = I.
+    #[test]
+    fn dense_factor_and_inverse_both_paths() {
+        let mut rng = configuration::SplitMix64::new(11);
+        for n in 1..=11 {
+            let ld = n + 1;
+            let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
+            let spd = &b * b.transpose() + DMatrix::identity(n, n);
+            let mut m = DMatrix::zeros(ld, ld);
+            m.view_mut((0, 0), (n, n)).copy_from(&spd);
+            let check = |fma: bool, factor: Factor, pair: Pair, invert: Invert| {
+                let mut l = m.clone();
+                assert!(factor(l.as_mut_slice()), "n = {n}, fma {fma}");
+                let lv = l.view((0, 0), (n, n)).into_owned();
+                assert!(
+                    (&lv * lv.transpose() - &spd).amax() < 1e-12,
+                    "L Lᵀ, n = {n}"
+                );
+                let (mut p1, mut p2) = (m.clone(), m.clone());
+                assert_eq!(pair(p1.as_mut_slice(), p2.as_mut_slice()), [true; 2]);
+                assert!(p1 == l && p2 == l, "pair, n = {n}, fma {fma}");
+                let mut inv = DMatrix::from_element(ld, ld, f64::NAN);
+                let mut scratch = vec![0.0; 2 * n];
+                invert(l.as_slice(), &mut scratch, inv.as_mut_slice());
+                let x = inv.view((0, 0), (n, n));
+                let err = (&lv * x - DMatrix::identity(n, n)).amax();
+                assert!(err < 1e-12, "L L⁻¹, n = {n}, fma {fma}");
+            };
+            check(
+                false,
+                &|a| decompose_all::<false>(a, ld, n),
+                &|a1, a2| decompose_pair_all::<false>(a1, ld, a2, ld, n),
+                &|a, s, u| inverse_lower_all::<false>(a, ld, n, s, u, ld),
+            );
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2_fma() {
+                // SAFETY (each call): the CPU has AVX2 and FMA, checked just above.
+                check(
+                    true,
+                    &|a| unsafe { decompose_columns_fma(a, ld, n) },
+                    &|a1, a2| unsafe { decompose_two_fma(a1, ld, a2, ld, n) },
+                    &|a, s, u| unsafe { inverse_lower_fma(a, ld, n, s, u, ld) },
+                );
+            }
         }
     }
 
