@@ -534,10 +534,12 @@ fn max_abs(x: &[f64]) -> f64 {
 /// through U's sparsity. Blocks of eight columns, their sums in registers, in two sets (even
 /// and odd ancestors) so that the additions do not wait on each other.
 fn tree_row(uk: &[f64], k: usize, anc: &[usize], krow: &[f64], ld: usize, out: &mut [f64]) {
+    // K's rows in blocks of eight: one bounds check a term, and the sums vectorise.
+    let (blocks, _) = krow.as_chunks::<TREE_BLOCK>();
+    let per = ld / TREE_BLOCK;
     for (j, out) in out.chunks_mut(TREE_BLOCK).enumerate() {
-        let kb = &krow[j * TREE_BLOCK..];
         let mut acc = [[0.0; TREE_BLOCK]; 2];
-        let terms = |a: usize| (uk[a], &kb[a * ld..a * ld + TREE_BLOCK]);
+        let terms = |a: usize| (uk[a], &blocks[a * per + j]);
         let (x, ka) = terms(k);
         for t in 0..TREE_BLOCK {
             acc[0][t] = x * ka[t];
