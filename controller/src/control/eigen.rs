@@ -9,7 +9,7 @@
 //! ([`SymmetricEigen::decompose_values`]): the reflectors and a log of the rotations, enough to
 //! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
-use super::linalg::{dot, gemv_kernel};
+use super::linalg::{dot, gemv_into};
 use crate::model::cholesky::{fma_dispatch, madd};
 use nalgebra::DMatrix;
 
@@ -215,8 +215,7 @@ impl SymmetricEigen {
             // the full (symmetric) block: one blocked gemv, one fused update per column.
             let m = n - k - 1;
             let t0 = (k + 1) * lda + k + 1;
-            w[..m].fill(0.0);
-            gemv_kernel(1.0, &a[t0..], lda, m, v, w);
+            gemv_into(1.0, &a[t0..], lda, m, v, w);
             let vp = dot(&w[..m], v);
             for (wi, vi) in w[..m].iter_mut().zip(v.iter()) {
                 *wi -= vp * vi;

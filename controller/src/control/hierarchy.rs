@@ -17,7 +17,7 @@
 
 use super::eigen::SymmetricEigen;
 use super::linalg::{
-    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_kernel, set_identity, transpose,
+    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, set_identity, times, transpose,
 };
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
@@ -452,8 +452,7 @@ fn level(
         if ws.fresh {
             q.copy_from_slice(nu);
         } else {
-            q.fill(0.0);
-            gemv_acc(1.0, &ws.ct, rc, nu, q);
+            times(1.0, &ws.ct, rc, nu, q);
         }
     }
     let kept = if full {
@@ -647,8 +646,7 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
             *x = ws.at.as_slice()[i * lda + j];
         }
         let g = &mut col_mut(&mut ws.gram, j, rc)[j..];
-        g.fill(0.0);
-        gemv_kernel(1.0, &ws.at.as_slice()[j..], lda, rc - j, x, g);
+        gemv_into(1.0, &ws.at.as_slice()[j..], lda, rc - j, x, g);
     }
     let g = ws.gram.as_mut_slice();
     for j in 0..rc {
@@ -696,8 +694,7 @@ fn shrink(
             axpy(-2.0 * dot(u, seg), u, seg);
         }
         // Columns a..rc of C ← C (I − 2 u uᵀ).
-        y.fill(0.0);
-        gemv_kernel(-2.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
+        gemv_into(-2.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
         ger_kernel(&mut c.as_mut_slice()[a * ldc..], ldc, y, u);
     }
     for a in 0..k {
@@ -731,8 +728,7 @@ fn shrink(
 
 /// y ← Aᵀ x = Σ x_i (row i of A), A's rows the columns of `at` (rc entries).
 fn times_at(at: &DMatrix<f64>, rc: usize, x: &[f64], y: &mut [f64]) {
-    y[..rc].fill(0.0);
-    gemv_acc(1.0, at, rc, x, y);
+    times(1.0, at, rc, x, y);
 }
 
 /// y ← C x (`fresh`: C = I).
@@ -740,8 +736,7 @@ fn times_c(fresh: bool, c: &DMatrix<f64>, r: usize, x: &[f64], y: &mut [f64]) {
     if fresh {
         y[..x.len()].copy_from_slice(x);
     } else {
-        y[..r].fill(0.0);
-        gemv_acc(1.0, c, r, x, y);
+        times(1.0, c, r, x, y);
     }
 }
 

@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-pub(crate) use crate::model::cholesky::{axpy, dot, gemv_kernel};
+pub(crate) use crate::model::cholesky::{axpy, dot, gemv_into, gemv_kernel};
 
 /// Column `c` of `m`, its first `rows` entries.
 #[inline]
@@ -67,16 +67,22 @@ pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f
     gemv_acc_at(alpha, a, 0, rows, x, y);
 }
 
-/// y ← y + α L x for a lower-triangular `l` (column c zero above row c; its leading
+/// y ← α L x for a lower-triangular `l` (column c zero above row c; its leading
 /// `rows × x.len()` block): each block of eight rows skips the columns that are zero there.
 #[inline]
-pub fn gemv_lower(alpha: f64, l: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
+pub fn lower_times(alpha: f64, l: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
     let (a, ld) = (l.as_slice(), l.nrows());
     for i in (0..rows).step_by(8) {
         let cols = x.len().min(i + 8);
         let block = (rows - i).min(8);
-        gemv_kernel(alpha, &a[i..], ld, block, &x[..cols], &mut y[i..]);
+        gemv_into(alpha, &a[i..], ld, block, &x[..cols], &mut y[i..]);
     }
+}
+
+/// y ← α A x for the leading `rows × x.len()` block of `a` (y's first `rows` entries).
+#[inline]
+pub fn times(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
+    gemv_into(alpha, a.as_slice(), a.nrows(), rows, x, y);
 }
 
 /// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`.

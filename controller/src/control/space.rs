@@ -80,8 +80,7 @@ pub(crate) fn a_row(
         }
         Some(ct) => {
             let ld = ct.nrows();
-            a.fill(0.0);
-            cholesky::gemv_kernel(s, &ct.as_slice()[first * ld..], ld, rc, &b[first..], a);
+            cholesky::gemv_into(s, &ct.as_slice()[first * ld..], ld, rc, &b[first..], a);
         }
     }
 }

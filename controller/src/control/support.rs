@@ -16,7 +16,7 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_kernel, gemv_lower, set_identity};
+use super::linalg::{axpy, col, col_mut, dot, gemv_into, lower_times, set_identity};
 use super::primitive::TaskRows;
 use super::space::{a_row, inverse_norm, scaled_rows_by_row, Reduced, Scaled};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -255,8 +255,7 @@ impl SupportSpace {
         let ns = q;
         for j in 0..nc {
             let gj = col_mut(&mut self.g22, j, nc);
-            gj.fill(0.0);
-            gemv_kernel(1.0, ws_rows, ldw, nc, &ws_cols[j * ldt..j * ldt + ns], gj);
+            gemv_into(1.0, ws_rows, ldw, nc, &ws_cols[j * ldt..j * ldt + ns], gj);
         }
         // K_aᵀ K_a = I + Σ over the dependent actuated rows k_p of k_pᵀ k_p, which is I on
         // the unseen coordinates (k_p is zero there): its coupled block, factored beside L₂₂.
@@ -318,8 +317,7 @@ impl SupportSpace {
         }
         // u̇₀ = L⁻ᵀ (L⁻¹ ·): two products with L⁻¹, not two chains of substitutions.
         let y = &mut self.tmp_b.as_mut_slice()[..r];
-        y.fill(0.0);
-        gemv_lower(1.0, &self.linv, r, u0, y);
+        lower_times(1.0, &self.linv, r, u0, y);
         for (i, u) in u0.iter_mut().enumerate() {
             *u = dot(&col(&self.linv, i, r)[i..], &y[i..]);
         }
@@ -571,8 +569,7 @@ const TREE_BLOCK: usize = 8;
 /// long as u). The others are unchanged: K_aᵀ K_a is I there.
 fn times_inverse(inv: &DMatrix<f64>, u: &mut [f64], tmp: &mut [f64]) {
     let tmp = &mut tmp[..u.len()];
-    tmp.fill(0.0);
-    gemv_kernel(1.0, inv.as_slice(), inv.nrows(), u.len(), u, tmp);
+    gemv_into(1.0, inv.as_slice(), inv.nrows(), u.len(), u, tmp);
     u.copy_from_slice(tmp);
 }
 
@@ -582,8 +579,7 @@ fn dependent_b(linv: &DMatrix<f64>, nu: usize, r: usize, k: &[f64], b: &mut [f64
     let ld = linv.nrows();
     b[..nu].fill(0.0);
     let tail = &mut b[nu..r];
-    tail.fill(0.0);
-    gemv_kernel(1.0, &linv.as_slice()[nu * ld + nu..], ld, r - nu, k, tail);
+    gemv_into(1.0, &linv.as_slice()[nu * ld + nu..], ld, r - nu, k, tail);
 }
 
 impl SupportSpace {
@@ -634,8 +630,7 @@ impl Reduced for SupportSpace {
         for (i, x) in kj[r - self.nc..].iter_mut().enumerate() {
             *x += dot(col(&self.kdep, i, rank), jdep);
         }
-        b.fill(0.0);
-        gemv_lower(1.0, &self.linv, r, kj, b);
+        lower_times(1.0, &self.linv, r, kj, b);
         task.drift[row] + dot(jr, self.qdd0.as_slice())
     }
 
@@ -682,8 +677,7 @@ impl Reduced for SupportSpace {
         let (nv, r) = (self.nv, self.r);
         let nb = nv - self.na;
         let u = &mut self.tmp_r.as_mut_slice()[..r];
-        u.fill(0.0);
-        gemv_lower(1.0, &self.l, r, &g[..r], u);
+        lower_times(1.0, &self.l, r, &g[..r], u);
         times_inverse(
             &self.ka_inv,
             &mut u[r - self.nc..],
@@ -712,8 +706,7 @@ impl Reduced for SupportSpace {
         let (ldu, ldt) = (g.nrows(), tau.nrows());
         for c in cols.clone() {
             let u = &mut self.tmp_r.as_mut_slice()[..r];
-            u.fill(0.0);
-            gemv_lower(1.0, &self.l, r, col(g, c, r), u);
+            lower_times(1.0, &self.l, r, col(g, c, r), u);
             times_inverse(&self.ka_inv, &mut u[r - nc..], self.tmp_b.as_mut_slice());
             col_mut(g, c, r).copy_from_slice(u);
         }
@@ -752,8 +745,7 @@ impl Reduced for SupportSpace {
             *o += dot(col(&self.kdep, i, rank), wdep);
         }
         let out = &mut out[..r];
-        out.fill(0.0);
-        gemv_lower(1.0, &self.linv, r, kw, out);
+        lower_times(1.0, &self.linv, r, kw, out);
     }
 }
 

@@ -190,9 +190,43 @@ fma_dispatch! {
     /// On an x86-64 with AVX2 and FMA (checked once, then a cached flag) the same loops run
     /// compiled for them, with fused multiply-adds: four products per instruction instead of
     /// two, rounded once. Elsewhere the portable build's SSE2.
-    pub(crate) fn gemv_kernel, gemv_kernel_fma => gemv_rows(
+    pub(crate) fn gemv_kernel, gemv_kernel_fma => gemv_add(
         alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]
     )
+}
+
+fma_dispatch! {
+    /// y ← α A x, as [`gemv_kernel`] but writing y (its first `rows` entries) instead of
+    /// adding to it: no zeroing first.
+    pub(crate) fn gemv_into, gemv_into_fma => gemv_set(
+        alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]
+    )
+}
+
+/// The body of [`gemv_kernel`].
+#[inline(always)]
+fn gemv_add<const FMA: bool>(
+    alpha: f64,
+    a: &[f64],
+    ld: usize,
+    rows: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    gemv_rows::<FMA, true>(alpha, a, ld, rows, x, y)
+}
+
+/// The body of [`gemv_into`].
+#[inline(always)]
+fn gemv_set<const FMA: bool>(
+    alpha: f64,
+    a: &[f64],
+    ld: usize,
+    rows: usize,
+    x: &[f64],
+    y: &mut [f64],
+) {
+    gemv_rows::<FMA, false>(alpha, a, ld, rows, x, y)
 }
 
 fma_dispatch! {
@@ -214,9 +248,9 @@ fn ger_columns<const FMA: bool>(a: &mut [f64], ld: usize, x: &[f64], y: &[f64]) 
     }
 }
 
-/// The body of [`gemv_kernel`]; `FMA`: fused multiply-adds.
+/// y ← y + α A x (`ACC`) or y ← α A x; `FMA`: fused multiply-adds.
 #[inline(always)]
-fn gemv_rows<const FMA: bool>(
+fn gemv_rows<const FMA: bool, const ACC: bool>(
     alpha: f64,
     a: &[f64],
     ld: usize,
@@ -226,25 +260,25 @@ fn gemv_rows<const FMA: bool>(
 ) {
     let mut i = 0;
     while i + 8 <= rows {
-        gemv_block::<8, FMA>(alpha, a, ld, i, x, y);
+        gemv_block::<8, FMA, ACC>(alpha, a, ld, i, x, y);
         i += 8;
     }
     if i + 4 <= rows {
-        gemv_block::<4, FMA>(alpha, a, ld, i, x, y);
+        gemv_block::<4, FMA, ACC>(alpha, a, ld, i, x, y);
         i += 4;
     }
     if i + 2 <= rows {
-        gemv_block::<2, FMA>(alpha, a, ld, i, x, y);
+        gemv_block::<2, FMA, ACC>(alpha, a, ld, i, x, y);
         i += 2;
     }
     if i < rows {
-        gemv_block::<1, FMA>(alpha, a, ld, i, x, y);
+        gemv_block::<1, FMA, ACC>(alpha, a, ld, i, x, y);
     }
 }
 
 /// Rows i..i + B of [`gemv_kernel`].
 #[inline(always)]
-fn gemv_block<const B: usize, const FMA: bool>(
+fn gemv_block<const B: usize, const FMA: bool, const ACC: bool>(
     alpha: f64,
     a: &[f64],
     ld: usize,
@@ -253,6 +287,9 @@ fn gemv_block<const B: usize, const FMA: bool>(
     y: &mut [f64],
 ) {
     let Some(last) = x.len().checked_sub(1) else {
+        if !ACC {
+            y[i..i + B].fill(0.0);
+        }
         return;
     };
     // Every column's B entries lie in `a`, checked once here: a checked slice per column
@@ -298,7 +335,7 @@ fn gemv_block<const B: usize, const FMA: bool>(
         }
     }
     for (y, s) in y[i..i + B].iter_mut().zip(acc) {
-        *y += alpha * s;
+        *y = if ACC { *y + alpha * s } else { alpha * s };
     }
 }
 
@@ -370,7 +407,7 @@ fn decompose_column<const FMA: bool>(a: &mut [f64], ld: usize, n: usize, j: usiz
     }
     let (done, rest) = a.split_at_mut(j * ld);
     let (x, cj) = rest[..n].split_at_mut(j);
-    gemv_rows::<FMA>(-1.0, &done[j..], ld, n - j, x, cj);
+    gemv_rows::<FMA, true>(-1.0, &done[j..], ld, n - j, x, cj);
     x.fill(0.0);
     let d = cj[0];
     if d.is_nan() || d <= 0.0 {
@@ -442,9 +479,9 @@ fn inverse_lower_all<const FMA: bool>(
         }
         let (done, rest) = u.split_at_mut(i * ldi);
         let ui = &mut rest[..n];
-        ui.fill(0.0);
-        gemv_rows::<FMA>(-recip[i], done, ldi, i, &x[..i], ui);
+        gemv_rows::<FMA, false>(-recip[i], done, ldi, i, &x[..i], ui);
         ui[i] = recip[i];
+        ui[i + 1..].fill(0.0);
     }
     for j in 0..n {
         for i in j + 1..n {
@@ -578,8 +615,9 @@ mod tests {
         }
     }
 
-    /// Both bodies of gemv_kernel (portable, and AVX2 + FMA where this CPU has them) against
-    /// a plain sum, for every block remainder and odd and even column counts.
+    /// Both bodies of gemv_kernel and gemv_into (portable, and AVX2 + FMA where this CPU has
+    /// them) against a plain sum, for every block remainder and odd and even column counts:
+    /// one adds to y, the other overwrites it (y starts as NaN there).
     #[test]
     fn gemv_both_paths() {
         let mut rng = crate::model::configuration::SplitMix64::new(5);
@@ -590,19 +628,34 @@ mod tests {
         let fma = has_avx2_fma();
         for rows in 0..=ld {
             for cols in [0, 1, 2, 7, 9] {
-                let want: Vec<f64> = (0..rows)
-                    .map(|i| 1.0 + 0.5 * (0..cols).map(|c| a[c * ld + i] * x[c]).sum::<f64>())
+                let ax: Vec<f64> = (0..rows)
+                    .map(|i| 0.5 * (0..cols).map(|c| a[c * ld + i] * x[c]).sum::<f64>())
                     .collect();
-                let mut y = vec![1.0; rows];
-                gemv_rows::<false>(0.5, &a, ld, rows, &x[..cols], &mut y);
-                let close = |y: &[f64]| y.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-14);
-                assert!(close(&y), "portable, {rows} × {cols}");
-                #[cfg(target_arch = "x86_64")]
-                if fma {
-                    let mut y = vec![1.0; rows];
-                    // SAFETY: the CPU has AVX2 and FMA, checked above.
-                    unsafe { gemv_kernel_fma(0.5, &a, ld, rows, &x[..cols], &mut y) };
-                    assert!(close(&y), "AVX2 + FMA, {rows} × {cols}");
+                for acc in [true, false] {
+                    let (y0, base) = if acc { (1.0, 1.0) } else { (f64::NAN, 0.0) };
+                    let close =
+                        |y: &[f64]| y.iter().zip(&ax).all(|(g, w)| (g - base - w).abs() < 1e-14);
+                    let mut y = vec![y0; rows];
+                    if acc {
+                        gemv_rows::<false, true>(0.5, &a, ld, rows, &x[..cols], &mut y);
+                    } else {
+                        gemv_rows::<false, false>(0.5, &a, ld, rows, &x[..cols], &mut y);
+                    }
+                    assert!(close(&y), "portable, {rows} × {cols}, acc {acc}");
+                    #[cfg(target_arch = "x86_64")]
+                    if fma {
+                        let mut y = vec![y0; rows];
+                        let x = &x[..cols];
+                        // SAFETY: the CPU has AVX2 and FMA, checked above.
+                        unsafe {
+                            if acc {
+                                gemv_kernel_fma(0.5, &a, ld, rows, x, &mut y);
+                            } else {
+                                gemv_into_fma(0.5, &a, ld, rows, x, &mut y);
+                            }
+                        }
+                        assert!(close(&y), "AVX2 + FMA, {rows} × {cols}, acc {acc}");
+                    }
                 }
             }
         }
