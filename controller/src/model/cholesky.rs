@@ -156,9 +156,10 @@ pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 }
 
 /// `fn name(args)` running `body::<true>` compiled for AVX2 and FMA (as `fma_name`) on an
-/// x86-64 that has them, `body::<false>` (the portable build) elsewhere.
+/// x86-64 that has them, `body::<false>` (the portable build) elsewhere; `body[x, ..]` passes
+/// further const arguments after that one.
 macro_rules! fma_dispatch {
-    ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident $([$($extra:tt),+])? ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
         $(#[$meta])*
         #[inline]
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
@@ -167,7 +168,7 @@ macro_rules! fma_dispatch {
                 // SAFETY: the CPU has both features, checked just above.
                 return unsafe { $fma($($arg),*) };
             }
-            $body::<false>($($arg),*)
+            $body::<false $($(, $extra)+)?>($($arg),*)
         }
 
         /// The AVX2 + FMA build of the function of the same name without `fma_`.
@@ -177,7 +178,7 @@ macro_rules! fma_dispatch {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
         unsafe fn $fma($($arg: $ty),*) $(-> $ret)? {
-            $body::<true>($($arg),*)
+            $body::<true $($(, $extra)+)?>($($arg),*)
         }
     };
 }
@@ -190,7 +191,7 @@ fma_dispatch! {
     /// On an x86-64 with AVX2 and FMA (checked once, then a cached flag) the same loops run
     /// compiled for them, with fused multiply-adds: four products per instruction instead of
     /// two, rounded once. Elsewhere the portable build's SSE2.
-    pub(crate) fn gemv_kernel, gemv_kernel_fma => gemv_add(
+    pub(crate) fn gemv_kernel, gemv_kernel_fma => gemv_rows[true](
         alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]
     )
 }
@@ -198,35 +199,9 @@ fma_dispatch! {
 fma_dispatch! {
     /// y ← α A x, as [`gemv_kernel`] but writing y (its first `rows` entries) instead of
     /// adding to it: no zeroing first.
-    pub(crate) fn gemv_into, gemv_into_fma => gemv_set(
+    pub(crate) fn gemv_into, gemv_into_fma => gemv_rows[false](
         alpha: f64, a: &[f64], ld: usize, rows: usize, x: &[f64], y: &mut [f64]
     )
-}
-
-/// The body of [`gemv_kernel`].
-#[inline(always)]
-fn gemv_add<const FMA: bool>(
-    alpha: f64,
-    a: &[f64],
-    ld: usize,
-    rows: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
-    gemv_rows::<FMA, true>(alpha, a, ld, rows, x, y)
-}
-
-/// The body of [`gemv_into`].
-#[inline(always)]
-fn gemv_set<const FMA: bool>(
-    alpha: f64,
-    a: &[f64],
-    ld: usize,
-    rows: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
-    gemv_rows::<FMA, false>(alpha, a, ld, rows, x, y)
 }
 
 fma_dispatch! {
@@ -541,34 +516,14 @@ mod tests {
         }
     }
 
-    /// L⁻¹ for every size up to 11 (the products' blocks of eight, four, two and one rows):
-    /// L L⁻¹ = I, and zeros above the diagonal (the output starts as NaN).
-    #[test]
-    fn dense_inverse_of_the_factor() {
-        let mut rng = configuration::SplitMix64::new(9);
-        for n in 1..=11 {
-            let ld = n + 2;
-            let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
-            let mut m = DMatrix::zeros(ld, ld);
-            m.view_mut((0, 0), (n, n))
-                .copy_from(&(&b * b.transpose() + DMatrix::identity(n, n)));
-            assert!(dense_decompose(&mut m, n));
-            let mut inv = DMatrix::from_element(ld + 1, ld, f64::NAN);
-            let mut scratch = vec![0.0; 2 * n];
-            dense_inverse_lower(&m, n, &mut scratch, &mut inv);
-            let (l, x) = (m.view((0, 0), (n, n)), inv.view((0, 0), (n, n)));
-            assert!((l * x - DMatrix::identity(n, n)).amax() < 1e-12, "n = {n}");
-            assert!((0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0)), "n = {n}");
-        }
-    }
-
     type Factor<'a> = &'a dyn Fn(&mut [f64]) -> bool;
     type Pair<'a> = &'a dyn Fn(&mut [f64], &mut [f64]) -> [bool; 2];
     type Invert<'a> = &'a dyn Fn(&[f64], &mut [f64], &mut [f64]);
 
     /// Both bodies of the dense factor, its pair and the inverse of the factor (portable, and
-    /// AVX2 + FMA where this CPU has them), for every size up to 11: L Lᵀ = M, the pair
-    /// factors each matrix as alone, and L L⁻¹ = I.
+    /// AVX2 + FMA where this CPU has them), for every size up to 11 (the products' blocks of
+    /// eight, four, two and one rows): L Lᵀ = M, the pair factors each matrix as alone, and
+    /// L L⁻¹ = I with zeros above the diagonal (the output starts as NaN).
     #[test]
     fn dense_factor_and_inverse_both_paths() {
         let mut rng = configuration::SplitMix64::new(11);
@@ -595,6 +550,8 @@ mod tests {
                 let x = inv.view((0, 0), (n, n));
                 let err = (&lv * x - DMatrix::identity(n, n)).amax();
                 assert!(err < 1e-12, "L L⁻¹, n = {n}, fma {fma}");
+                let upper_zero = (0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0));
+                assert!(upper_zero, "L⁻¹ above the diagonal, n = {n}, fma {fma}");
             };
             check(
                 false,
