@@ -513,9 +513,7 @@ fn max_abs(x: &[f64]) -> f64 {
     for c in &mut chunks {
         for (m, v) in lanes.iter_mut().zip(c) {
             let a = v.abs();
-            if a > *m {
-                *m = a;
-            }
+            *m = if a > *m { a } else { *m };
         }
     }
     for (m, v) in lanes.iter_mut().zip(chunks.remainder()) {
