@@ -64,7 +64,7 @@ pub fn set_identity(m: &mut DMatrix<f64>, n: usize) {
 /// y ← y + α A x for the leading `rows × x.len()` block of `a`.
 #[inline]
 pub fn gemv_acc(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
-    gemv_acc_at(alpha, a, 0, rows, x, y);
+    gemv_kernel(alpha, a.as_slice(), a.nrows(), rows, x, y);
 }
 
 /// y ← α L x for a lower-triangular `l` (column c zero above row c; its leading
@@ -83,17 +83,4 @@ pub fn lower_times(alpha: f64, l: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut
 #[inline]
 pub fn times(alpha: f64, a: &DMatrix<f64>, rows: usize, x: &[f64], y: &mut [f64]) {
     gemv_into(alpha, a.as_slice(), a.nrows(), rows, x, y);
-}
-
-/// y ← y + α A x for the block of `a` of rows `row0..row0 + rows` and columns `0..x.len()`.
-#[inline]
-pub fn gemv_acc_at(
-    alpha: f64,
-    a: &DMatrix<f64>,
-    row0: usize,
-    rows: usize,
-    x: &[f64],
-    y: &mut [f64],
-) {
-    gemv_kernel(alpha, &a.as_slice()[row0..], a.nrows(), rows, x, y);
 }
