@@ -113,7 +113,8 @@ struct Workspace {
     gram: DMatrix<f64>,
     gram2: DMatrix<f64>,
     shifted: DMatrix<f64>,
-    /// Each level's Gram whose eigenvalues [`Hierarchy::spectra`] still owes (its size).
+    /// Each level's Gram whose eigenvalues [`Hierarchy::spectra`] still owes (its size;
+    /// swapped in from `gram`).
     saved: Vec<DMatrix<f64>>,
     pending: Vec<Option<usize>>,
     z: Vec<f64>,
@@ -306,7 +307,8 @@ impl Hierarchy {
                 last,
                 damping,
             ) {
-                copy_block(&ws.gram, &mut ws.saved[l], k, k);
+                // The Gram changes places with the saved one (both n × n): no copy.
+                std::mem::swap(&mut ws.gram, &mut ws.saved[l]);
                 ws.pending[l] = Some(k);
             }
         }

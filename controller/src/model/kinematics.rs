@@ -145,9 +145,16 @@ pub fn point_jacobian(
     p: &Vector3<f64>,
     mut out: DMatrixViewMut<'_, f64>,
 ) {
-    // Column by column: a view's own fill goes entry by entry through its strides.
+    // Column by column (a view's own fill goes entry by entry through its strides), the
+    // usual 3 and 6 rows by fixed-size stores: a call to memset per column costs more.
     for c in 0..out.ncols() {
-        out.column_mut(c).as_mut_slice().fill(0.0);
+        let mut col = out.column_mut(c);
+        let col = col.as_mut_slice();
+        match col.len() {
+            3 => col.copy_from_slice(&[0.0; 3]),
+            6 => col.copy_from_slice(&[0.0; 6]),
+            _ => col.fill(0.0),
+        }
     }
     let angular = out.nrows() >= 6;
     let Some(top) = last_dof(model, body) else {
