@@ -58,16 +58,19 @@ pub struct SupportSpace {
     pub js: DMatrix<f64>,
     pub js_drift: DVector<f64>,
     /// [J_s | −J̇_s v] on the velocities the supports see, by rows (m_s rows of ns + 1
-    /// entries, packed), brought to echelon form by the elimination (each pivot row scaled to
-    /// a unit pivot).
-    elim: DMatrix<f64>,
-    /// The pivot row of one elimination step, the row and column of each pivot and the rows
-    /// that have one.
+    /// entries, `ld_elim` apart: padded to a multiple of four with zeros, so that a row
+    /// operation has no remainder), brought to echelon form by the elimination (each pivot
+    /// row scaled to a unit pivot).
+    elim: Vec<f64>,
+    ld_elim: usize,
+    /// The pivot row of one elimination step, the row and column of each pivot, and the rows
+    /// without a pivot yet (ascending).
     pivot: Vec<f64>,
     pivot_row: Vec<usize>,
     pivot_col: Vec<usize>,
-    row_done: Vec<bool>,
-    /// The pivot rows on the coupled free columns and the drift, packed (back substitution).
+    live: Vec<usize>,
+    /// The pivot rows on the coupled free columns and the drift (back substitution), padded
+    /// alike.
     reduced: Vec<f64>,
     /// The velocities J_s can see: the base and every ancestor of a support (ascending; the
     /// set is closed under ancestors, so the others are closed under descendants). Fixed by
@@ -137,7 +140,8 @@ impl SupportSpace {
                 }
             }
         }
-        let seen = (0..nv).filter(|&d| is_seen[d]).collect();
+        let seen: Vec<usize> = (0..nv).filter(|&d| is_seen[d]).collect();
+        let ld_elim = (seen.len() + 1).next_multiple_of(4);
         SupportSpace {
             frames,
             nv,
@@ -149,12 +153,13 @@ impl SupportSpace {
             rank_null: 0,
             js: DMatrix::zeros(ms, nv),
             js_drift: DVector::zeros(ms),
-            elim: DMatrix::zeros(nv + 1, ms),
-            pivot: vec![0.0; nv + 1],
+            elim: vec![0.0; ms * ld_elim],
+            ld_elim,
+            pivot: vec![0.0; ld_elim],
             pivot_row: vec![0; ms],
             pivot_col: vec![0; ms],
-            row_done: vec![false; ms],
-            reduced: vec![0.0; ms * (nv + 1)],
+            live: vec![0; ms],
+            reduced: vec![0.0; ms * ld_elim],
             seen,
             is_seen,
             free_col: vec![0; nv],
@@ -338,16 +343,15 @@ impl SupportSpace {
     /// A base that the supports pin has every column dependent, so the base takes its pivots
     /// column by column, each the largest entry of its column (partial pivoting); the legs
     /// then by complete pivoting, which picks the dependent joints. The matrix is kept by
-    /// rows, so a step is one axpy per remaining row; rows are not swapped, `pivot_row`
-    /// remembers.
+    /// rows, so a step is one axpy per row without a pivot yet; rows are not swapped,
+    /// `pivot_row` remembers. Ties go to the lowest row, then the lowest column.
     fn eliminate(&mut self) {
-        let (nv, ms) = (self.nv, self.ms);
+        let (nv, ms, ld) = (self.nv, self.ms, self.ld_elim);
         let nb = nv - self.na;
         // [J_s | −J̇_s v] on the velocities the supports see, by rows.
         let ns = self.seen.len();
         let mut scale = f64::MIN_POSITIVE;
-        let ld = ns + 1;
-        let w = &mut self.elim.as_mut_slice()[..ms * ld];
+        let w = &mut self.elim[..ms * ld];
         for (k, &c) in self.seen.iter().enumerate() {
             let jc = col(&self.js, c, ms);
             scale = scale.max(max_abs(jc));
@@ -361,15 +365,20 @@ impl SupportSpace {
         let tol = 1e-9 * scale;
         // Free(usize::MAX) marks a velocity not yet taken as a pivot.
         self.role.fill(Role::Free(usize::MAX));
-        self.row_done.fill(false);
+        let live = &mut self.live[..ms];
+        for (i, r) in live.iter_mut().enumerate() {
+            *r = i;
+        }
+        let mut nlive = ms;
         self.rank = 0;
         // The base's columns come first in `seen`.
         let split = self.seen.iter().take_while(|&&c| c < nb).count();
         let mut base_next = 0;
         for p in 0..ms {
+            let rows = &live[..nlive];
             let mut best = (0.0, 0, 0);
             if base_next < split {
-                best = column_max(w, ld, &self.row_done, base_next);
+                best = column_max(w, ld, rows, base_next);
                 if best.0 > tol {
                     base_next += 1;
                 } else {
@@ -377,20 +386,22 @@ impl SupportSpace {
                 }
             }
             if best.0 <= tol {
-                best = pivot_search(w, ld, &self.row_done, split..ns);
+                best = pivot_search(w, ld, rows, split..ns);
             }
-            let (mag, row, k) = best;
+            let (mag, slot, k) = best;
             if mag <= tol {
                 break;
             }
+            let row = live[slot];
+            live.copy_within(slot + 1..nlive, slot);
+            nlive -= 1;
             let c = self.seen[k];
             self.role[c] = Role::Dependent(p);
-            self.row_done[row] = true;
             self.dep[p] = c;
             self.pivot_row[p] = row;
             self.pivot_col[p] = k;
             let pivot = &mut self.pivot[..ld];
-            let wr = &mut w[row * ld..row * ld + ld];
+            let wr = &mut w[row * ld..(row + 1) * ld];
             let inv = 1.0 / wr[k];
             for (p, x) in pivot.iter_mut().zip(wr.iter_mut()) {
                 *x *= inv;
@@ -398,11 +409,8 @@ impl SupportSpace {
             }
             wr[k] = 1.0;
             pivot[k] = 1.0;
-            for (wi, _) in w
-                .chunks_exact_mut(ld)
-                .zip(&self.row_done)
-                .filter(|(_, &done)| !done)
-            {
+            for &i in &live[..nlive] {
+                let wi = &mut w[i * ld..(i + 1) * ld];
                 if wi[k] != 0.0 {
                     axpy(-wi[k], pivot, wi);
                     wi[k] = 0.0;
@@ -436,10 +444,10 @@ impl SupportSpace {
         // The pivot rows on the coupled free columns and the drift, packed (nc + 1 each);
         // back substitution clears the later pivots from every pivot row, on those only (the
         // pivot columns end as I).
-        let ldr = nc + 1;
+        let ldr = (nc + 1).next_multiple_of(4);
         let red = &mut self.reduced[..rank * ldr];
         for (p, rp) in red.chunks_exact_mut(ldr).enumerate() {
-            let wrow = &w[self.pivot_row[p] * ld..self.pivot_row[p] * ld + ld];
+            let wrow = &w[self.pivot_row[p] * ld..(self.pivot_row[p] + 1) * ld];
             for (x, &k) in rp.iter_mut().zip(&self.free_col[..nc]) {
                 *x = wrow[k];
             }
@@ -468,41 +476,42 @@ impl SupportSpace {
     }
 }
 
-/// The entry of largest magnitude in column `k` of `w` (by rows, `ld` apart), over the rows
-/// not yet done: (|w_ik|, i, k).
-fn column_max(w: &[f64], ld: usize, row_done: &[bool], k: usize) -> (f64, usize, usize) {
-    let mut best = (0.0, 0, k);
-    for (i, (wi, &done)) in w.chunks_exact(ld).zip(row_done).enumerate() {
-        let m = wi[k].abs();
-        if !done && m > best.0 {
-            best = (m, i, k);
-        }
+/// The entry of largest magnitude in column `k` of `w` (by rows, `ld` apart) over `rows`:
+/// (|w_ik|, the position in `rows` of i, k).
+fn column_max(w: &[f64], ld: usize, rows: &[usize], k: usize) -> (f64, usize, usize) {
+    let (mut m, mut at) = (0.0, 0);
+    for (slot, &i) in rows.iter().enumerate() {
+        let a = w[i * ld + k].abs();
+        let better = a > m;
+        m = if better { a } else { m };
+        at = if better { slot } else { at };
     }
-    best
+    (m, at, k)
 }
 
-/// The entry of largest magnitude, over the rows of `w` (by rows, `ld` apart) not yet
-/// done and the columns `cols`: (|w_ik|, i, k). A column that has its pivot is zero in every
-/// row not done (the elimination cleared it), so it needs no mask.
+/// The entry of largest magnitude over `rows` of `w` (by rows, `ld` apart) and the columns
+/// `cols`: (|w_ik|, the position in `rows` of i, k). Each row's maximum, the best row, and
+/// only in it the column. A column that has its pivot is zero in every row without one
+/// (the elimination cleared it), so it needs no mask.
 fn pivot_search(
     w: &[f64],
     ld: usize,
-    row_done: &[bool],
+    rows: &[usize],
     cols: std::ops::Range<usize>,
 ) -> (f64, usize, usize) {
-    let mut best = (0.0, 0, 0);
-    for (i, wi) in w.chunks_exact(ld).enumerate() {
-        if row_done[i] {
-            continue;
-        }
-        let wi = &wi[cols.clone()];
-        let m = max_abs(wi);
-        if m > best.0 {
-            let k = wi.iter().position(|x| x.abs() == m).unwrap_or(0);
-            best = (m, i, cols.start + k);
-        }
+    let (mut m, mut at) = (0.0, 0);
+    for (slot, &i) in rows.iter().enumerate() {
+        let a = max_abs(&w[i * ld + cols.start..i * ld + cols.end]);
+        let better = a > m;
+        m = if better { a } else { m };
+        at = if better { slot } else { at };
     }
-    best
+    let Some(&i) = rows.get(at) else {
+        return (0.0, 0, 0);
+    };
+    let wi = &w[i * ld + cols.start..i * ld + cols.end];
+    let k = wi.iter().position(|x| x.abs() == m).unwrap_or(0);
+    (m, at, cols.start + k)
 }
 
 /// max |x_i| (0 for none), in four independent lanes: a single running maximum would make
