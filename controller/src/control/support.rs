@@ -25,11 +25,11 @@ use nalgebra::{DMatrix, DVector};
 /// Row `r` of `task`'s Jacobian into `out` (nv entries).
 pub(crate) fn task_row(task: &TaskRows, r: usize, out: &mut [f64]) {
     let ld = task.jacobian.nrows();
-    for (o, x) in out
+    for (o, col) in out
         .iter_mut()
-        .zip(task.jacobian.as_slice()[r..].iter().step_by(ld))
+        .zip(task.jacobian.as_slice().chunks_exact(ld))
     {
-        *o = *x;
+        *o = col[r];
     }
 }
 
