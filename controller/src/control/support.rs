@@ -77,6 +77,10 @@ pub struct SupportSpace {
     /// the model and the support frames.
     seen: Vec<usize>,
     is_seen: Vec<bool>,
+    /// For each velocity k, k and its ancestors that J_s sees (`tree[tree_at[k]..tree_at[k +
+    /// 1]]`): the only rows of K that can be nonzero in row k of W = Uᵀ K (see `update`).
+    tree: Vec<usize>,
+    tree_at: Vec<usize>,
     /// The column in `seen` of each coupled free coordinate.
     free_col: Vec<usize>,
     /// Free coordinates coupled to the supports: the last `nc` (the first r − nc, the
@@ -141,6 +145,12 @@ impl SupportSpace {
             }
         }
         let seen: Vec<usize> = (0..nv).filter(|&d| is_seen[d]).collect();
+        let (mut tree, mut tree_at) = (Vec::new(), vec![0]);
+        for k in 0..nv {
+            let chain = std::iter::once(&k).chain(model.ancestors(k));
+            tree.extend(chain.filter(|&&a| is_seen[a]));
+            tree_at.push(tree.len());
+        }
         let ld_elim = (seen.len() + 1).next_multiple_of(4);
         SupportSpace {
             frames,
@@ -162,6 +172,8 @@ impl SupportSpace {
             reduced: vec![0.0; ms * ld_elim],
             seen,
             is_seen,
+            tree,
+            tree_at,
             free_col: vec![0; nv],
             nc: 0,
             role: vec![Role::Free(0); nv],
@@ -234,9 +246,11 @@ impl SupportSpace {
         let (ws_rows, ws_cols) = (self.ws_rows.as_mut_slice(), self.ws_cols.as_mut_slice());
         let mut q = 0; // position in `seen`
         for k in 0..nv {
-            // Row k of W: Σ over k and its ancestors a of U[a, k] K[a, :].
+            // Row k of W: Σ over k and its ancestors a of U[a, k] K[a, :], K's row a zero
+            // where J_s does not see a.
             let wk = &mut self.tmp_nv.as_mut_slice()[..nc];
-            tree_row(&u[k * ldu..], k, model.ancestors(k), krow, ldk, wk);
+            let terms = &self.tree[self.tree_at[k]..self.tree_at[k + 1]];
+            tree_row(&u[k * ldu..], terms, krow, ldk, wk);
             match self.role[k] {
                 Role::Free(j) if j < nu => {
                     // L₂₁[:, j], and L₁₁[:, j] = U[free[j..], k] (zero above the diagonal).
@@ -534,33 +548,30 @@ fn max_abs(x: &[f64]) -> f64 {
     lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
-/// out ← Σ over a ∈ {k} ∪ `anc` of U[a, k] K[a, :] (`uk`: column k of U; K's rows as the
+/// out ← Σ over a ∈ `terms` of U[a, k] K[a, :] (`uk`: column k of U; K's rows as the
 /// columns of `krow`, `ld` apart, `ld` a multiple of [`TREE_BLOCK`]): row k of W = Uᵀ K
-/// through U's sparsity. Blocks of eight columns, their sums in registers, in two sets (even
-/// and odd ancestors) so that the additions do not wait on each other.
-fn tree_row(uk: &[f64], k: usize, anc: &[usize], krow: &[f64], ld: usize, out: &mut [f64]) {
+/// through U's sparsity, `terms` being k and those of its ancestors whose row of K can be
+/// nonzero. Blocks of eight columns, their sums in registers, in two sets (even and odd
+/// terms) so that the additions do not wait on each other.
+fn tree_row(uk: &[f64], terms: &[usize], krow: &[f64], ld: usize, out: &mut [f64]) {
     // K's rows in blocks of eight: one bounds check a term, and the sums vectorise.
     let (blocks, _) = krow.as_chunks::<TREE_BLOCK>();
     let per = ld / TREE_BLOCK;
     for (j, out) in out.chunks_mut(TREE_BLOCK).enumerate() {
         let mut acc = [[0.0; TREE_BLOCK]; 2];
-        let terms = |a: usize| (uk[a], &blocks[a * per + j]);
-        let (x, ka) = terms(k);
-        for t in 0..TREE_BLOCK {
-            acc[0][t] = x * ka[t];
-        }
-        let mut pairs = anc.chunks_exact(2);
+        let term = |a: usize| (uk[a], &blocks[a * per + j]);
+        let mut pairs = terms.chunks_exact(2);
         for pair in &mut pairs {
-            let ((x0, k0), (x1, k1)) = (terms(pair[0]), terms(pair[1]));
+            let ((x0, k0), (x1, k1)) = (term(pair[0]), term(pair[1]));
             for t in 0..TREE_BLOCK {
-                acc[1][t] += x0 * k0[t];
-                acc[0][t] += x1 * k1[t];
+                acc[0][t] += x0 * k0[t];
+                acc[1][t] += x1 * k1[t];
             }
         }
         for &a in pairs.remainder() {
-            let (x, ka) = terms(a);
+            let (x, ka) = term(a);
             for t in 0..TREE_BLOCK {
-                acc[1][t] += x * ka[t];
+                acc[0][t] += x * ka[t];
             }
         }
         for (o, (s0, s1)) in out.iter_mut().zip(acc[0].iter().zip(&acc[1])) {
