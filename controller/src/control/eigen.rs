@@ -189,7 +189,8 @@ impl SymmetricEigen {
         let house = self.house.as_mut_slice();
         let w = &mut self.w;
         for k in 0..n.saturating_sub(2) {
-            // Householder H = I − 2 v vᵀ with H a[k+1.., k] = α e₁.
+            // Householder H = I − 2h u uᵀ with u = a[k+1.., k] − α e₁, h = 1 / ‖u‖², so that
+            // H a[k+1.., k] = α e₁; ‖u‖² = 2 |α| (|α| + |x₀|) needs no second square root.
             let ak = &a[k * lda + k + 1..k * lda + n];
             let norm2 = dot(ak, ak);
             let x0 = ak[0];
@@ -198,29 +199,33 @@ impl SymmetricEigen {
             } else {
                 norm2.sqrt()
             };
-            let vnorm2 = norm2 - x0 * x0 + (x0 - alpha) * (x0 - alpha);
+            let unorm2 = 2.0 * alpha.abs() * (alpha.abs() + x0.abs());
             let v = &mut house[k * ldh + k + 1..k * ldh + n];
             self.off[k] = a[k * lda + k + 1];
-            if vnorm2 <= f64::MIN_POSITIVE {
+            if unorm2 <= f64::MIN_POSITIVE {
                 v.fill(0.0);
                 continue;
             }
             self.off[k] = alpha;
-            let inv = 1.0 / vnorm2.sqrt();
-            for (v, x) in v.iter_mut().zip(ak) {
-                *v = x * inv;
-            }
-            v[0] = (x0 - alpha) * inv;
-            // Trailing block ← H A H = A − 2 v wᵀ − 2 w vᵀ with p = A v, w = p − (vᵀp) v, on
-            // the full (symmetric) block: one blocked gemv, one fused update per column.
+            v.copy_from_slice(ak);
+            v[0] = x0 - alpha;
+            // Trailing block ← H A H = A − 2 u wᵀ − 2 w uᵀ with p = A u and
+            // w = h p − h² (uᵀp) u, on the full (symmetric) block: one blocked gemv (which
+            // does not wait for h's division), one fused update per column.
             let m = n - k - 1;
             let t0 = (k + 1) * lda + k + 1;
             gemv_into(1.0, &a[t0..], lda, m, v, w);
-            let vp = dot(&w[..m], v);
-            for (wi, vi) in w[..m].iter_mut().zip(v.iter()) {
-                *wi -= vp * vi;
+            let h = 1.0 / unorm2;
+            let up = h * h * dot(&w[..m], v);
+            for (wi, ui) in w[..m].iter_mut().zip(v.iter()) {
+                *wi = h * *wi - up * ui;
             }
             syr2_kernel(&mut a[t0..], lda, v, &w[..m]);
+            // The reflector kept as v = u / ‖u‖ (H = I − 2 v vᵀ) for U.
+            let s = h.sqrt();
+            for x in v.iter_mut() {
+                *x *= s;
+            }
         }
         for i in 0..n {
             self.values[i] = a[i * lda + i];
