@@ -490,16 +490,23 @@ impl SupportSpace {
     }
 }
 
-/// The entry of largest magnitude in column `k` of `w` (by rows, `ld` apart) over `rows`:
-/// (|w_ik|, the position in `rows` of i, k).
-fn column_max(w: &[f64], ld: usize, rows: &[usize], k: usize) -> (f64, usize, usize) {
+/// The largest `value(i)` over `rows` and its position in `rows` (the first on a tie; 0 at
+/// position 0 for none), chosen by selects, not branches.
+fn largest(rows: &[usize], value: impl Fn(usize) -> f64) -> (f64, usize) {
     let (mut m, mut at) = (0.0, 0);
     for (slot, &i) in rows.iter().enumerate() {
-        let a = w[i * ld + k].abs();
+        let a = value(i);
         let better = a > m;
         m = if better { a } else { m };
         at = if better { slot } else { at };
     }
+    (m, at)
+}
+
+/// The entry of largest magnitude in column `k` of `w` (by rows, `ld` apart) over `rows`:
+/// (|w_ik|, the position in `rows` of i, k).
+fn column_max(w: &[f64], ld: usize, rows: &[usize], k: usize) -> (f64, usize, usize) {
+    let (m, at) = largest(rows, |i| w[i * ld + k].abs());
     (m, at, k)
 }
 
@@ -513,18 +520,12 @@ fn pivot_search(
     rows: &[usize],
     cols: std::ops::Range<usize>,
 ) -> (f64, usize, usize) {
-    let (mut m, mut at) = (0.0, 0);
-    for (slot, &i) in rows.iter().enumerate() {
-        let a = max_abs(&w[i * ld + cols.start..i * ld + cols.end]);
-        let better = a > m;
-        m = if better { a } else { m };
-        at = if better { slot } else { at };
-    }
+    let within = |i: usize| &w[i * ld + cols.start..i * ld + cols.end];
+    let (m, at) = largest(rows, |i| max_abs(within(i)));
     let Some(&i) = rows.get(at) else {
         return (0.0, 0, 0);
     };
-    let wi = &w[i * ld + cols.start..i * ld + cols.end];
-    let k = wi.iter().position(|x| x.abs() == m).unwrap_or(0);
+    let k = within(i).iter().position(|x| x.abs() == m).unwrap_or(0);
     (m, at, cols.start + k)
 }
 
