@@ -122,7 +122,6 @@ pub struct SupportSpace {
     tmp_ms: DVector<f64>,
     tmp_r: DVector<f64>,
     tmp_b: DVector<f64>,
-    scratch: Vec<f64>,
 }
 
 impl SupportSpace {
@@ -198,7 +197,6 @@ impl SupportSpace {
             tmp_ms: DVector::zeros(ms),
             tmp_r: DVector::zeros(nv),
             tmp_b: DVector::zeros(nv),
-            scratch: vec![0.0; 2 * nv],
         }
     }
 
@@ -297,7 +295,7 @@ impl SupportSpace {
             lj[..nu + t].fill(0.0);
             lj[nu + t..].copy_from_slice(&col(&self.g22, t, nc)[t..]);
         }
-        cholesky::dense_inverse_lower(&self.ka, nc, &mut self.scratch, &mut self.ka_linv);
+        cholesky::dense_inverse_lower(&self.ka, nc, &mut self.ka_linv);
         for j in 0..nc {
             for i in j..nc {
                 let m = &self.ka_linv;
@@ -306,7 +304,7 @@ impl SupportSpace {
                 self.ka_inv[(j, i)] = x;
             }
         }
-        cholesky::dense_inverse_lower(&self.l, r, &mut self.scratch, &mut self.linv);
+        cholesky::dense_inverse_lower(&self.l, r, &mut self.linv);
         for (i, n2) in self.linv_norm2[..r].iter_mut().enumerate() {
             let c = &col(&self.linv, i, r)[i..];
             *n2 = dot(c, c);

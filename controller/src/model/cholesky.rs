@@ -414,53 +414,37 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
 }
 
 /// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block, zero above
-/// the diagonal; `scratch`: 2n entries). U = L⁻ᵀ is built column by column from U Lᵀ = I,
-/// U e_i = (e_i − U[:, ..i] L[i, ..i]ᵀ) / L_ii: one register-blocked product per column on
-/// the columns before it, then L⁻¹ = Uᵀ in place.
-pub fn dense_inverse_lower(
-    l: &DMatrix<f64>,
-    n: usize,
-    scratch: &mut [f64],
-    inv: &mut DMatrix<f64>,
-) {
+/// the diagonal), column by column from the last: with X = L⁻¹, X L = I gives
+/// X[j+1.., j] = −X[j+1.., j+1..] L[j+1.., j] / L_jj, the trailing block of X (lower
+/// triangular, done) times a column of L: one register-blocked product per column, each
+/// block of eight rows on the columns that are not zero there.
+pub fn dense_inverse_lower(l: &DMatrix<f64>, n: usize, inv: &mut DMatrix<f64>) {
     let (ld, ldi) = (l.nrows(), inv.nrows());
-    inverse_lower(l.as_slice(), ld, n, scratch, inv.as_mut_slice(), ldi);
+    inverse_lower(l.as_slice(), ld, n, inv.as_mut_slice(), ldi);
 }
 
 fma_dispatch! {
     /// The body of [`dense_inverse_lower`] on slices, compiled whole as [`decompose_columns`].
     fn inverse_lower, inverse_lower_fma => inverse_lower_all(
-        a: &[f64], ld: usize, n: usize, scratch: &mut [f64], u: &mut [f64], ldi: usize
+        a: &[f64], ld: usize, n: usize, x: &mut [f64], ldi: usize
     )
 }
 
 /// The body of [`inverse_lower`].
 #[inline(always)]
-fn inverse_lower_all<const FMA: bool>(
-    a: &[f64],
-    ld: usize,
-    n: usize,
-    scratch: &mut [f64],
-    u: &mut [f64],
-    ldi: usize,
-) {
-    let (recip, x) = scratch[..2 * n].split_at_mut(n);
-    for (i, d) in recip.iter_mut().enumerate() {
-        *d = 1.0 / a[i * ld + i];
-    }
-    for i in 0..n {
-        for (k, x) in x[..i].iter_mut().enumerate() {
-            *x = a[k * ld + i];
-        }
-        let (done, rest) = u.split_at_mut(i * ldi);
-        let ui = &mut rest[..n];
-        gemv_rows::<FMA, false>(-recip[i], done, ldi, i, &x[..i], ui);
-        ui[i] = recip[i];
-        ui[i + 1..].fill(0.0);
-    }
-    for j in 0..n {
-        for i in j + 1..n {
-            u.swap(j * ldi + i, i * ldi + j);
+fn inverse_lower_all<const FMA: bool>(a: &[f64], ld: usize, n: usize, x: &mut [f64], ldi: usize) {
+    for j in (0..n).rev() {
+        let d = 1.0 / a[j * ld + j];
+        let (left, done) = x.split_at_mut((j + 1) * ldi);
+        let xj = &mut left[j * ldi..j * ldi + n];
+        xj[..j].fill(0.0);
+        xj[j] = d;
+        let (lj, xj) = (&a[j * ld + j + 1..j * ld + n], &mut xj[j + 1..]);
+        // Rows i.. of X's trailing block are zero in its columns from i + 8 on.
+        for i in (0..lj.len()).step_by(8) {
+            let rows = (lj.len() - i).min(8);
+            let block = &done[j + 1 + i..];
+            gemv_rows::<FMA, false>(-d, block, ldi, rows, &lj[..i + rows], &mut xj[i..]);
         }
     }
 }
@@ -518,16 +502,16 @@ mod tests {
 
     type Factor<'a> = &'a dyn Fn(&mut [f64]) -> bool;
     type Pair<'a> = &'a dyn Fn(&mut [f64], &mut [f64]) -> [bool; 2];
-    type Invert<'a> = &'a dyn Fn(&[f64], &mut [f64], &mut [f64]);
+    type Invert<'a> = &'a dyn Fn(&[f64], &mut [f64]);
 
     /// Both bodies of the dense factor, its pair and the inverse of the factor (portable, and
-    /// AVX2 + FMA where this CPU has them), for every size up to 11 (the products' blocks of
-    /// eight, four, two and one rows): L Lᵀ = M, the pair factors each matrix as alone, and
+    /// AVX2 + FMA where this CPU has them), for every size up to 19 (the products' blocks of
+    /// eight, four, two and one rows, and the inverse's two and three blocks of eight): L Lᵀ = M, the pair factors each matrix as alone, and
     /// L L⁻¹ = I with zeros above the diagonal (the output starts as NaN).
     #[test]
     fn dense_factor_and_inverse_both_paths() {
         let mut rng = configuration::SplitMix64::new(11);
-        for n in 1..=11 {
+        for n in 1..=19 {
             let ld = n + 1;
             let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
             let spd = &b * b.transpose() + DMatrix::identity(n, n);
@@ -545,8 +529,7 @@ mod tests {
                 assert_eq!(pair(p1.as_mut_slice(), p2.as_mut_slice()), [true; 2]);
                 assert!(p1 == l && p2 == l, "pair, n = {n}, fma {fma}");
                 let mut inv = DMatrix::from_element(ld, ld, f64::NAN);
-                let mut scratch = vec![0.0; 2 * n];
-                invert(l.as_slice(), &mut scratch, inv.as_mut_slice());
+                invert(l.as_slice(), inv.as_mut_slice());
                 let x = inv.view((0, 0), (n, n));
                 let err = (&lv * x - DMatrix::identity(n, n)).amax();
                 assert!(err < 1e-12, "L L⁻¹, n = {n}, fma {fma}");
@@ -557,7 +540,7 @@ mod tests {
                 false,
                 &|a| decompose_all::<false>(a, ld, n),
                 &|a1, a2| decompose_pair_all::<false>(a1, ld, a2, ld, n),
-                &|a, s, u| inverse_lower_all::<false>(a, ld, n, s, u, ld),
+                &|a, u| inverse_lower_all::<false>(a, ld, n, u, ld),
             );
             #[cfg(target_arch = "x86_64")]
             if has_avx2_fma() {
@@ -566,7 +549,7 @@ mod tests {
                     true,
                     &|a| unsafe { decompose_columns_fma(a, ld, n) },
                     &|a1, a2| unsafe { decompose_two_fma(a1, ld, a2, ld, n) },
-                    &|a, s, u| unsafe { inverse_lower_fma(a, ld, n, s, u, ld) },
+                    &|a, u| unsafe { inverse_lower_fma(a, ld, n, u, ld) },
                 );
             }
         }
