@@ -54,13 +54,10 @@ pub struct SupportSpace {
     pub pinned: bool,
     /// Internal forces: the actuated velocities the supports determine (6 in double support).
     pub rank_null: usize,
-    /// J_s (ms × nv) and J̇_s v.
-    pub js: DMatrix<f64>,
-    pub js_drift: DVector<f64>,
     /// [J_s | −J̇_s v] on the velocities the supports see, by rows (m_s rows of ns + 1
     /// entries, `ld_elim` apart: padded to a multiple of four with zeros, so that a row
-    /// operation has no remainder), brought to echelon form by the elimination (each pivot
-    /// row scaled to a unit pivot).
+    /// operation has no remainder), written from the supports' Jacobian columns and brought
+    /// to echelon form by the elimination (each pivot row scaled to a unit pivot).
     elim: Vec<f64>,
     ld_elim: usize,
     /// The pivot row of one elimination step, the row and column of each pivot, and the rows
@@ -77,6 +74,8 @@ pub struct SupportSpace {
     /// the model and the support frames.
     seen: Vec<usize>,
     is_seen: Vec<bool>,
+    /// Each seen velocity's position in `seen` (its column in `elim`).
+    seen_at: Vec<usize>,
     /// For each velocity k, k and its ancestors that J_s sees (`tree[tree_at[k]..tree_at[k +
     /// 1]]`): the only rows of K that can be nonzero in row k of W = Uᵀ K (see `update`).
     tree: Vec<usize>,
@@ -144,6 +143,10 @@ impl SupportSpace {
             }
         }
         let seen: Vec<usize> = (0..nv).filter(|&d| is_seen[d]).collect();
+        let mut seen_at = vec![usize::MAX; nv];
+        for (k, &d) in seen.iter().enumerate() {
+            seen_at[d] = k;
+        }
         let (mut tree, mut tree_at) = (Vec::new(), vec![0]);
         for k in 0..nv {
             let chain = std::iter::once(&k).chain(model.ancestors(k));
@@ -160,8 +163,6 @@ impl SupportSpace {
             r: nv,
             pinned: false,
             rank_null: 0,
-            js: DMatrix::zeros(ms, nv),
-            js_drift: DVector::zeros(ms),
             elim: vec![0.0; ms * ld_elim],
             ld_elim,
             pivot: vec![0.0; ld_elim],
@@ -171,6 +172,7 @@ impl SupportSpace {
             reduced: vec![0.0; ms * ld_elim],
             seen,
             is_seen,
+            seen_at,
             tree,
             tree_at,
             free_col: vec![0; nv],
@@ -203,15 +205,30 @@ impl SupportSpace {
     /// Recompute everything for the state in `data` (after compute_all_terms).
     pub fn update(&mut self, model: &Model, data: &Data, _v: &[f64]) {
         let nv = self.nv;
-        for (c, &f) in self.frames.iter().enumerate() {
-            kinematics::frame_jacobian(model, data, f, self.js.view_mut((6 * c, 0), (6, nv)));
-            let d = kinematics::frame_drift(model, data, f);
-            for k in 0..3 {
-                self.js_drift[6 * c + k] = d.lin[k];
-                self.js_drift[6 * c + 3 + k] = d.ang[k];
+        // [J_s | −J̇_s v] by rows on the velocities J_s sees, each support's six rows from its
+        // Jacobian's nonzero columns (no J_s by columns to transpose), and the largest |J_s|.
+        let (ld, ns) = (self.ld_elim, self.seen.len());
+        let w = &mut self.elim[..self.ms * ld];
+        w.fill(0.0);
+        let mut scale = f64::MIN_POSITIVE;
+        for (&f, rows) in self.frames.iter().zip(w.chunks_exact_mut(6 * ld)) {
+            let body = model.frames[f].body;
+            let p = kinematics::frame_placement(model, data, f).trans;
+            let seen_at = &self.seen_at;
+            kinematics::point_jacobian_columns(model, data, body, &p, |k, lin, ang| {
+                let (at, j) = (seen_at[k], [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]);
+                for (row, x) in rows.chunks_exact_mut(ld).zip(j) {
+                    row[at] = x;
+                    scale = scale.max(x.abs());
+                }
+            });
+            let d = kinematics::point_drift(model, data, body, &p);
+            let drift = [d.lin.x, d.lin.y, d.lin.z, d.ang.x, d.ang.y, d.ang.z];
+            for (row, x) in rows.chunks_exact_mut(ld).zip(drift) {
+                row[ns] = -x;
             }
         }
-        self.eliminate();
+        self.eliminate(1e-9 * scale);
         if !self.pinned {
             return;
         }
@@ -356,25 +373,13 @@ impl SupportSpace {
     /// column by column, each the largest entry of its column (partial pivoting); the legs
     /// then by complete pivoting, which picks the dependent joints. The matrix is kept by
     /// rows, so a step is one axpy per row without a pivot yet; rows are not swapped,
-    /// `pivot_row` remembers. Ties go to the lowest row, then the lowest column.
-    fn eliminate(&mut self) {
+    /// `pivot_row` remembers. Ties go to the lowest row, then the lowest column. Entries of
+    /// magnitude `tol` or less are taken for zero.
+    fn eliminate(&mut self, tol: f64) {
         let (nv, ms, ld) = (self.nv, self.ms, self.ld_elim);
         let nb = nv - self.na;
-        // [J_s | −J̇_s v] on the velocities the supports see, by rows.
         let ns = self.seen.len();
-        let mut scale = f64::MIN_POSITIVE;
         let w = &mut self.elim[..ms * ld];
-        for (k, &c) in self.seen.iter().enumerate() {
-            let jc = col(&self.js, c, ms);
-            scale = scale.max(max_abs(jc));
-            for (i, &x) in jc.iter().enumerate() {
-                w[i * ld + k] = x;
-            }
-        }
-        for (i, d) in self.js_drift.iter().enumerate() {
-            w[i * ld + ns] = -d;
-        }
-        let tol = 1e-9 * scale;
         // Free(usize::MAX) marks a velocity not yet taken as a pivot.
         self.role.fill(Role::Free(usize::MAX));
         let live = &mut self.live[..ms];

@@ -157,20 +157,35 @@ pub fn point_jacobian(
         }
     }
     let angular = out.nrows() >= 6;
+    point_jacobian_columns(model, data, body, p, |k, lin, ang| {
+        out[(0, k)] = lin.x;
+        out[(1, k)] = lin.y;
+        out[(2, k)] = lin.z;
+        if angular {
+            out[(3, k)] = ang.x;
+            out[(4, k)] = ang.y;
+            out[(5, k)] = ang.z;
+        }
+    });
+}
+
+/// The columns of [`point_jacobian`] that can be nonzero, one call of `column(k, linear,
+/// angular)` for each velocity k that moves `body` (its last velocity and their ancestors),
+/// for a caller that lays the Jacobian out its own way.
+#[inline]
+pub fn point_jacobian_columns(
+    model: &Model,
+    data: &Data,
+    body: usize,
+    p: &Vector3<f64>,
+    mut column: impl FnMut(usize, &Vector3<f64>, &Vector3<f64>),
+) {
     let Some(top) = last_dof(model, body) else {
         return;
     };
     for &k in std::iter::once(&top).chain(model.ancestors(top)) {
         let s = &data.axes[k];
-        let lin = s.at_point(p);
-        out[(0, k)] = lin.x;
-        out[(1, k)] = lin.y;
-        out[(2, k)] = lin.z;
-        if angular {
-            out[(3, k)] = s.ang.x;
-            out[(4, k)] = s.ang.y;
-            out[(5, k)] = s.ang.z;
-        }
+        column(k, &s.at_point(p), &s.ang);
     }
 }
 
