@@ -29,23 +29,28 @@ pub fn copy_block(src: &DMatrix<f64>, dst: &mut DMatrix<f64>, rows: usize, cols:
 }
 
 /// The leading `cols × rows` block of `dst` ← the transpose of that `rows × cols` of `src`,
-/// four columns of `src` at a time: four reads in step and a run of four writes per row,
-/// instead of single writes a column of `dst` apart.
+/// in blocks of two rows by two columns: a pair from each of two columns of `src` becomes a
+/// pair in each of two columns of `dst` (two loads, two shuffles and two stores for four
+/// entries, not four single moves).
 pub fn transpose(src: &DMatrix<f64>, rows: usize, cols: usize, dst: &mut DMatrix<f64>) {
     let ld = dst.nrows();
     let d = dst.as_mut_slice();
     let mut j = 0;
-    while j + 4 <= cols {
-        let c = [0, 1, 2, 3].map(|t| col(src, j + t, rows));
-        for i in 0..rows {
-            let o = &mut d[i * ld + j..i * ld + j + 4];
-            for t in 0..4 {
-                o[t] = c[t][i];
-            }
+    while j + 2 <= cols {
+        let (c0, c1) = (col(src, j, rows), col(src, j + 1, rows));
+        let pairs = c0.chunks_exact(2).zip(c1.chunks_exact(2));
+        for (i, (a, b)) in pairs.enumerate() {
+            let at = 2 * i * ld + j;
+            d[at..at + 2].copy_from_slice(&[a[0], b[0]]);
+            d[at + ld..at + ld + 2].copy_from_slice(&[a[1], b[1]]);
         }
-        j += 4;
+        if rows % 2 == 1 {
+            let at = (rows - 1) * ld + j;
+            d[at..at + 2].copy_from_slice(&[c0[rows - 1], c1[rows - 1]]);
+        }
+        j += 2;
     }
-    for j in j..cols {
+    if j < cols {
         for (i, &x) in col(src, j, rows).iter().enumerate() {
             d[i * ld + j] = x;
         }
