@@ -90,12 +90,12 @@ pub struct SupportSpace {
     dep: Vec<usize>,
     free: Vec<usize>,
     /// K's dependent rows on the coupled columns (rank × nc; K's other columns are zero
-    /// there) and the same transposed.
+    /// there).
     kdep: DMatrix<f64>,
-    kdep_t: DMatrix<f64>,
-    /// K's rows on the coupled columns, one column each (nc × nv), and the rows of
-    /// W = Uᵀ K there (A = U Uᵀ the tree factor) on the velocities J_s sees, as the columns
-    /// of `ws_rows` (nc × ns) and as the rows of `ws_cols` (ns × nc).
+    /// K's rows on the coupled columns, one column each (nc × nv; a dependent velocity's is
+    /// written by the elimination, see [`SupportSpace::k_row`]), and the rows of W = Uᵀ K
+    /// there (A = U Uᵀ the tree factor) on the velocities J_s sees, as the columns of
+    /// `ws_rows` (nc × ns) and as the rows of `ws_cols` (ns × nc).
     krow: DMatrix<f64>,
     ws_rows: DMatrix<f64>,
     ws_cols: DMatrix<f64>,
@@ -181,7 +181,6 @@ impl SupportSpace {
             dep: vec![0; ms],
             free: vec![0; nv],
             kdep: DMatrix::zeros(ms, nv),
-            kdep_t: DMatrix::zeros(nv, ms),
             krow: DMatrix::zeros(nv.div_ceil(TREE_BLOCK) * TREE_BLOCK, nv),
             ws_rows: DMatrix::zeros(nv, nv),
             ws_cols: DMatrix::zeros(nv, nv),
@@ -241,19 +240,22 @@ impl SupportSpace {
         //   L₁₁ = U on them (reversed), L₂₁ = W's rows there on the coupled columns,
         //   L₂₂ L₂₂ᵀ = W_sᵀ W_s over the rows J_s sees,
         // and only W's coupled columns are computed, through U's sparsity.
+        // K's free rows: a unit vector for a coupled coordinate, zero for an unseen one (the
+        // dependent rows are the elimination's). Zeroed a block at a time, by fixed stores.
         let ldk = self.krow.nrows();
         let krow = self.krow.as_mut_slice();
-        for (c, role) in self.role.iter().enumerate() {
-            let kc = &mut krow[c * ldk..c * ldk + nc];
-            match *role {
-                Role::Free(i) if i >= nu => {
-                    kc.fill(0.0);
+        let blocks = nc.next_multiple_of(TREE_BLOCK); // what tree_row reads of a row
+        for (kc, role) in krow.chunks_exact_mut(ldk).zip(&self.role) {
+            if let Role::Free(i) = *role {
+                for block in kc[..blocks].chunks_exact_mut(TREE_BLOCK) {
+                    block.copy_from_slice(&[0.0; TREE_BLOCK]);
+                }
+                if i >= nu {
                     kc[i - nu] = 1.0;
                 }
-                Role::Free(_) => kc.fill(0.0),
-                Role::Dependent(p) => kc.copy_from_slice(col(&self.kdep_t, p, nc)),
             }
         }
+        let krow = &*krow;
         let (u, ldu) = (data.chol_u.as_slice(), data.chol_u.nrows());
         let ldl = self.l.nrows();
         let l = self.l.as_mut_slice();
@@ -262,22 +264,22 @@ impl SupportSpace {
         let mut q = 0; // position in `seen`
         for k in 0..nv {
             // Row k of W: Σ over k and its ancestors a of U[a, k] K[a, :], K's row a zero
-            // where J_s does not see a.
-            let wk = &mut self.tmp_nv.as_mut_slice()[..nc];
+            // where J_s does not see a; written where it goes.
             let terms = &self.tree[self.tree_at[k]..self.tree_at[k + 1]];
-            tree_row(&u[k * ldu..], terms, krow, ldk, wk);
+            let uk = &u[k * ldu..];
             match self.role[k] {
                 Role::Free(j) if j < nu => {
                     // L₂₁[:, j], and L₁₁[:, j] = U[free[j..], k] (zero above the diagonal).
                     let lj = &mut l[j * ldl..j * ldl + r];
                     lj[..j].fill(0.0);
                     for (x, &fi) in lj[j..nu].iter_mut().zip(&self.free[j..nu]) {
-                        *x = u[k * ldu + fi];
+                        *x = uk[fi];
                     }
-                    lj[nu..].copy_from_slice(wk);
+                    tree_row(uk, terms, krow, ldk, &mut lj[nu..]);
                 }
                 _ => {
-                    ws_rows[q * ldw..q * ldw + nc].copy_from_slice(wk);
+                    let wk = &mut ws_rows[q * ldw..q * ldw + nc];
+                    tree_row(uk, terms, krow, ldk, wk);
                     for (t, &x) in wk.iter().enumerate() {
                         ws_cols[t * ldt + q] = x;
                     }
@@ -298,7 +300,7 @@ impl SupportSpace {
             if self.dep[p] < nv - self.na {
                 continue;
             }
-            let kp = col(&self.kdep_t, p, nc);
+            let kp = col(&self.krow, self.dep[p], nc);
             for (j, &kpj) in kp.iter().enumerate() {
                 axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, nc)[j..]);
             }
@@ -359,7 +361,8 @@ impl SupportSpace {
             self.qdd0[self.free[i]] = u0[i];
         }
         for p in 0..rank {
-            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(col(&self.kdep_t, p, nc), &u0[nu..]);
+            let kp = col(&self.krow, self.dep[p], nc);
+            self.qdd0[self.dep[p]] = self.qdd_p[p] + dot(kp, &u0[nu..]);
         }
     }
 
@@ -481,13 +484,14 @@ impl SupportSpace {
                 }
             }
         }
-        let (ldk, ldt) = (self.kdep.nrows(), self.kdep_t.nrows());
-        let (kdep, kdep_t) = (self.kdep.as_mut_slice(), self.kdep_t.as_mut_slice());
+        let (ldk, ldr_k) = (self.kdep.nrows(), self.krow.nrows());
+        let (kdep, krow) = (self.kdep.as_mut_slice(), self.krow.as_mut_slice());
         for (p, rp) in red.chunks_exact(ldr).enumerate() {
             self.qdd_p[p] = rp[nc];
-            for (i, &x) in rp[..nc].iter().enumerate() {
+            let kr = &mut krow[self.dep[p] * ldr_k..self.dep[p] * ldr_k + nc];
+            for (i, (k, &x)) in kr.iter_mut().zip(&rp[..nc]).enumerate() {
                 kdep[i * ldk + p] = -x;
-                kdep_t[p * ldt + i] = -x;
+                *k = -x;
             }
         }
     }
@@ -605,15 +609,14 @@ fn dependent_b(linv: &DMatrix<f64>, nu: usize, r: usize, k: &[f64], b: &mut [f64
 }
 
 impl SupportSpace {
+    /// Row `p` of K_dep: K's row of the dependent velocity `dep[p]`, on the coupled columns.
+    fn k_row(&self, p: usize) -> &[f64] {
+        col(&self.krow, self.dep[p], self.nc)
+    }
+
     /// Row of B of the dependent joint of row `p` of K_dep.
     fn dependent_row(&self, p: usize, b: &mut [f64]) {
-        dependent_b(
-            &self.linv,
-            self.r - self.nc,
-            self.r,
-            col(&self.kdep_t, p, self.nc),
-            b,
-        );
+        dependent_b(&self.linv, self.r - self.nc, self.r, self.k_row(p), b);
     }
 }
 
@@ -679,9 +682,8 @@ impl Reduced for SupportSpace {
                 Role::Dependent(p) => {
                     let nu = r - nc;
                     let w = &mut self.tmp_r.as_mut_slice()[..r];
-                    let (linv, kdep_t) = (&self.linv, &self.kdep_t);
-                    dependent_b(linv, nu, r, col(kdep_t, p, nc), w);
-                    let kp = col(&self.kdep_t, p, nc);
+                    let kp = col(&self.krow, self.dep[p], nc);
+                    dependent_b(&self.linv, nu, r, kp, w);
                     let norm2 = dot(&w[nu..], &w[nu..]);
                     let bg = dot(kp, &self.tmp_b.as_slice()[nu..r]);
                     (&self.tmp_r.as_slice()[..r], nu, norm2, bg)
@@ -708,7 +710,7 @@ impl Reduced for SupportSpace {
         for (j, t) in tau[..self.na].iter_mut().enumerate() {
             *t = match self.role[nb + j] {
                 Role::Free(i) => u[i],
-                Role::Dependent(p) => dot(col(&self.kdep_t, p, self.nc), &u[r - self.nc..]),
+                Role::Dependent(p) => dot(col(&self.krow, self.dep[p], self.nc), &u[r - self.nc..]),
             };
         }
     }
@@ -741,7 +743,7 @@ impl Reduced for SupportSpace {
                     }
                 }
                 Role::Dependent(p) => {
-                    let kp = col(&self.kdep_t, p, nc);
+                    let kp = self.k_row(p);
                     for c in cols.clone() {
                         t[c * ldt + j] = dot(kp, &u[c * ldu + r - nc..c * ldu + r]);
                     }
