@@ -676,27 +676,27 @@ fn shrink(
     let y = &mut y[..r];
     for a in 0..k {
         let (done, rest) = x.as_mut_slice().split_at_mut((a + 1) * ldx);
+        // H = I − 2h u uᵀ with u = x_a − α e₁ (on rows a..), h = 1 / ‖u‖²: ‖u‖² =
+        // 2 |α| (|α| + |x₀|) needs no second square root, and u is never normalised.
         let u = &mut done[a * ldx + a..a * ldx + rc];
         let norm2 = dot(u, u);
         if norm2 <= f64::MIN_POSITIVE {
             continue; // x_a lies in the span of the previous ones
         }
-        let alpha = if u[0] >= 0.0 {
+        let x0 = u[0];
+        let alpha = if x0 >= 0.0 {
             -norm2.sqrt()
         } else {
             norm2.sqrt()
         };
-        u[0] -= alpha;
-        let inv = 1.0 / dot(u, u).sqrt();
-        for e in u.iter_mut() {
-            *e *= inv;
-        }
+        u[0] = x0 - alpha;
+        let h2 = 2.0 / (2.0 * alpha.abs() * (alpha.abs() + x0.abs()));
         for xb in rest.chunks_exact_mut(ldx).take(k - a - 1) {
             let seg = &mut xb[a..rc];
-            axpy(-2.0 * dot(u, seg), u, seg);
+            axpy(-h2 * dot(u, seg), u, seg);
         }
-        // Columns a..rc of C ← C (I − 2 u uᵀ).
-        gemv_into(-2.0, &c.as_slice()[a * ldc..], ldc, r, u, y);
+        // Columns a..rc of C ← C (I − 2h u uᵀ).
+        gemv_into(-h2, &c.as_slice()[a * ldc..], ldc, r, u, y);
         ger_kernel(&mut c.as_mut_slice()[a * ldc..], ldc, y, u);
     }
     for a in 0..k {
