@@ -19,6 +19,7 @@
 use super::linalg::{axpy, col, col_mut, dot, gemv_into, lower_times, set_identity};
 use super::primitive::TaskRows;
 use super::space::{a_row, inverse_norm, scaled_rows_by_row, Reduced, Scaled};
+use crate::model::cholesky::{fma_dispatch, madd};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -556,12 +557,27 @@ fn max_abs(x: &[f64]) -> f64 {
     lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]))
 }
 
-/// out ← Σ over a ∈ `terms` of U[a, k] K[a, :] (`uk`: column k of U; K's rows as the
-/// columns of `krow`, `ld` apart, `ld` a multiple of [`TREE_BLOCK`]): row k of W = Uᵀ K
-/// through U's sparsity, `terms` being k and those of its ancestors whose row of K can be
-/// nonzero. Blocks of eight columns, their sums in registers, in two sets (even and odd
-/// terms) so that the additions do not wait on each other.
-fn tree_row(uk: &[f64], terms: &[usize], krow: &[f64], ld: usize, out: &mut [f64]) {
+fma_dispatch! {
+    /// out ← Σ over a ∈ `terms` of U[a, k] K[a, :] (`uk`: column k of U; K's rows as the
+    /// columns of `krow`, `ld` apart, `ld` a multiple of [`TREE_BLOCK`]): row k of W = Uᵀ K
+    /// through U's sparsity, `terms` being k and those of its ancestors whose row of K can
+    /// be nonzero. Blocks of eight columns, their sums in registers, in two sets (even and
+    /// odd terms) so that the additions do not wait on each other; fused where the CPU has
+    /// it.
+    fn tree_row, tree_row_fma => tree_row_body(
+        uk: &[f64], terms: &[usize], krow: &[f64], ld: usize, out: &mut [f64]
+    )
+}
+
+/// The body of [`tree_row`].
+#[inline(always)]
+fn tree_row_body<const FMA: bool>(
+    uk: &[f64],
+    terms: &[usize],
+    krow: &[f64],
+    ld: usize,
+    out: &mut [f64],
+) {
     // K's rows in blocks of eight: one bounds check a term, and the sums vectorise.
     let (blocks, _) = krow.as_chunks::<TREE_BLOCK>();
     let per = ld / TREE_BLOCK;
@@ -572,14 +588,14 @@ fn tree_row(uk: &[f64], terms: &[usize], krow: &[f64], ld: usize, out: &mut [f64
         for pair in &mut pairs {
             let ((x0, k0), (x1, k1)) = (term(pair[0]), term(pair[1]));
             for t in 0..TREE_BLOCK {
-                acc[0][t] += x0 * k0[t];
-                acc[1][t] += x1 * k1[t];
+                acc[0][t] = madd::<FMA>(x0, k0[t], acc[0][t]);
+                acc[1][t] = madd::<FMA>(x1, k1[t], acc[1][t]);
             }
         }
         for &a in pairs.remainder() {
             let (x, ka) = term(a);
             for t in 0..TREE_BLOCK {
-                acc[0][t] += x * ka[t];
+                acc[0][t] = madd::<FMA>(x, ka[t], acc[0][t]);
             }
         }
         for (o, (s0, s1)) in out.iter_mut().zip(acc[0].iter().zip(&acc[1])) {
@@ -833,6 +849,35 @@ mod tests {
     fn close(what: &str, got: &[f64], want: &[f64], scale: f64) {
         for (i, (g, w)) in got.iter().zip(want).enumerate() {
             assert!((g - w).abs() <= 1e-9 * scale, "{what}[{i}]: {g} vs {w}");
+        }
+    }
+
+    /// Both bodies of tree_row (portable, and AVX2 + FMA where this CPU has them) against a
+    /// plain sum, for one, two and three blocks of eight columns and odd and even numbers of
+    /// terms; the output's length is what is written.
+    #[test]
+    fn tree_row_both_paths() {
+        let mut rng = configuration::SplitMix64::new(3);
+        let (nv, ld) = (12, 3 * TREE_BLOCK);
+        let krow: Vec<f64> = (0..ld * nv).map(|_| rng.uniform() - 0.5).collect();
+        let uk: Vec<f64> = (0..nv).map(|_| rng.uniform() - 0.5).collect();
+        for n in [1, 6, 8, 9, 17, 24] {
+            for terms in [&[4][..], &[0, 3], &[1, 2, 5, 7, 11]] {
+                let want: Vec<f64> = (0..n)
+                    .map(|t| terms.iter().map(|&a| uk[a] * krow[a * ld + t]).sum())
+                    .collect();
+                let close = |got: &[f64]| got.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-14);
+                let mut out = vec![f64::NAN; n + 1];
+                tree_row_body::<false>(&uk, terms, &krow, ld, &mut out[..n]);
+                assert!(close(&out) && out[n].is_nan(), "n = {n}, {terms:?}");
+                #[cfg(target_arch = "x86_64")]
+                if cholesky::has_avx2_fma() {
+                    out.fill(f64::NAN);
+                    // SAFETY: the CPU has AVX2 and FMA, checked just above.
+                    unsafe { tree_row_fma(&uk, terms, &krow, ld, &mut out[..n]) };
+                    assert!(close(&out) && out[n].is_nan(), "fma, n = {n}, {terms:?}");
+                }
+            }
         }
     }
 
