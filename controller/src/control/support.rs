@@ -102,8 +102,10 @@ pub struct SupportSpace {
     ws_cols: DMatrix<f64>,
     /// W's rows on the velocities J_s sees, summed: W_sᵀ W_s = L₂₂ L₂₂ᵀ (nc × nc).
     g22: DMatrix<f64>,
-    /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r), and L⁻¹ (zero above the diagonal):
-    /// every solve of a cycle is then a product, and a free joint's row of B a column of it.
+    /// L of H = Kᵀ A K = L Lᵀ (lower triangle, r × r), and L⁻¹: every solve of a cycle is
+    /// then a product, and a free joint's row of B a column of it. Both are zero above the
+    /// diagonal because nothing ever writes there (whatever r is, an entry above the
+    /// diagonal stays above it), so no cycle clears it.
     l: DMatrix<f64>,
     linv: DMatrix<f64>,
     /// ‖L⁻¹ e_i‖², the squared norm of a free joint's row of B.
@@ -270,9 +272,8 @@ impl SupportSpace {
             let uk = &u[k * ldu..];
             match self.role[k] {
                 Role::Free(j) if j < nu => {
-                    // L₂₁[:, j], and L₁₁[:, j] = U[free[j..], k] (zero above the diagonal).
+                    // L₂₁[:, j], and L₁₁[:, j] = U[free[j..], k] (from the diagonal down).
                     let lj = &mut l[j * ldl..j * ldl + r];
-                    lj[..j].fill(0.0);
                     for (x, &fi) in lj[j..nu].iter_mut().zip(&self.free[j..nu]) {
                         *x = uk[fi];
                     }
@@ -312,7 +313,6 @@ impl SupportSpace {
         }
         for t in 0..nc {
             let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
-            lj[..nu + t].fill(0.0);
             lj[nu + t..].copy_from_slice(&col(&self.g22, t, nc)[t..]);
         }
         cholesky::dense_inverse_lower(&self.ka, nc, &mut self.ka_linv);

@@ -332,12 +332,14 @@ fma_dispatch! {
 /// The body of [`decompose_columns`].
 #[inline(always)]
 fn decompose_all<const FMA: bool>(a: &mut [f64], ld: usize, n: usize) -> bool {
-    (0..n).all(|j| decompose_column::<FMA>(a, ld, n, j))
+    (0..n).all(|j| decompose_column::<FMA, true>(a, ld, n, j))
 }
 
 /// [`dense_decompose`] of two matrices at once, column by column: each column ends in a
 /// square root and a division whose latency the other matrix's column fills. Returns
-/// whether each is positive definite (a matrix that is not is left half done).
+/// whether each is positive definite (a matrix that is not is left half done). Unlike
+/// [`dense_decompose`], the strict upper triangle is left holding scratch (row j of L above
+/// column j's diagonal), not zeroed: the consumers read L's lower triangle only.
 pub fn dense_decompose_pair(m1: &mut DMatrix<f64>, m2: &mut DMatrix<f64>, n: usize) -> [bool; 2] {
     let (ld1, ld2) = (m1.nrows(), m2.nrows());
     decompose_two(m1.as_mut_slice(), ld1, m2.as_mut_slice(), ld2, n)
@@ -361,8 +363,8 @@ fn decompose_pair_all<const FMA: bool>(
 ) -> [bool; 2] {
     let mut ok = [true; 2];
     for j in 0..n {
-        ok[0] = ok[0] && decompose_column::<FMA>(a1, ld1, n, j);
-        ok[1] = ok[1] && decompose_column::<FMA>(a2, ld2, n, j);
+        ok[0] = ok[0] && decompose_column::<FMA, false>(a1, ld1, n, j);
+        ok[1] = ok[1] && decompose_column::<FMA, false>(a2, ld2, n, j);
         if ok == [false; 2] {
             break;
         }
@@ -371,9 +373,14 @@ fn decompose_pair_all<const FMA: bool>(
 }
 
 /// Column j of [`dense_decompose`] (columns before it done): `false` if its pivot is not
-/// positive.
+/// positive. `CLEAN`: zero the scratch above the diagonal afterwards.
 #[inline(always)]
-fn decompose_column<const FMA: bool>(a: &mut [f64], ld: usize, n: usize, j: usize) -> bool {
+fn decompose_column<const FMA: bool, const CLEAN: bool>(
+    a: &mut [f64],
+    ld: usize,
+    n: usize,
+    j: usize,
+) -> bool {
     // Column j (rows j..n) ← M[j.., j] − L[j.., ..j] L[j, ..j]ᵀ: row j of L goes to the
     // column's unused upper part, then one register-blocked product (no chain of axpys on
     // the same column).
@@ -383,7 +390,9 @@ fn decompose_column<const FMA: bool>(a: &mut [f64], ld: usize, n: usize, j: usiz
     let (done, rest) = a.split_at_mut(j * ld);
     let (x, cj) = rest[..n].split_at_mut(j);
     gemv_rows::<FMA, true>(-1.0, &done[j..], ld, n - j, x, cj);
-    x.fill(0.0);
+    if CLEAN {
+        x.fill(0.0);
+    }
     let d = cj[0];
     if d.is_nan() || d <= 0.0 {
         return false;
@@ -413,8 +422,9 @@ pub fn dense_solve_lower(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     }
 }
 
-/// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block, zero above
-/// the diagonal), column by column from the last: with X = L⁻¹, X L = I gives
+/// `inv` ← L⁻¹ for the factor of [`dense_decompose`] (its leading `n × n` block; L's upper
+/// triangle is not read, and `inv`'s is not written: zero in a matrix that started zero),
+/// column by column from the last: with X = L⁻¹, X L = I gives
 /// X[j+1.., j] = −X[j+1.., j+1..] L[j+1.., j] / L_jj, the trailing block of X (lower
 /// triangular, done) times a column of L: one register-blocked product per column, each
 /// block of eight rows on the columns that are not zero there.
@@ -436,10 +446,9 @@ fn inverse_lower_all<const FMA: bool>(a: &[f64], ld: usize, n: usize, x: &mut [f
     for j in (0..n).rev() {
         let d = 1.0 / a[j * ld + j];
         let (left, done) = x.split_at_mut((j + 1) * ldi);
-        let xj = &mut left[j * ldi..j * ldi + n];
-        xj[..j].fill(0.0);
-        xj[j] = d;
-        let (lj, xj) = (&a[j * ld + j + 1..j * ld + n], &mut xj[j + 1..]);
+        let xj = &mut left[j * ldi + j..j * ldi + n];
+        xj[0] = d;
+        let (lj, xj) = (&a[j * ld + j + 1..j * ld + n], &mut xj[1..]);
         // Rows i.. of X's trailing block are zero in its columns from i + 8 on.
         for i in (0..lj.len()).step_by(8) {
             let rows = (lj.len() - i).min(8);
@@ -506,8 +515,10 @@ mod tests {
 
     /// Both bodies of the dense factor, its pair and the inverse of the factor (portable, and
     /// AVX2 + FMA where this CPU has them), for every size up to 19 (the products' blocks of
-    /// eight, four, two and one rows, and the inverse's two and three blocks of eight): L Lᵀ = M, the pair factors each matrix as alone, and
-    /// L L⁻¹ = I with zeros above the diagonal (the output starts as NaN).
+    /// eight, four, two and one rows, and the inverse's two and three blocks of eight):
+    /// L Lᵀ = M with zeros above the diagonal, the pair's lower triangles are the factor's,
+    /// and L L⁻¹ = I from the pair's output (whose upper triangle is scratch), the inverse
+    /// not writing above the diagonal (there it starts as NaN and stays so).
     #[test]
     fn dense_factor_and_inverse_both_paths() {
         let mut rng = configuration::SplitMix64::new(11);
@@ -517,24 +528,28 @@ mod tests {
             let spd = &b * b.transpose() + DMatrix::identity(n, n);
             let mut m = DMatrix::zeros(ld, ld);
             m.view_mut((0, 0), (n, n)).copy_from(&spd);
+            let lower = |a: &DMatrix<f64>| a.view((0, 0), (n, n)).lower_triangle();
             let check = |fma: bool, factor: Factor, pair: Pair, invert: Invert| {
                 let mut l = m.clone();
                 assert!(factor(l.as_mut_slice()), "n = {n}, fma {fma}");
                 let lv = l.view((0, 0), (n, n)).into_owned();
+                assert!(lv == lower(&l), "upper triangle, n = {n}, fma {fma}");
                 assert!(
                     (&lv * lv.transpose() - &spd).amax() < 1e-12,
                     "L Lᵀ, n = {n}"
                 );
                 let (mut p1, mut p2) = (m.clone(), m.clone());
                 assert_eq!(pair(p1.as_mut_slice(), p2.as_mut_slice()), [true; 2]);
-                assert!(p1 == l && p2 == l, "pair, n = {n}, fma {fma}");
+                assert!(
+                    lower(&p1) == lv && lower(&p2) == lv,
+                    "pair, n = {n}, fma {fma}"
+                );
                 let mut inv = DMatrix::from_element(ld, ld, f64::NAN);
-                invert(l.as_slice(), inv.as_mut_slice());
-                let x = inv.view((0, 0), (n, n));
-                let err = (&lv * x - DMatrix::identity(n, n)).amax();
+                invert(p1.as_slice(), inv.as_mut_slice());
+                let untouched = (0..n).all(|j| (0..j).all(|i| inv[(i, j)].is_nan()));
+                assert!(untouched, "L⁻¹ above the diagonal, n = {n}, fma {fma}");
+                let err = (&lv * lower(&inv) - DMatrix::identity(n, n)).amax();
                 assert!(err < 1e-12, "L L⁻¹, n = {n}, fma {fma}");
-                let upper_zero = (0..n).all(|j| (0..j).all(|i| x[(i, j)] == 0.0));
-                assert!(upper_zero, "L⁻¹ above the diagonal, n = {n}, fma {fma}");
             };
             check(
                 false,
@@ -644,14 +659,15 @@ mod tests {
         }
         let (mut m1, mut m2) = (spd.clone(), spd.clone());
         assert_eq!(dense_decompose_pair(&mut m1, &mut m2, n), [true; 2]);
-        assert_eq!(m1, alone);
-        assert_eq!(m2, alone);
+        // The pair leaves scratch above the diagonal: its lower triangles are the factor.
+        assert_eq!(m1.lower_triangle(), alone);
+        assert_eq!(m2.lower_triangle(), alone);
         let mut m2 = spd.clone();
         assert_eq!(
             dense_decompose_pair(&mut shifted, &mut m2, n),
             [false, true]
         );
-        assert_eq!(m2, alone);
+        assert_eq!(m2.lower_triangle(), alone);
     }
 
     /// The dense factor rebuilds M from its lower triangle alone, both solves invert their
