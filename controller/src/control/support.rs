@@ -582,24 +582,29 @@ fn tree_row_body<const FMA: bool>(
     let (blocks, _) = krow.as_chunks::<TREE_BLOCK>();
     let per = ld / TREE_BLOCK;
     for (j, out) in out.chunks_mut(TREE_BLOCK).enumerate() {
-        let mut acc = [[0.0; TREE_BLOCK]; 2];
+        let (mut even, mut odd) = ([0.0; TREE_BLOCK], [0.0; TREE_BLOCK]);
         let term = |a: usize| (uk[a], &blocks[a * per + j]);
         let mut pairs = terms.chunks_exact(2);
         for pair in &mut pairs {
             let ((x0, k0), (x1, k1)) = (term(pair[0]), term(pair[1]));
             for t in 0..TREE_BLOCK {
-                acc[0][t] = madd::<FMA>(x0, k0[t], acc[0][t]);
-                acc[1][t] = madd::<FMA>(x1, k1[t], acc[1][t]);
+                even[t] = madd::<FMA>(x0, k0[t], even[t]);
+            }
+            for t in 0..TREE_BLOCK {
+                odd[t] = madd::<FMA>(x1, k1[t], odd[t]);
             }
         }
-        for &a in pairs.remainder() {
+        if let [a] = *pairs.remainder() {
             let (x, ka) = term(a);
             for t in 0..TREE_BLOCK {
-                acc[0][t] = madd::<FMA>(x, ka[t], acc[0][t]);
+                even[t] = madd::<FMA>(x, ka[t], even[t]);
             }
         }
-        for (o, (s0, s1)) in out.iter_mut().zip(acc[0].iter().zip(&acc[1])) {
-            *o = s0 + s1;
+        for t in 0..TREE_BLOCK {
+            even[t] += odd[t];
+        }
+        for (o, s) in out.iter_mut().zip(even) {
+            *o = s;
         }
     }
 }
