@@ -443,11 +443,15 @@ fma_dispatch! {
 /// The body of [`inverse_lower`].
 #[inline(always)]
 fn inverse_lower_all<const FMA: bool>(a: &[f64], ld: usize, n: usize, x: &mut [f64], ldi: usize) {
+    // X's diagonal 1 / L_jj first: n independent divisions in flight together, none of them
+    // then on the way from one column to the next.
+    for j in 0..n {
+        x[j * ldi + j] = 1.0 / a[j * ld + j];
+    }
     for j in (0..n).rev() {
-        let d = 1.0 / a[j * ld + j];
         let (left, done) = x.split_at_mut((j + 1) * ldi);
         let xj = &mut left[j * ldi + j..j * ldi + n];
-        xj[0] = d;
+        let d = xj[0];
         let (lj, xj) = (&a[j * ld + j + 1..j * ld + n], &mut xj[1..]);
         // Rows i.. of X's trailing block are zero in its columns from i + 8 on.
         for i in (0..lj.len()).step_by(8) {
