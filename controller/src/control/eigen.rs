@@ -9,7 +9,7 @@
 //! ([`SymmetricEigen::decompose_values`]): the reflectors and a log of the rotations, enough to
 //! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
-use super::linalg::{dot, gemv_into};
+use super::linalg::{dot, gemv_into, reflector};
 use crate::model::cholesky::{fma_dispatch, madd};
 use nalgebra::DMatrix;
 
@@ -190,16 +190,10 @@ impl SymmetricEigen {
         let w = &mut self.w;
         for k in 0..n.saturating_sub(2) {
             // Householder H = I − 2h u uᵀ with u = a[k+1.., k] − α e₁, h = 1 / ‖u‖², so that
-            // H a[k+1.., k] = α e₁; ‖u‖² = 2 |α| (|α| + |x₀|) needs no second square root.
+            // H a[k+1.., k] = α e₁.
             let ak = &a[k * lda + k + 1..k * lda + n];
-            let norm2 = dot(ak, ak);
             let x0 = ak[0];
-            let alpha = if x0 >= 0.0 {
-                -norm2.sqrt()
-            } else {
-                norm2.sqrt()
-            };
-            let unorm2 = 2.0 * alpha.abs() * (alpha.abs() + x0.abs());
+            let (alpha, unorm2) = reflector(x0, dot(ak, ak));
             let v = &mut house[k * ldh + k + 1..k * ldh + n];
             self.off[k] = a[k * lda + k + 1];
             if unorm2 <= f64::MIN_POSITIVE {

@@ -17,7 +17,8 @@
 
 use super::eigen::SymmetricEigen;
 use super::linalg::{
-    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, set_identity, times, transpose,
+    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, reflector, set_identity, times,
+    transpose,
 };
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
@@ -676,21 +677,15 @@ fn shrink(
     let y = &mut y[..r];
     for a in 0..k {
         let (done, rest) = x.as_mut_slice().split_at_mut((a + 1) * ldx);
-        // H = I − 2h u uᵀ with u = x_a − α e₁ (on rows a..), h = 1 / ‖u‖²: ‖u‖² =
-        // 2 |α| (|α| + |x₀|) needs no second square root, and u is never normalised.
+        // H = I − 2h u uᵀ with u = x_a − α e₁ (on rows a..), h = 1 / ‖u‖², u not normalised.
         let u = &mut done[a * ldx + a..a * ldx + rc];
         let norm2 = dot(u, u);
         if norm2 <= f64::MIN_POSITIVE {
             continue; // x_a lies in the span of the previous ones
         }
-        let x0 = u[0];
-        let alpha = if x0 >= 0.0 {
-            -norm2.sqrt()
-        } else {
-            norm2.sqrt()
-        };
-        u[0] = x0 - alpha;
-        let h2 = 2.0 / (2.0 * alpha.abs() * (alpha.abs() + x0.abs()));
+        let (alpha, unorm2) = reflector(u[0], norm2);
+        u[0] -= alpha;
+        let h2 = 2.0 / unorm2;
         for xb in rest.chunks_exact_mut(ldx).take(k - a - 1) {
             let seg = &mut xb[a..rc];
             axpy(-h2 * dot(u, seg), u, seg);

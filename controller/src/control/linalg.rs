@@ -57,6 +57,20 @@ pub fn transpose(src: &DMatrix<f64>, rows: usize, cols: usize, dst: &mut DMatrix
     }
 }
 
+/// The Householder reflector H = I − 2h u uᵀ (h = 1 / ‖u‖²) that takes a vector x, of first
+/// entry `x0` and ‖x‖² = `norm2`, to α e₁: u = x − α e₁ with α = −sign(x₀) ‖x‖ (no
+/// cancellation in x₀ − α). Returns (α, ‖u‖²), ‖u‖² = 2 |α| (|α| + |x₀|): no second square
+/// root, and u need never be normalised.
+#[inline]
+pub fn reflector(x0: f64, norm2: f64) -> (f64, f64) {
+    let alpha = if x0 >= 0.0 {
+        -norm2.sqrt()
+    } else {
+        norm2.sqrt()
+    };
+    (alpha, 2.0 * alpha.abs() * (alpha.abs() + x0.abs()))
+}
+
 /// The leading `n × n` block of `m` ← I (the rest untouched).
 pub fn set_identity(m: &mut DMatrix<f64>, n: usize) {
     for j in 0..n {

@@ -485,13 +485,14 @@ impl SupportSpace {
                 }
             }
         }
-        let (ldk, ldr_k) = (self.kdep.nrows(), self.krow.nrows());
+        // K_dep = −(the reduced rows), by columns in `kdep` and by rows in `krow`.
+        let (ld_kdep, ld_krow) = (self.kdep.nrows(), self.krow.nrows());
         let (kdep, krow) = (self.kdep.as_mut_slice(), self.krow.as_mut_slice());
         for (p, rp) in red.chunks_exact(ldr).enumerate() {
             self.qdd_p[p] = rp[nc];
-            let kr = &mut krow[self.dep[p] * ldr_k..self.dep[p] * ldr_k + nc];
-            for (i, (k, &x)) in kr.iter_mut().zip(&rp[..nc]).enumerate() {
-                kdep[i * ldk + p] = -x;
+            let at = self.dep[p] * ld_krow;
+            for (i, (k, &x)) in krow[at..at + nc].iter_mut().zip(&rp[..nc]).enumerate() {
+                kdep[i * ld_kdep + p] = -x;
                 *k = -x;
             }
         }
