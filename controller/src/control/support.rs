@@ -93,8 +93,8 @@ pub struct SupportSpace {
     /// K's dependent rows on the coupled columns (rank × nc; K's other columns are zero
     /// there).
     kdep: DMatrix<f64>,
-    /// K's rows on the coupled columns, one column each (nc × nv; a dependent velocity's is
-    /// written by the elimination, see [`SupportSpace::k_row`]), and the rows of W = Uᵀ K
+    /// K's rows on the coupled columns, one column each (nc × nv; a dependent velocity's,
+    /// row p of K_dep in column dep[p], is written by the elimination), and the rows of W = Uᵀ K
     /// there (A = U Uᵀ the tree factor) on the velocities J_s sees, as the columns of
     /// `ws_rows` (nc × ns) and as the rows of `ws_cols` (ns × nc).
     krow: DMatrix<f64>,
@@ -631,14 +631,10 @@ fn dependent_b(linv: &DMatrix<f64>, nu: usize, r: usize, k: &[f64], b: &mut [f64
 }
 
 impl SupportSpace {
-    /// Row `p` of K_dep: K's row of the dependent velocity `dep[p]`, on the coupled columns.
-    fn k_row(&self, p: usize) -> &[f64] {
-        col(&self.krow, self.dep[p], self.nc)
-    }
-
     /// Row of B of the dependent joint of row `p` of K_dep.
     fn dependent_row(&self, p: usize, b: &mut [f64]) {
-        dependent_b(&self.linv, self.r - self.nc, self.r, self.k_row(p), b);
+        let kp = col(&self.krow, self.dep[p], self.nc);
+        dependent_b(&self.linv, self.r - self.nc, self.r, kp, b);
     }
 }
 
@@ -765,7 +761,7 @@ impl Reduced for SupportSpace {
                     }
                 }
                 Role::Dependent(p) => {
-                    let kp = self.k_row(p);
+                    let kp = col(&self.krow, self.dep[p], nc);
                     for c in cols.clone() {
                         t[c * ldt + j] = dot(kp, &u[c * ldu + r - nc..c * ldu + r]);
                     }
