@@ -1,6 +1,8 @@
 //! Plain-data configuration of the plant: step, supports, contact gains and the realism
 //! knobs, with the ranges each value must respect.
 
+use crate::floor::FloorConfig;
+use crate::support::SoleRect;
 use crate::PlantError;
 
 /// Everything [`Plant::new`](crate::Plant::new) needs besides the model.
@@ -11,12 +13,18 @@ pub struct PlantConfig {
     pub dt: f64,
     /// Integration substeps per control period (each of `dt / substeps`), ≥ 1.
     pub substeps: usize,
-    /// Frames held by rigid bilateral supports. `None`: `l_sole` and `r_sole` for a floating
-    /// base, none for a fixed base. Each support is held at the pose it has at reset.
+    /// The sole frames that meet the ground. `None`: `l_sole` and `r_sole` for a floating
+    /// base, none for a fixed base.
     pub supports: Option<Vec<String>>,
-    /// Drift correction of the supports.
+    /// Sole rectangles given explicitly (frame name, rectangle in the sole frame), for
+    /// URDFs without the corner frames `<sole>_fl/_fr/_bl/_br`; they override the corners.
+    pub sole_rects: Vec<(String, SoleRect)>,
+    /// How the soles meet the ground.
+    pub ground: Ground,
+    /// Drift correction of anchored supports.
     pub baumgarte: Baumgarte,
-    /// Coulomb friction coefficient μ of the friction-cone check, ≥ 0.
+    /// Coulomb friction coefficient μ of the floor (anchored: of the friction-cone
+    /// check), ≥ 0.
     pub friction_coefficient: f64,
     /// Realism knobs, all off by default.
     pub knobs: Knobs,
@@ -28,6 +36,8 @@ impl Default for PlantConfig {
             dt: 1e-3,
             substeps: 1,
             supports: None,
+            sole_rects: Vec::new(),
+            ground: Ground::default(),
             baumgarte: Baumgarte::default(),
             friction_coefficient: 0.7,
             knobs: Knobs::default(),
@@ -35,7 +45,34 @@ impl Default for PlantConfig {
     }
 }
 
-/// Baumgarte stabilisation: the supports are asked for the constraint acceleration
+/// How the soles meet the ground.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Ground {
+    /// A rigid floor: unilateral contact with Coulomb friction at each sole's corners
+    /// (see the `floor` module). Feet lift, tip and slide as physics says.
+    Floor(FloorConfig),
+    /// Each sole held where it is at reset by a rigid bilateral constraint (the ground can
+    /// pull): the model the control law assumes, for testing the law in its own terms.
+    Anchored,
+}
+
+impl Default for Ground {
+    fn default() -> Self {
+        Ground::Floor(FloorConfig::default())
+    }
+}
+
+impl Ground {
+    /// "floor" or "anchored".
+    pub fn name(&self) -> &'static str {
+        match self {
+            Ground::Floor(_) => "floor",
+            Ground::Anchored => "anchored",
+        }
+    }
+}
+
+/// Baumgarte stabilisation: anchored supports are asked for the constraint acceleration
 /// `J_s q̈ + J̇_s v = −kp e − kd ė`, with e the position and orientation error of each
 /// support frame from its anchor, so the drift obeys ë + kd ė + kp e = 0.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -192,6 +229,31 @@ impl PlantConfig {
         non_negative("baumgarte.kp", self.baumgarte.kp)?;
         non_negative("baumgarte.kd", self.baumgarte.kd)?;
         non_negative("friction_coefficient", self.friction_coefficient)?;
+        if let Ground::Floor(f) = &self.ground {
+            require("floor.height", f.height, f.height.is_finite(), "finite")?;
+            require("floor.erp", f.erp, f.erp > 0.0 && f.erp <= 1.0, "in (0, 1]")?;
+            require(
+                "floor.iterations",
+                f.iterations as f64,
+                f.iterations >= 1,
+                "≥ 1",
+            )?;
+            require(
+                "floor.tolerance",
+                f.tolerance,
+                f.tolerance.is_finite() && f.tolerance > 0.0,
+                "finite and > 0",
+            )?;
+            if let Some(b) = f.fall.base_height {
+                non_negative("floor.fall.base_height", b)?;
+            }
+            require(
+                "floor.fall.sole_tilt",
+                f.fall.sole_tilt,
+                f.fall.sole_tilt > 0.0 && f.fall.sole_tilt <= std::f64::consts::PI,
+                "in (0, π]",
+            )?;
+        }
         let k = &self.knobs;
         require(
             "knobs.mass_scale",

@@ -35,6 +35,37 @@ pub enum PlantError {
     /// The default supports of a floating base are missing from the model.
     #[error("a floating-base model needs the default support frames 'l_sole' and 'r_sole' (missing '{0}'); list the supports explicitly")]
     NoDefaultSupports(String),
+    /// A sole rectangle with no area (or non-finite bounds).
+    #[error(
+        "sole '{sole}' has no area: x {x:?}, y {y:?} (need x[0] < x[1] and y[0] < y[1], finite)"
+    )]
+    SoleWithoutArea {
+        /// The sole frame.
+        sole: String,
+        /// Its x range in the sole frame, m.
+        x: [f64; 2],
+        /// Its y range, m.
+        y: [f64; 2],
+    },
+    /// The floor needs each sole's rectangle and this one has none.
+    #[error("sole '{0}' has no rectangle for the floor: the URDF has no corner frames '{0}_fl', '{0}_fr', '{0}_bl', '{0}_br'; give one (wbc-plant --sole {0}:X0,X1,Y0,Y1)")]
+    NoSoleGeometry(String),
+    /// The floor lies above the robot's base at reset.
+    #[error("the floor (z = {floor} m) is above the base (z = {base} m): lower the floor or lift the robot")]
+    FloorAboveBase {
+        /// Floor height, m.
+        floor: f64,
+        /// Base height, m.
+        base: f64,
+    },
+    /// A sole starts inside the floor at reset.
+    #[error(
+        "a sole corner starts {depth} m below the floor: lift the robot (Plant::place_on_floor)"
+    )]
+    SoleBelowFloor {
+        /// How deep the lowest corner is, m.
+        depth: f64,
+    },
     /// The payload names a link the model does not have.
     #[error("unknown payload link '{0}' (the model has no link of that name)")]
     UnknownPayloadLink(String),

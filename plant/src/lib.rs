@@ -5,13 +5,15 @@
 //! in `substeps` substeps of semi-implicit (symplectic) Euler: q̈ from the dynamics, then
 //! v ← v + h q̈, then q ← q ⊕ h v (the base orientation moves on its quaternion).
 //!
-//! - **Supports** (default `l_sole`, `r_sole` on a floating base): rigid bilateral
-//!   constraints that hold each frame at its pose at reset, solved with the dynamics
-//!   (`controller::model::contact`) with Baumgarte drift correction. Each support reports
-//!   its wrench and flags what a real robot would not survive: negative normal force,
-//!   centre of pressure outside the sole rectangle, friction cone exceeded
-//!   ([`SupportFlags`], counted per cycle in [`SupportCounters`]). Nothing else touches
-//!   the ground: other links pass through it.
+//! - **The ground** ([`Ground`]; soles `l_sole`, `r_sole` by default on a floating base).
+//!   By default a rigid floor ([`FloorConfig`], the `floor` module): unilateral contact
+//!   with Coulomb friction at each sole's four corners, an impulse problem solved every
+//!   substep, so feet lift, tip and slide; a fall (base too low, a sole tipped) is
+//!   detected ([`Plant::fallen`]). Or anchored supports, rigid bilateral constraints that
+//!   hold each sole at its pose at reset (`controller::model::contact`, Baumgarte drift
+//!   correction): the model the control law assumes. Either way each sole reports its
+//!   wrench and flags what a real robot would not survive ([`SupportFlags`], counted in
+//!   [`SupportCounters`]). Only the soles touch the ground: other links pass through it.
 //! - **Hard stops**: the URDF position limits are inelastic end stops, solved as
 //!   momentum-conserving impulses that keep the supports; every cycle of contact is
 //!   counted per joint with the overshoot it prevented ([`JointCounters`]).
@@ -27,7 +29,7 @@
 //! use plant::{Plant, PlantConfig};
 //!
 //! let model = builtin::humanoid(BaseKind::Floating);
-//! let mut plant = Plant::new(&model, PlantConfig::default())?; // feet on l_sole, r_sole
+//! let mut plant = Plant::new(&model, PlantConfig::default())?; // l_sole, r_sole on the floor
 //! let mut tau = vec![0.0; plant.na()];
 //! for _ in 0..10 {
 //!     plant::safe_damping(plant.measured_joint_velocities(), 5.0, &mut tau)?;
@@ -44,21 +46,40 @@
 
 pub mod config;
 mod error;
+pub mod floor;
 mod knobs;
 pub mod limits;
 mod response;
 pub mod support;
 
-pub use config::{Baumgarte, JointFriction, Knobs, Payload, PlantConfig, SensorNoise};
+pub use config::{Baumgarte, Ground, JointFriction, Knobs, Payload, PlantConfig, SensorNoise};
 pub use error::PlantError;
+pub use floor::{FallDetection, FloorConfig};
 pub use limits::JointCounters;
-pub use support::{SoleRect, Support, SupportCounters, SupportFlags, SupportState};
+pub use support::{
+    SoleRect, Support, SupportCounters, SupportExtremes, SupportFlags, SupportState,
+};
 
 use controller::model::configuration::{self, check_configuration, check_vector};
 use controller::model::contact::{constrained_forward_dynamics, ContactData};
 use controller::model::{com, dynamics, kinematics, Data, FrameId, Model};
+use floor::Floor;
 use knobs::{CommandDelay, Friction, Noise};
 use response::{Dynamics, ImpulseResponse};
+use support::FloorCycle;
+
+/// How deep a sole corner may start inside the floor at reset, m.
+const START_PENETRATION: f64 = 1e-3;
+
+/// Shift a floating base's height so that the lowest sole corner is on the floor.
+fn on_floor(model: &Model, data: &mut Data, floor: &Floor, q: &mut [f64]) {
+    if model.is_floating() {
+        kinematics::forward_kinematics(model, data, q);
+        if let Some(gap) = floor.lowest_gap(data) {
+            q[2] -= gap;
+        }
+    }
+}
 
 /// The simulator: the true model, its state, supports, limits and knobs.
 #[derive(Clone, Debug)]
@@ -69,6 +90,16 @@ pub struct Plant {
     config: PlantConfig,
     supports: Vec<Support>,
     support_frames: Vec<FrameId>,
+    /// The floor, or `None` for anchored supports.
+    floor: Option<Floor>,
+    /// This cycle's floor results per sole (summed over substeps).
+    floor_cycle: Vec<FloorCycle>,
+    /// Fall threshold of the base height above the floor, m (set at reset).
+    fall_height: f64,
+    /// First cycle at which the robot was fallen since the last reset.
+    fell_at: Option<u64>,
+    /// The hard stops of a substep as rows of the floor's problem.
+    stop_rows: Vec<floor::Stop>,
     limits: limits::JointLimits,
     response: ImpulseResponse,
     friction: Friction,
@@ -114,9 +145,41 @@ impl Plant {
             if supports.iter().any(|s| s.name() == n) {
                 return Err(PlantError::DuplicateContactFrame(n.clone()));
             }
-            supports.push(Support::new(&model, n)?);
+            let rect = config
+                .sole_rects
+                .iter()
+                .find(|(name, _)| name == n)
+                .map(|(_, r)| *r);
+            supports.push(Support::new(&model, n, rect)?);
         }
-        let nc = supports.len();
+        for (n, _) in &config.sole_rects {
+            if !names.contains(n) {
+                return Err(PlantError::UnknownContactFrame(n.clone()));
+            }
+        }
+        let floor = match config.ground {
+            // Without soles nothing touches the floor.
+            Ground::Floor(f) if !supports.is_empty() => {
+                let mut soles = Vec::with_capacity(supports.len());
+                for s in &supports {
+                    let r = s
+                        .sole()
+                        .ok_or_else(|| PlantError::NoSoleGeometry(s.name().to_string()))?;
+                    soles.push((s.frame(), r.corners()));
+                }
+                let na = model.joint_names.len();
+                Some(Floor::new(
+                    &model,
+                    f,
+                    config.friction_coefficient,
+                    &soles,
+                    na,
+                ))
+            }
+            _ => None,
+        };
+        // Anchored supports are constraints of the dynamics; the floor acts by impulses.
+        let nc = if floor.is_some() { 0 } else { supports.len() };
         let na = model.joint_names.len();
         let limits = limits::JointLimits::new(&model, config.knobs.torque_limits);
         let mut q0 = configuration::neutral(&model);
@@ -124,11 +187,20 @@ impl Plant {
             let i = model.nq - na + j;
             q0[i] = q0[i].clamp(l.lower, l.upper);
         }
+        let mut data = Data::new(&model);
+        if let Some(f) = &floor {
+            on_floor(&model, &mut data, f, &mut q0);
+        }
         let v0 = vec![0.0; model.nv];
         let mut plant = Plant {
-            data: Data::new(&model),
+            data,
             contact_data: ContactData::new(&model, nc),
             support_frames: supports.iter().map(Support::frame).collect(),
+            floor_cycle: vec![FloorCycle::default(); supports.len()],
+            floor,
+            fall_height: 0.0,
+            fell_at: None,
+            stop_rows: Vec::with_capacity(na),
             supports,
             limits,
             response: ImpulseResponse::new(&model, nc),
@@ -156,8 +228,9 @@ impl Plant {
     }
 
     /// Restart at (q0, v0): time and every counter to zero, the supports anchored where
-    /// their frames are at q0, the command delay emptied, the noise generator re-seeded.
-    /// q0 must be a valid configuration inside the joint limits.
+    /// their frames are at q0 (the floor: its warm start forgotten, the fall threshold
+    /// set), the command delay emptied, the noise generator re-seeded. q0 must be a valid
+    /// configuration inside the joint limits, with the base above the floor.
     pub fn reset(&mut self, q0: &[f64], v0: &[f64]) -> Result<(), PlantError> {
         check_configuration(&self.model, q0)?;
         check_vector("v", v0, self.model.nv)?;
@@ -170,12 +243,32 @@ impl Plant {
                 upper: l.upper,
             });
         }
+        let mut fall_height = 0.0;
+        if let (Some(f), true) = (&self.floor, self.model.is_floating()) {
+            let (floor, base) = (f.config().height, q0[2]);
+            if base < floor {
+                return Err(PlantError::FloorAboveBase { floor, base });
+            }
+            fall_height = f.config().fall.base_height.unwrap_or(0.5 * (base - floor));
+        }
+        kinematics::forward_kinematics(&self.model, &mut self.data, q0);
+        if let Some(gap) = self.floor.as_ref().and_then(|f| f.lowest_gap(&self.data)) {
+            if gap < -START_PENETRATION {
+                // Leave the plant as it was.
+                kinematics::forward_kinematics(&self.model, &mut self.data, &self.q);
+                return Err(PlantError::SoleBelowFloor { depth: -gap });
+            }
+        }
+        self.fall_height = fall_height;
         self.q.copy_from_slice(q0);
         self.v.copy_from_slice(v0);
-        kinematics::forward_kinematics(&self.model, &mut self.data, q0);
         for s in &mut self.supports {
             s.anchor_here(&self.model, &self.data);
         }
+        if let Some(f) = &mut self.floor {
+            f.clear();
+        }
+        self.fell_at = None;
         self.cycle = 0;
         self.limits.clear();
         self.delay.clear();
@@ -213,12 +306,72 @@ impl Plant {
         }
         let inv = 1.0 / self.config.substeps as f64;
         for (c, s) in self.supports.iter_mut().enumerate() {
-            let w = &mut self.wrench_sum[6 * c..6 * c + 6];
-            w.iter_mut().for_each(|x| *x *= inv);
-            s.record(&self.model, &self.data, w, self.config.friction_coefficient);
+            if self.floor.is_some() {
+                let f = &mut self.floor_cycle[c];
+                f.force *= inv;
+                f.moment *= inv;
+                s.record_floor(&self.model, &self.data, f);
+            } else {
+                let w = &mut self.wrench_sum[6 * c..6 * c + 6];
+                w.iter_mut().for_each(|x| *x *= inv);
+                s.record(&self.model, &self.data, w, self.config.friction_coefficient);
+            }
+        }
+        if self.fell_at.is_none() && self.fallen() {
+            self.fell_at = Some(self.cycle);
         }
         self.measure();
         Ok(())
+    }
+
+    /// Shift a floating base's height in `q` so that its lowest sole corner touches the
+    /// floor (a pose to [`reset`](Self::reset) to, standing). Unchanged for a fixed base
+    /// or anchored supports.
+    pub fn place_on_floor(&mut self, q: &mut [f64]) -> Result<(), PlantError> {
+        check_configuration(&self.model, q)?;
+        if let Some(f) = &self.floor {
+            on_floor(&self.model, &mut self.data, f, q);
+            kinematics::forward_kinematics(&self.model, &mut self.data, &self.q);
+        }
+        Ok(())
+    }
+
+    /// True when the robot is down on the floor now: its base below the fall height above
+    /// the floor, or a sole tipped past the fall angle ([`FallDetection`]). Always false
+    /// for anchored supports and a fixed base.
+    pub fn fallen(&self) -> bool {
+        let Some(f) = &self.floor else {
+            return false;
+        };
+        if !self.model.is_floating() {
+            return false;
+        }
+        let cfg = f.config();
+        self.q[2] - cfg.height < self.fall_height
+            || self
+                .supports
+                .iter()
+                .any(|s| s.state().tilt > cfg.fall.sole_tilt)
+    }
+
+    /// The first cycle (1-based: the cycle count after the step) at which
+    /// [`fallen`](Self::fallen) held since the last reset.
+    pub fn fell_at(&self) -> Option<u64> {
+        self.fell_at
+    }
+
+    /// What the soles stand on: "floor", "anchored", or "none" without soles.
+    pub fn ground_name(&self) -> &'static str {
+        match (&self.floor, self.supports.is_empty()) {
+            (Some(_), _) => "floor",
+            (None, false) => "anchored",
+            (None, true) => "none",
+        }
+    }
+
+    /// Gauss–Seidel sweeps of the floor's last contact solve (0 without a floor).
+    pub fn floor_sweeps(&self) -> usize {
+        self.floor.as_ref().map_or(0, Floor::sweeps)
     }
 
     /// The substeps of one cycle from (q, v) into the scratch (q_work, v_work), summing the
@@ -229,10 +382,11 @@ impl Plant {
         self.q_work.copy_from_slice(&self.q);
         self.v_work.copy_from_slice(&self.v);
         self.wrench_sum.fill(0.0);
+        self.floor_cycle.fill(FloorCycle::default());
         for _ in 0..self.config.substeps {
             self.tau_full[..base].fill(0.0);
             self.tau_full[base..].copy_from_slice(&self.tau_cmd);
-            if self.supports.is_empty() {
+            if self.floor.is_some() || self.supports.is_empty() {
                 dynamics::forward_dynamics(
                     &self.model,
                     &mut self.data,
@@ -280,19 +434,46 @@ impl Plant {
             };
             self.friction
                 .apply(&mut self.response, &dynamics, &mut self.v_work, h);
-            self.limits.impulse(
-                &mut self.response,
-                &dynamics,
-                &self.q_work,
-                &mut self.v_work,
-                h,
-            );
+            if let Some(floor) = &mut self.floor {
+                // The stops are solved with the floor (see the floor module).
+                self.limits
+                    .stops(&self.q_work, &self.v_work, h, &mut self.stop_rows);
+                let (model, data, frames) = (&self.model, &self.data, &self.support_frames);
+                floor.solve(model, data, &mut self.v_work, h, &mut self.stop_rows, |s| {
+                    kinematics::frame_placement(model, data, frames[s]).trans
+                });
+                self.limits.record_stops(&self.stop_rows);
+                for (acc, sole) in self.floor_cycle.iter_mut().zip(floor.soles()) {
+                    acc.force += sole.force;
+                    acc.moment += sole.moment;
+                    acc.slip_speed = acc.slip_speed.max(sole.slip_speed);
+                    acc.slip += h * sole.slip_speed;
+                    acc.sliding |= sole.sliding;
+                    acc.penetration = acc.penetration.max(sole.penetration);
+                }
+            } else {
+                self.limits.impulse(
+                    &mut self.response,
+                    &dynamics,
+                    &self.q_work,
+                    &mut self.v_work,
+                    h,
+                );
+            }
             configuration::integrate(&self.model, &self.q_work, &self.v_work, h, &mut self.q_next);
             std::mem::swap(&mut self.q_work, &mut self.q_next);
             self.limits.clamp(&mut self.q_work);
         }
         let finite = |x: &[f64]| x.iter().all(|e| e.is_finite());
-        if !finite(&self.q_work) || !finite(&self.v_work) || !finite(&self.wrench_sum) {
+        let floor_finite = self
+            .floor_cycle
+            .iter()
+            .all(|f| f.force.iter().chain(&f.moment).all(|e| e.is_finite()));
+        if !finite(&self.q_work)
+            || !finite(&self.v_work)
+            || !finite(&self.wrench_sum)
+            || !floor_finite
+        {
             return Err(PlantError::Diverged { cycle: self.cycle });
         }
         Ok(())
@@ -386,7 +567,7 @@ impl Plant {
         self.limits.counters()
     }
 
-    /// Largest distance of a support frame from its anchor after the last cycle, m.
+    /// Largest distance of a support frame from its pose at reset after the last cycle, m.
     pub fn support_drift(&self) -> f64 {
         self.supports
             .iter()
@@ -394,7 +575,7 @@ impl Plant {
             .fold(0.0, f64::max)
     }
 
-    /// Largest distance of any support frame from its anchor since the last reset, m.
+    /// Largest distance of any support frame from its pose at reset since the last reset, m.
     pub fn max_support_drift(&self) -> f64 {
         self.supports
             .iter()

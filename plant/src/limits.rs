@@ -10,7 +10,12 @@
 //! that would pull and adds any joint the other impulses drive into its own stop.
 //! The joint then rests on the limit with zero velocity into it. Every cycle in which a
 //! stop acted is counted, with the overshoot the joint would have had without it.
+//!
+//! On the floor the stops are rows of the floor's contact problem instead
+//! ([`JointLimits::stops`], [`JointLimits::record_stops`]): the same inelastic landing on
+//! the limit, solved together with the soles' contact.
 
+use crate::floor::Stop;
 use crate::response::{Dynamics, ImpulseResponse};
 use controller::model::{cholesky, Model};
 use nalgebra::DMatrix;
@@ -80,7 +85,13 @@ pub(crate) struct JointLimits {
     overshoot: Vec<f64>,
     clipped: Vec<bool>,
     counters: JointCounters,
+    /// Each joint's stop impulse of the last substep on the floor (its warm start).
+    warm: Vec<f64>,
 }
+
+/// Joints nearer than this to a stop (after the substep's free motion) join the floor's
+/// problem, rad or m.
+const STOP_REACH: f64 = 0.05;
 
 impl JointLimits {
     /// Limits of `model`'s joints.
@@ -115,6 +126,7 @@ impl JointLimits {
             overshoot: vec![0.0; na],
             clipped: vec![false; na],
             counters: JointCounters::new(na),
+            warm: vec![0.0; na],
         }
     }
 
@@ -256,6 +268,53 @@ impl JointLimits {
         }
     }
 
+    /// The stops a substep on the floor may meet, as rows for the floor's problem: every
+    /// joint whose next position q + h v would come within `STOP_REACH` of a limit.
+    pub(crate) fn stops(&mut self, q: &[f64], v: &[f64], h: f64, rows: &mut Vec<Stop>) {
+        rows.clear();
+        for j in 0..self.lower.len() {
+            let (x, w) = (q[self.q0 + j], v[self.v0 + j]);
+            let next = x + h * w;
+            let (side, sign, limit) = if next - self.lower[j] < self.upper[j] - next {
+                (Side::Lower, 1.0, self.lower[j])
+            } else {
+                (Side::Upper, -1.0, self.upper[j])
+            };
+            if sign * (next - limit) >= STOP_REACH {
+                self.warm[j] = 0.0;
+                continue;
+            }
+            self.pending[j] = self.crossing(j, next).map_or(0.0, |(_, over)| over);
+            debug_assert!(self.crossing(j, next).is_none_or(|(s, _)| s == side));
+            rows.push(Stop {
+                dof: self.v0 + j,
+                sign,
+                bound: sign * (limit - x) / h,
+                impulse: self.warm[j],
+            });
+        }
+    }
+
+    /// The floor solved the `rows` from [`stops`](Self::stops): the stops that pushed are
+    /// this substep's active stops (landed on their limit, counted).
+    pub(crate) fn record_stops(&mut self, rows: &[Stop]) {
+        self.active.clear();
+        for r in rows {
+            let j = r.dof - self.v0;
+            self.warm[j] = r.impulse;
+            if r.impulse > 0.0 {
+                let side = if r.sign > 0.0 {
+                    Side::Lower
+                } else {
+                    Side::Upper
+                };
+                self.active.push((j, side));
+                self.stopped[j] = true;
+                self.overshoot[j] = self.overshoot[j].max(self.pending[j]);
+            }
+        }
+    }
+
     /// After integration, put every joint whose stop acted exactly on its limit (its
     /// impulse got it there up to rounding), and back on its limit any other joint left
     /// beyond it (only if the active set gave up; then it counts as a contact too).
@@ -289,6 +348,7 @@ impl JointLimits {
     /// Clear the counters (reset).
     pub(crate) fn clear(&mut self) {
         self.begin();
+        self.warm.fill(0.0);
         let c = &mut self.counters;
         c.hard_stop_cycles.fill(0);
         c.max_overshoot.fill(0.0);

@@ -1,6 +1,11 @@
-//! Rigid bilateral supports (the feet on the ground): their Baumgarte constraint
-//! acceleration, and what their wrench says about a real robot's survival — unilateral
-//! contact, centre of pressure inside the sole, friction cone.
+//! The soles on the ground: their rectangles, what their wrench and motion say each cycle
+//! (contact, centre of pressure, friction), and, for anchored supports (rigid bilateral
+//! constraints), their Baumgarte constraint acceleration.
+//!
+//! The flags mean what a real foot would not survive. On the floor they describe what the
+//! foot did: lifted off, pivoted on an edge, slid. Anchored, they describe what the
+//! ground had to do to hold it: pull, hold the centre of pressure outside the sole,
+//! exceed friction.
 
 use crate::config::Baumgarte;
 use crate::PlantError;
@@ -20,18 +25,49 @@ impl SoleRect {
     fn contains(&self, p: [f64; 2]) -> bool {
         (self.x[0]..=self.x[1]).contains(&p[0]) && (self.y[0]..=self.y[1]).contains(&p[1])
     }
+
+    /// Signed distance of `p` inside the rectangle from its nearest edge (negative outside).
+    pub fn edge_margin(&self, p: [f64; 2]) -> f64 {
+        (p[0] - self.x[0])
+            .min(self.x[1] - p[0])
+            .min(p[1] - self.y[0])
+            .min(self.y[1] - p[1])
+    }
+
+    /// The four corners (x, y) in the sole frame: back right, front right, front left,
+    /// back left.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        [
+            [self.x[0], self.y[0]],
+            [self.x[1], self.y[0]],
+            [self.x[1], self.y[1]],
+            [self.x[0], self.y[1]],
+        ]
+    }
+
+    /// Width times length, m².
+    pub fn area(&self) -> f64 {
+        (self.x[1] - self.x[0]) * (self.y[1] - self.y[0])
+    }
 }
 
-/// What a real robot would not survive, from one cycle's support wrench.
+/// The centre of pressure counts as on the sole's edge (the foot pivots) within this, m.
+pub const EDGE_TOLERANCE: f64 = 1e-3;
+
+/// What a real robot would not survive, from one cycle's support wrench and motion.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SupportFlags {
-    /// The normal force is negative: the ground would have to pull the foot.
+    /// Anchored: the normal force is negative, the ground would have to pull the foot.
+    /// Floor: the foot lifted off, it bore load the cycle before and bears none now.
     pub unilateral: bool,
-    /// The centre of pressure lies outside the sole rectangle (checked only when the
-    /// normal force is positive and the sole has corner frames): the foot would tip.
+    /// Anchored: the centre of pressure lies outside the sole rectangle (checked only when
+    /// the normal force is positive and the sole has a rectangle), the foot would tip.
+    /// Floor: the centre of pressure is on the sole's edge (within [`EDGE_TOLERANCE`]):
+    /// the foot pivots about an edge or a corner, or is about to.
     pub cop_outside: bool,
-    /// The tangential force exceeds μ times the (non-negative part of the) normal force:
-    /// the foot would slip.
+    /// Anchored: the tangential force exceeds μ times the (non-negative part of the)
+    /// normal force, the foot would slip. Floor: a loaded corner slides, its friction on
+    /// the cone's boundary and its speed above 0.1 mm/s.
     pub friction: bool,
 }
 
@@ -45,6 +81,8 @@ impl SupportFlags {
 /// How many cycles raised each flag since the last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SupportCounters {
+    /// Cycles with [`SupportState::in_contact`] false.
+    pub airborne: u64,
     /// Cycles with [`SupportFlags::unilateral`].
     pub unilateral: u64,
     /// Cycles with [`SupportFlags::cop_outside`].
@@ -67,11 +105,60 @@ pub struct SupportState {
     pub cop: Option<[f64; 2]>,
     /// The checks of this cycle.
     pub flags: SupportFlags,
-    /// Distance of the frame from its anchor at the end of the cycle, m.
+    /// Distance of the frame from its pose at reset (anchored: its anchor) at the end of
+    /// the cycle, m.
     pub drift: f64,
+    /// The ground bears on the foot (anchored supports: always).
+    pub in_contact: bool,
+    /// Angle between the sole's normal and the world's z axis at the end of the cycle, rad.
+    pub tilt: f64,
+    /// Floor: largest tangential speed of a loaded corner in the cycle, m/s.
+    pub slip_speed: f64,
+    /// Floor: deepest penetration of a corner into the floor in the cycle, m.
+    pub penetration: f64,
 }
 
-/// A frame held by a rigid bilateral support.
+/// Extremes of a support since the last reset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupportExtremes {
+    /// Largest [`SupportState::drift`], m.
+    pub drift: f64,
+    /// Floor: distance the loaded sole slid over the ground (its fastest loaded corner's
+    /// speed integrated while in contact), m.
+    pub slip: f64,
+    /// Largest [`SupportState::tilt`], rad.
+    pub tilt: f64,
+    /// Smallest [`SupportState::normal_force`] of any cycle, N (+∞ before the first step).
+    pub normal_force: f64,
+    /// Largest [`SupportState::penetration`], m.
+    pub penetration: f64,
+}
+
+impl Default for SupportExtremes {
+    fn default() -> Self {
+        Self {
+            drift: 0.0,
+            slip: 0.0,
+            tilt: 0.0,
+            normal_force: f64::INFINITY,
+            penetration: 0.0,
+        }
+    }
+}
+
+/// What one cycle of the floor gave a sole (means of its substeps' wrenches, extremes of
+/// their speeds).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct FloorCycle {
+    pub(crate) force: Vector3<f64>,
+    pub(crate) moment: Vector3<f64>,
+    pub(crate) slip_speed: f64,
+    pub(crate) slip: f64,
+    pub(crate) sliding: bool,
+    pub(crate) penetration: f64,
+}
+
+/// A sole: its frame, rectangle, pose at reset, and what the ground did to it.
 #[derive(Clone, Debug)]
 pub struct Support {
     name: String,
@@ -80,13 +167,18 @@ pub struct Support {
     anchor: Se3,
     state: SupportState,
     counters: SupportCounters,
-    max_drift: f64,
+    extremes: SupportExtremes,
 }
 
 impl Support {
-    /// Resolve a support frame and its corner frames `<name>_fl/_fr/_bl/_br` (a sole
-    /// without all four corners has no rectangle: its CoP is reported, not checked).
-    pub(crate) fn new(model: &Model, name: &str) -> Result<Self, PlantError> {
+    /// Resolve a support frame and its rectangle: `rect` if given, else the corner frames
+    /// `<name>_fl/_fr/_bl/_br` (a sole without all four has no rectangle: anchored, its CoP
+    /// is reported, not checked; the floor needs one).
+    pub(crate) fn new(
+        model: &Model,
+        name: &str,
+        rect: Option<SoleRect>,
+    ) -> Result<Self, PlantError> {
         let frame = model
             .frame_id(name)
             .ok_or_else(|| PlantError::UnknownContactFrame(name.to_string()))?;
@@ -110,20 +202,32 @@ impl Support {
             corners[k] = [local.x, local.y];
             found += 1;
         }
-        let rect = (found == 4).then(|| {
-            let span = |i: usize| {
-                let lo = corners.iter().map(|c| c[i]).fold(f64::INFINITY, f64::min);
-                let hi = corners
-                    .iter()
-                    .map(|c| c[i])
-                    .fold(f64::NEG_INFINITY, f64::max);
-                [lo, hi]
-            };
-            SoleRect {
-                x: span(0),
-                y: span(1),
-            }
+        let rect = rect.or_else(|| {
+            (found == 4).then(|| {
+                let span = |i: usize| {
+                    let lo = corners.iter().map(|c| c[i]).fold(f64::INFINITY, f64::min);
+                    let hi = corners
+                        .iter()
+                        .map(|c| c[i])
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    [lo, hi]
+                };
+                SoleRect {
+                    x: span(0),
+                    y: span(1),
+                }
+            })
         });
+        if let Some(r) = rect {
+            let finite = r.x.iter().chain(&r.y).all(|v| v.is_finite());
+            if !finite || r.area() <= 0.0 {
+                return Err(PlantError::SoleWithoutArea {
+                    sole: name.to_string(),
+                    x: r.x,
+                    y: r.y,
+                });
+            }
+        }
         Ok(Self {
             name: name.to_string(),
             frame,
@@ -131,7 +235,7 @@ impl Support {
             anchor: Se3::identity(),
             state: SupportState::default(),
             counters: SupportCounters::default(),
-            max_drift: 0.0,
+            extremes: SupportExtremes::default(),
         })
     }
 
@@ -167,7 +271,12 @@ impl Support {
 
     /// Largest [`SupportState::drift`] since the last reset, m.
     pub fn max_drift(&self) -> f64 {
-        self.max_drift
+        self.extremes.drift
+    }
+
+    /// Extremes since the last reset.
+    pub fn extremes(&self) -> &SupportExtremes {
+        &self.extremes
     }
 
     /// Hold the frame where it is now (needs placements of a kinematics pass); clear state
@@ -176,7 +285,7 @@ impl Support {
         self.anchor = kinematics::frame_placement(model, data, self.frame);
         self.state = SupportState::default();
         self.counters = SupportCounters::default();
-        self.max_drift = 0.0;
+        self.extremes = SupportExtremes::default();
     }
 
     /// The Baumgarte constraint acceleration (linear then angular, world axes) into
@@ -198,38 +307,111 @@ impl Support {
         }
     }
 
-    /// Record a cycle: its wrench (force then moment, world axes), checked and its flags
-    /// counted, and the frame's drift (needs placements of a kinematics pass at the new q).
+    /// Record an anchored cycle: its wrench (force then moment, world axes), checked and
+    /// its flags counted, and the frame's drift (needs placements of a kinematics pass at
+    /// the new q).
     pub(crate) fn record(&mut self, model: &Model, data: &Data, wrench: &[f64], mu: f64) {
-        let drift =
-            (kinematics::frame_placement(model, data, self.frame).trans - self.anchor.trans).norm();
-        self.max_drift = self.max_drift.max(drift);
         let f = Vector3::new(wrench[0], wrench[1], wrench[2]);
         let n = Vector3::new(wrench[3], wrench[4], wrench[5]);
-        let rt = self.anchor.rot.transpose();
-        let (fl, nl) = (rt * f, rt * n);
-        let normal = fl.z;
-        let tangential = fl.x.hypot(fl.y);
-        let cop = (normal > 0.0).then(|| [-nl.y / normal, nl.x / normal]);
+        let w = LocalWrench::new(&self.anchor.rot, &f, &n);
         let flags = SupportFlags {
-            unilateral: normal < 0.0,
-            cop_outside: match (cop, self.rect) {
+            unilateral: w.normal < 0.0,
+            cop_outside: match (w.cop, self.rect) {
                 (Some(p), Some(r)) => !r.contains(p),
                 _ => false,
             },
-            friction: tangential > mu * normal.max(0.0),
+            friction: w.tangential > mu * w.normal.max(0.0),
         };
-        self.counters.unilateral += u64::from(flags.unilateral);
-        self.counters.cop_outside += u64::from(flags.cop_outside);
-        self.counters.friction += u64::from(flags.friction);
+        self.finish(model, data, &f, &n, w, flags, true, 0.0, 0.0);
+    }
+
+    /// Record a floor cycle (needs placements of a kinematics pass at the new q).
+    pub(crate) fn record_floor(&mut self, model: &Model, data: &Data, cycle: &FloorCycle) {
+        let pose = kinematics::frame_placement(model, data, self.frame);
+        let w = LocalWrench::new(&pose.rot, &cycle.force, &cycle.moment);
+        let in_contact = w.normal > 0.0;
+        let flags = SupportFlags {
+            unilateral: self.state.in_contact && !in_contact,
+            cop_outside: match (w.cop, self.rect) {
+                (Some(p), Some(r)) => r.edge_margin(p) <= EDGE_TOLERANCE,
+                _ => false,
+            },
+            friction: cycle.sliding,
+        };
+        self.extremes.slip += cycle.slip;
+        self.finish(
+            model,
+            data,
+            &cycle.force,
+            &cycle.moment,
+            w,
+            flags,
+            in_contact,
+            cycle.slip_speed,
+            cycle.penetration,
+        );
+    }
+
+    /// The state, counters and extremes of a recorded cycle.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        f: &Vector3<f64>,
+        n: &Vector3<f64>,
+        w: LocalWrench,
+        flags: SupportFlags,
+        in_contact: bool,
+        slip_speed: f64,
+        penetration: f64,
+    ) {
+        let pose = kinematics::frame_placement(model, data, self.frame);
+        let drift = (pose.trans - self.anchor.trans).norm();
+        let tilt = pose.rot[(2, 2)].clamp(-1.0, 1.0).acos();
+        let e = &mut self.extremes;
+        e.drift = e.drift.max(drift);
+        e.tilt = e.tilt.max(tilt);
+        e.normal_force = e.normal_force.min(w.normal);
+        e.penetration = e.penetration.max(penetration);
+        let c = &mut self.counters;
+        c.airborne += u64::from(!in_contact);
+        c.unilateral += u64::from(flags.unilateral);
+        c.cop_outside += u64::from(flags.cop_outside);
+        c.friction += u64::from(flags.friction);
         self.state = SupportState {
-            force: f.into(),
-            moment: n.into(),
-            normal_force: normal,
-            cop,
+            force: (*f).into(),
+            moment: (*n).into(),
+            normal_force: w.normal,
+            cop: w.cop,
             flags,
             drift,
+            in_contact,
+            tilt,
+            slip_speed,
+            penetration,
         };
+    }
+}
+
+/// A wrench about the sole origin seen in a sole's axes: normal and tangential force, and
+/// the centre of pressure in the sole plane (`None` unless the normal force is positive).
+#[derive(Clone, Copy, Debug)]
+struct LocalWrench {
+    normal: f64,
+    tangential: f64,
+    cop: Option<[f64; 2]>,
+}
+
+impl LocalWrench {
+    fn new(rot: &Matrix3<f64>, f: &Vector3<f64>, n: &Vector3<f64>) -> Self {
+        let rt = rot.transpose();
+        let (fl, nl) = (rt * f, rt * n);
+        Self {
+            normal: fl.z,
+            tangential: fl.x.hypot(fl.y),
+            cop: (fl.z > 0.0).then(|| [-nl.y / fl.z, nl.x / fl.z]),
+        }
     }
 }
 
@@ -261,7 +443,7 @@ mod tests {
         let model = builtin::humanoid(BaseKind::Floating);
         let mut data = Data::new(&model);
         kinematics::forward_kinematics(&model, &mut data, &configuration::neutral(&model));
-        let mut s = Support::new(&model, "l_sole").unwrap();
+        let mut s = Support::new(&model, "l_sole", None).unwrap();
         s.anchor_here(&model, &data);
         assert!((s.anchor().rot - Matrix3::identity()).norm() < 1e-12);
         s
@@ -332,6 +514,7 @@ mod tests {
         assert_eq!(
             *s.counters(),
             SupportCounters {
+                airborne: 0,
                 unilateral: 2,
                 cop_outside: 3,
                 friction: 2,

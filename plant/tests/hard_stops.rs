@@ -138,8 +138,10 @@ fn a_free_floating_robot_keeps_its_momentum_through_a_stop() {
 
 #[test]
 fn collapsing_on_its_stops_the_robot_keeps_its_feet() {
+    // Anchored: the stop impulses keep the bilateral supports (the floor's collapse is in
+    // floor.rs).
     let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+    let mut plant = Plant::new(&model, common::anchored()).unwrap();
     let q0 = crouch(&model);
     plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
     let tau = vec![0.0; plant.na()];

@@ -25,7 +25,7 @@ fn the_counter_counts() {
 #[test]
 fn stepping_the_humanoid_with_every_knob_allocates_nothing() {
     let model = builtin::humanoid(BaseKind::Floating);
-    for config in [PlantConfig::default(), all_knobs(3)] {
+    for config in [PlantConfig::default(), common::anchored(), all_knobs(3)] {
         let mut plant = Plant::new(&model, config).unwrap();
         plant.reset(&crouch(&model), &vec![0.0; model.nv]).unwrap();
         // Zero torque: the robot folds onto its stops, so the stop impulses run too.

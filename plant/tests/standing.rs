@@ -1,4 +1,4 @@
-//! The humanoid standing on its rigid supports: held still by the static torque (and a
+//! The humanoid standing on its anchored (rigid bilateral) supports: held still by the static torque (and a
 //! light joint PD that stabilises the otherwise unstable equilibrium), the supports carry
 //! exactly its weight and the soles do not drift.
 
@@ -12,7 +12,7 @@ use plant::{Plant, PlantConfig};
 #[test]
 fn static_torque_holds_the_robot_and_the_supports_carry_its_weight() {
     let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+    let mut plant = Plant::new(&model, common::anchored()).unwrap();
     let q0 = crouch(&model);
     plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
     let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
@@ -88,7 +88,7 @@ fn baumgarte_correction_bounds_the_sole_drift() {
     let drift = |baumgarte: plant::Baumgarte| {
         let config = PlantConfig {
             baumgarte,
-            ..PlantConfig::default()
+            ..common::anchored()
         };
         let mut plant = Plant::new(&model, config).unwrap();
         plant.reset(&q0, &vec![0.0; model.nv]).unwrap();

@@ -12,8 +12,8 @@ pub fn weightless_arm() -> (Model, Vec<f64>) {
     (model, mid)
 }
 
-/// A standing pose with bent knees and flat feet (hip, knee and ankle pitch axes are
-/// −y, +y, −y), every joint strictly inside its limits.
+/// A standing pose with bent knees and flat feet on z = 0 (hip, knee and ankle pitch
+/// axes are −y, +y, −y), every joint strictly inside its limits.
 pub fn crouch(model: &Model) -> Vec<f64> {
     let mut q = configuration::neutral(model);
     let na = model.joint_names.len();
@@ -30,7 +30,19 @@ pub fn crouch(model: &Model) -> Vec<f64> {
         let j = model.joint_index(name).expect("humanoid joint");
         q[model.nq - na + j] = x;
     }
+    let mut data = Data::new(model);
+    kinematics::forward_kinematics(model, &mut data, &q);
+    let sole = model.frame_id("l_sole").expect("humanoid sole");
+    q[2] -= kinematics::frame_placement(model, &data, sole).trans.z;
     q
+}
+
+/// The anchored supports (the law's own ground), otherwise the defaults.
+pub fn anchored() -> plant::PlantConfig {
+    plant::PlantConfig {
+        ground: plant::Ground::Anchored,
+        ..plant::PlantConfig::default()
+    }
 }
 
 /// Actuated torque that holds `q` at rest on the given supports: the minimum-norm

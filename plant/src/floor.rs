@@ -1,0 +1,500 @@
+//! A rigid floor under the soles: unilateral contact with Coulomb friction at the four
+//! corners of each sole, solved at every substep as a velocity-level complementarity
+//! problem on the Delassus matrix D = J_c A⁻¹ J_cᵀ (time stepping after Stewart & Trinkle
+//! 1996 and Anitescu & Potra 1997), by projected Gauss–Seidel with warm start, the scheme
+//! of ODE and Bullet.
+//!
+//! For a substep of length h, let v_f be the velocity the torques, gravity, joint friction
+//! and stops give. The contact impulses λ (per corner: normal λ_n, tangential λ_t, world
+//! axes) and the corner velocities u = J_c v⁺ = J_c v_f + D λ satisfy, for every corner
+//! near the floor (gap φ, floor normal z):
+//!
+//! - u_n ≥ b, λ_n ≥ 0, λ_n (u_n − b) = 0, with b = −φ/h for φ ≥ 0 (the corner may close
+//!   the gap within the substep and no more: no penetration, no bounce, no restitution)
+//!   and b = −β φ/h for φ < 0 (a penetration left by the integration is pushed out over
+//!   about 1/β substeps);
+//! - |λ_t| ≤ μ λ_n; inside the cone u_t = 0 (sticking), on it the corner may slide.
+//!
+//! The joints' hard stops near their limits join the same problem as one-sided rows
+//! (`Stop`: s v_k ≥ s (limit − q_k)/h, impulse s λ ≥ 0 at the joint), so a foot on the
+//! floor and a knee on its stop are solved together; solved one after the other they
+//! undo each other and the foot sinks.
+//!
+//! A Gauss–Seidel sweep visits the corners in a fixed order, then the stops: the normal impulse from its
+//! row, clamped at zero; then the tangential pair from its 2 × 2 block, projected onto the
+//! disc of radius μ λ_n (for a slide along one direction this is exactly Coulomb's
+//! law). Sweeps stop when no impulse changes by more than `tolerance` × the largest normal
+//! impulse, or after `iterations`. The impulses of the last substep warm-start the next, so
+//! a robot standing still is solved in a few sweeps and does not creep. Everything is
+//! preallocated; the sweep order is fixed, so runs are bit-identical.
+
+use controller::model::{cholesky, kinematics, Data, Model};
+use nalgebra::{DMatrix, Vector3};
+
+/// The floor: the plane z = `height` of the world, and how its contact is solved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorConfig {
+    /// Height of the floor plane, m (world z).
+    pub height: f64,
+    /// Fraction of a penetration removed per substep, in (0, 1].
+    pub erp: f64,
+    /// Most Gauss–Seidel sweeps per substep, ≥ 1.
+    pub iterations: usize,
+    /// Convergence: the largest impulse change of a sweep relative to the largest normal
+    /// impulse, > 0.
+    pub tolerance: f64,
+    /// When the robot counts as fallen.
+    pub fall: FallDetection,
+}
+
+impl Default for FloorConfig {
+    fn default() -> Self {
+        Self {
+            height: 0.0,
+            erp: 0.2,
+            iterations: 200,
+            tolerance: 1e-10,
+            fall: FallDetection::default(),
+        }
+    }
+}
+
+/// A fall: the base below a height above the floor, or a sole tipped past an angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FallDetection {
+    /// Base origin height above the floor below which the robot has fallen, m. `None`:
+    /// half the height the base has at reset.
+    pub base_height: Option<f64>,
+    /// Angle between a sole's normal and the floor's beyond which the robot has fallen, rad.
+    pub sole_tilt: f64,
+}
+
+impl Default for FallDetection {
+    fn default() -> Self {
+        Self {
+            base_height: None,
+            sole_tilt: 0.5,
+        }
+    }
+}
+
+/// A corner of a sole: a point of a body, within reach of the floor or not.
+#[derive(Clone, Copy, Debug)]
+struct Corner {
+    /// Index of the sole (the plant's support) it belongs to.
+    sole: usize,
+    body: usize,
+    /// Position in the body's frame.
+    local: Vector3<f64>,
+}
+
+/// What one sole's corners did in the last substep.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct SoleContact {
+    /// Sum of its corners' contact forces (impulse / h), world axes, N.
+    pub(crate) force: Vector3<f64>,
+    /// Their moment about the sole frame's origin, world axes, N·m.
+    pub(crate) moment: Vector3<f64>,
+    /// Largest tangential speed of a loaded corner after the solve, m/s.
+    pub(crate) slip_speed: f64,
+    /// Some loaded corner slides on the boundary of its friction cone.
+    pub(crate) sliding: bool,
+    /// Deepest penetration of a corner into the floor before the solve, m (≥ 0).
+    pub(crate) penetration: f64,
+}
+
+/// A joint's hard stop as a row of the floor's problem: s v\[dof\] ≥ `bound` with the
+/// impulse s λ at the joint, λ ≥ 0 (s = +1 at the lower limit, −1 at the upper).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Stop {
+    /// Velocity index of the joint.
+    pub(crate) dof: usize,
+    /// +1 at the lower limit, −1 at the upper.
+    pub(crate) sign: f64,
+    /// s (limit − q)/h: landing exactly on the limit at the end of the substep (≤ 0).
+    pub(crate) bound: f64,
+    /// On entry the warm start, on exit the solved impulse λ ≥ 0.
+    pub(crate) impulse: f64,
+}
+
+/// One contact's friction impulse λ_t for the tangential velocity u_t = u0 + W λ_t
+/// (W = [w0 w1; w1 w2], the contact's block of the Delassus matrix) and the disc radius
+/// r = μ λ_n: sticking (u_t = 0) if that impulse lies in the disc, else sliding with
+/// λ_t = −r u_t/|u_t| (Coulomb's law with maximal dissipation). Sliding solves
+/// (W + s I) λ_t = −u0 for the s = |u_t|/r ≥ 0 with |λ_t| = r, by safeguarded Newton on
+/// s (|λ_t(s)| decreases from the stick solution's norm to 0).
+fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
+    if r <= 0.0 || (u0[0] == 0.0 && u0[1] == 0.0) {
+        return [0.0, 0.0];
+    }
+    let solve = |s: f64| {
+        let (a, b, c) = (w[0] + s, w[1], w[2] + s);
+        let det = a * c - b * b;
+        [
+            (-c * u0[0] + b * u0[1]) / det,
+            (b * u0[0] - a * u0[1]) / det,
+        ]
+    };
+    let scale = w[0].max(w[2]);
+    let det = w[0] * w[2] - w[1] * w[1];
+    if det > 1e-14 * scale * scale {
+        let l = solve(0.0);
+        if l[0].hypot(l[1]) <= r {
+            return l;
+        }
+    }
+    // |λ(s)| ≤ |u0| / s, so the root lies in (0, |u0| / r].
+    let (mut lo, mut hi) = (0.0, u0[0].hypot(u0[1]) / r);
+    let mut s = hi;
+    let mut l = solve(s);
+    for _ in 0..60 {
+        let n = l[0].hypot(l[1]);
+        let f = n - r;
+        if f.abs() <= 1e-13 * r {
+            break;
+        }
+        if f > 0.0 {
+            lo = s;
+        } else {
+            hi = s;
+        }
+        // d|λ|/ds = λᵀ dλ/ds / |λ| with dλ/ds = −(W + s I)⁻¹ λ.
+        let (a, b, c) = (w[0] + s, w[1], w[2] + s);
+        let det = a * c - b * b;
+        let dl = [-(c * l[0] - b * l[1]) / det, -(-b * l[0] + a * l[1]) / det];
+        let slope = (l[0] * dl[0] + l[1] * dl[1]) / n;
+        let newton = s - f / slope;
+        s = if slope < 0.0 && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        l = solve(s);
+    }
+    // Exactly on the disc.
+    let n = l[0].hypot(l[1]);
+    [l[0] * r / n, l[1] * r / n]
+}
+
+/// Corners closer than this to the floor (plus their approach over two substeps) join the
+/// problem; farther ones cannot reach it within the substep.
+const REACH: f64 = 0.01;
+/// A corner slides when its tangential speed after the solve exceeds this, m/s.
+const SLIDE_SPEED: f64 = 1e-4;
+
+/// The floor's contact problem and its preallocated workspace.
+#[derive(Clone, Debug)]
+pub(crate) struct Floor {
+    config: FloorConfig,
+    mu: f64,
+    corners: Vec<Corner>,
+    /// Corners in this substep's problem (indices into `corners`), in sweep order.
+    active: Vec<usize>,
+    /// Gap of each active corner, and its world position.
+    gap: Vec<f64>,
+    point: Vec<Vector3<f64>>,
+    /// J_cᵀ (nv × 3 per active corner: normal z, tangents x and y; then one column per
+    /// stop), then A⁻¹ J_cᵀ.
+    jt: DMatrix<f64>,
+    ainv_jt: DMatrix<f64>,
+    /// The Delassus matrix J_c A⁻¹ J_cᵀ.
+    delassus: DMatrix<f64>,
+    /// Impulses, corner velocities and normal-velocity bounds of the active corners.
+    lambda: Vec<f64>,
+    u: Vec<f64>,
+    bound: Vec<f64>,
+    /// Each corner's impulse of the last substep (zero when it was not in the problem).
+    warm: Vec<[f64; 3]>,
+    /// Per sole, the last substep's result.
+    soles: Vec<SoleContact>,
+    /// Sweeps of the last solve.
+    sweeps: usize,
+}
+
+impl Floor {
+    /// A floor under the soles whose corners are given per sole as points in the sole
+    /// frame (`frames[s]` the sole frame of sole s), solved with up to `max_stops` stops.
+    pub(crate) fn new(
+        model: &Model,
+        config: FloorConfig,
+        mu: f64,
+        soles: &[(controller::model::FrameId, [[f64; 2]; 4])],
+        max_stops: usize,
+    ) -> Self {
+        let mut corners = Vec::with_capacity(4 * soles.len());
+        for (s, (frame, pts)) in soles.iter().enumerate() {
+            let f = &model.frames[*frame];
+            for p in pts {
+                let local = f.placement.act_point(&Vector3::new(p[0], p[1], 0.0));
+                corners.push(Corner {
+                    sole: s,
+                    body: f.body,
+                    local,
+                });
+            }
+        }
+        let n = corners.len();
+        let m = 3 * n + max_stops;
+        Self {
+            config,
+            mu,
+            active: Vec::with_capacity(n),
+            gap: vec![0.0; n],
+            point: vec![Vector3::zeros(); n],
+            jt: DMatrix::zeros(model.nv, m),
+            ainv_jt: DMatrix::zeros(model.nv, m),
+            delassus: DMatrix::zeros(m, m),
+            lambda: vec![0.0; m],
+            u: vec![0.0; m],
+            bound: vec![0.0; m],
+            warm: vec![[0.0; 3]; n],
+            soles: vec![SoleContact::default(); soles.len()],
+            sweeps: 0,
+            corners,
+        }
+    }
+
+    /// The floor's configuration.
+    pub(crate) fn config(&self) -> &FloorConfig {
+        &self.config
+    }
+
+    /// Per sole, what its corners did in the last substep.
+    pub(crate) fn soles(&self) -> &[SoleContact] {
+        &self.soles
+    }
+
+    /// Gauss–Seidel sweeps of the last solve.
+    pub(crate) fn sweeps(&self) -> usize {
+        self.sweeps
+    }
+
+    /// Forget the warm start (reset).
+    pub(crate) fn clear(&mut self) {
+        self.warm.fill([0.0; 3]);
+        self.soles.fill(SoleContact::default());
+        self.sweeps = 0;
+    }
+
+    /// The lowest corner's height above the floor for the placements in `data`, m
+    /// (`None` without corners).
+    pub(crate) fn lowest_gap(&self, data: &Data) -> Option<f64> {
+        self.corners
+            .iter()
+            .map(|c| data.omi[c.body].act_point(&c.local).z - self.config.height)
+            .min_by(f64::total_cmp)
+    }
+
+    /// Apply the floor's impulses to the substep's velocity `v` (on entry v_f, on exit v⁺).
+    /// Needs the placements, axes and twists of a kinematics pass at (q, v_start) and the
+    /// factor of A(q) in `data` (as forward dynamics leaves them); `sole_origin[s]` is the
+    /// world position of sole s's frame. The `stops` are solved with the corners (their
+    /// impulses written back).
+    pub(crate) fn solve(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        v: &mut [f64],
+        h: f64,
+        stops: &mut [Stop],
+        sole_origin: impl Fn(usize) -> Vector3<f64>,
+    ) {
+        self.soles.fill(SoleContact::default());
+        self.select(data, h);
+        let na = self.active.len();
+        if na == 0 && stops.is_empty() {
+            self.warm.fill([0.0; 3]);
+            self.sweeps = 0;
+            return;
+        }
+        let mc = 3 * na;
+        let m = mc + stops.len();
+        self.assemble(model, data, v, mc, stops);
+        for (a, &c) in self.active.iter().enumerate() {
+            let phi = self.gap[a];
+            self.bound[3 * a] = if phi >= 0.0 {
+                -phi / h
+            } else {
+                -self.config.erp * phi / h
+            };
+            let sole = &mut self.soles[self.corners[c].sole];
+            sole.penetration = sole.penetration.max(-phi);
+        }
+        self.sweeps = self.gauss_seidel(mc, m);
+        for (st, l) in stops.iter_mut().zip(&self.lambda[mc..m]) {
+            st.impulse = *l;
+        }
+        // v⁺ = v_f + A⁻¹ J_cᵀ λ.
+        let nv = model.nv;
+        for (r, &l) in self.lambda[..m].iter().enumerate() {
+            if l != 0.0 {
+                let col = &self.ainv_jt.as_slice()[r * nv..(r + 1) * nv];
+                for (x, y) in v.iter_mut().zip(col) {
+                    *x += y * l;
+                }
+            }
+        }
+        self.warm.fill([0.0; 3]);
+        for (a, &c) in self.active.iter().enumerate() {
+            let l = [
+                self.lambda[3 * a],
+                self.lambda[3 * a + 1],
+                self.lambda[3 * a + 2],
+            ];
+            self.warm[c] = l;
+            if l[0] <= 0.0 {
+                continue;
+            }
+            let s = self.corners[c].sole;
+            let f = Vector3::new(l[1], l[2], l[0]) / h;
+            let sole = &mut self.soles[s];
+            sole.force += f;
+            sole.moment += (self.point[a] - sole_origin(s)).cross(&f);
+            let slip = self.u[3 * a + 1].hypot(self.u[3 * a + 2]);
+            sole.slip_speed = sole.slip_speed.max(slip);
+            let on_cone = l[1].hypot(l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
+            sole.sliding |= on_cone && slip > SLIDE_SPEED;
+        }
+    }
+
+    /// The corners that can touch the floor within the substep, their gaps and points.
+    fn select(&mut self, data: &Data, h: f64) {
+        self.active.clear();
+        for (c, corner) in self.corners.iter().enumerate() {
+            let p = data.omi[corner.body].act_point(&corner.local);
+            let phi = p.z - self.config.height;
+            let approach = -data.ov[corner.body].at_point(&p).z;
+            if phi < REACH + 2.0 * h * approach.max(0.0) {
+                let a = self.active.len();
+                self.active.push(c);
+                self.gap[a] = phi;
+                self.point[a] = p;
+            }
+        }
+    }
+
+    /// J_cᵀ, A⁻¹ J_cᵀ, the Delassus matrix, the free row velocities J_c v_f and the
+    /// warm-started impulses of the `mc` corner rows and the stops' rows after them.
+    fn assemble(&mut self, model: &Model, data: &Data, v: &[f64], mc: usize, stops: &[Stop]) {
+        let nv = model.nv;
+        let m = mc + stops.len();
+        let jt = &mut self.jt.as_mut_slice()[..m * nv];
+        jt.fill(0.0);
+        for (a, &c) in self.active.iter().enumerate() {
+            let body = self.corners[c].body;
+            let cols = &mut jt[3 * a * nv..3 * (a + 1) * nv];
+            kinematics::point_jacobian_columns(model, data, body, &self.point[a], |k, lin, _| {
+                cols[k] = lin.z;
+                cols[nv + k] = lin.x;
+                cols[2 * nv + k] = lin.y;
+            });
+        }
+        for (i, st) in stops.iter().enumerate() {
+            jt[(mc + i) * nv + st.dof] = st.sign;
+        }
+        let y = &mut self.ainv_jt.as_mut_slice()[..m * nv];
+        y.copy_from_slice(jt);
+        for col in y.chunks_exact_mut(nv) {
+            cholesky::solve(model, &data.chol_u, col);
+        }
+        let (jt, y) = (
+            &self.jt.as_slice()[..m * nv],
+            &self.ainv_jt.as_slice()[..m * nv],
+        );
+        for r in 0..m {
+            let jr = &jt[r * nv..(r + 1) * nv];
+            for c in 0..=r {
+                let s: f64 = jr
+                    .iter()
+                    .zip(&y[c * nv..(c + 1) * nv])
+                    .map(|(a, b)| a * b)
+                    .sum();
+                self.delassus[(r, c)] = s;
+                self.delassus[(c, r)] = s;
+            }
+            self.u[r] = jr.iter().zip(v).map(|(a, b)| a * b).sum();
+        }
+        for (a, &c) in self.active.iter().enumerate() {
+            self.lambda[3 * a..3 * a + 3].copy_from_slice(&self.warm[c]);
+        }
+        for (i, st) in stops.iter().enumerate() {
+            self.lambda[mc + i] = st.impulse;
+            self.bound[mc + i] = st.bound;
+        }
+        // u = J_c v_f + D λ_warm.
+        for r in 0..m {
+            let l = self.lambda[r];
+            if l != 0.0 {
+                for (i, ui) in self.u[..m].iter_mut().enumerate() {
+                    *ui += self.delassus[(i, r)] * l;
+                }
+            }
+        }
+    }
+
+    /// Projected Gauss–Seidel on the `mc` corner rows and the stop rows up to `m`;
+    /// returns the sweeps used.
+    fn gauss_seidel(&mut self, mc: usize, m: usize) -> usize {
+        let Self {
+            delassus: d,
+            lambda,
+            u,
+            bound,
+            config,
+            mu,
+            ..
+        } = self;
+        let n = d.nrows();
+        let add = |u: &mut [f64], d: &DMatrix<f64>, r: usize, dl: f64| {
+            for (ui, di) in u[..m].iter_mut().zip(&d.as_slice()[r * n..r * n + m]) {
+                *ui += di * dl;
+            }
+        };
+        for sweep in 1..=config.iterations {
+            let mut change = 0.0f64;
+            let mut scale = 0.0f64;
+            for a in 0..mc / 3 {
+                let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
+                // Normal: the row's own solve, clamped at zero.
+                let ln = (lambda[rn] - (u[rn] - bound[rn]) / d[(rn, rn)]).max(0.0);
+                let dn = ln - lambda[rn];
+                if dn != 0.0 {
+                    add(u, d, rn, dn);
+                    lambda[rn] = ln;
+                }
+                // Tangential: the contact's exact Coulomb solve on its 2 × 2 block.
+                let w = [d[(r1, r1)], d[(r1, r2)], d[(r2, r2)]];
+                let u0 = [
+                    u[r1] - w[0] * lambda[r1] - w[1] * lambda[r2],
+                    u[r2] - w[1] * lambda[r1] - w[2] * lambda[r2],
+                ];
+                let [t1, t2] = coulomb(w, u0, *mu * ln);
+                let (d1, d2) = (t1 - lambda[r1], t2 - lambda[r2]);
+                if d1 != 0.0 {
+                    add(u, d, r1, d1);
+                    lambda[r1] = t1;
+                }
+                if d2 != 0.0 {
+                    add(u, d, r2, d2);
+                    lambda[r2] = t2;
+                }
+                change = change.max(dn.abs()).max(d1.abs()).max(d2.abs());
+                scale = scale.max(ln);
+            }
+            for r in mc..m {
+                let l = (lambda[r] - (u[r] - bound[r]) / d[(r, r)]).max(0.0);
+                let dl = l - lambda[r];
+                if dl != 0.0 {
+                    add(u, d, r, dl);
+                    lambda[r] = l;
+                }
+                change = change.max(dl.abs());
+                scale = scale.max(l);
+            }
+            if change <= config.tolerance * scale {
+                return sweep;
+            }
+        }
+        config.iterations
+    }
+}

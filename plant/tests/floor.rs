@@ -1,0 +1,298 @@
+//! The floor is real: a box on a slope sticks exactly when Coulomb says it should and
+//! otherwise slides with Coulomb's acceleration; a dropped body comes to rest without
+//! gaining energy; the passive humanoid collapses and is reported fallen; the humanoid held
+//! still stands without creeping or chattering; runs are bit-identical.
+
+mod common;
+
+use common::{bits, crouch, pd_torque, static_torque};
+use controller::model::{builtin, BaseKind, Model, GRAVITY};
+use nalgebra::Vector3;
+use plant::{FloorConfig, Ground, Plant, PlantConfig};
+
+/// A 2 kg box, 0.2 × 0.1 × 0.1 m, floating, with its sole (and corner frames) on its
+/// bottom face and a light flywheel on a joint (a floating model needs one).
+fn box_model() -> Model {
+    let corner = |name: &str, x: f64, y: f64| {
+        format!(
+            r#"<joint name="{name}_j" type="fixed"><parent link="box"/><child link="{name}"/>
+               <origin xyz="{x} {y} -0.05"/></joint><link name="{name}"/>"#
+        )
+    };
+    let corners: String = [
+        ("box_sole_fl", 0.1, 0.05),
+        ("box_sole_fr", 0.1, -0.05),
+        ("box_sole_bl", -0.1, 0.05),
+        ("box_sole_br", -0.1, -0.05),
+    ]
+    .iter()
+    .map(|(n, x, y)| corner(n, *x, *y))
+    .collect();
+    let xml = format!(
+        r#"<robot name="box">
+          <link name="box"><inertial><mass value="2"/>
+            <inertia ixx="0.00333" iyy="0.00833" izz="0.00833" ixy="0" ixz="0" iyz="0"/>
+          </inertial></link>
+          <joint name="box_sole_j" type="fixed"><parent link="box"/><child link="box_sole"/>
+            <origin xyz="0 0 -0.05"/></joint><link name="box_sole"/>
+          {corners}
+          <joint name="wheel" type="revolute"><parent link="box"/><child link="wheel"/>
+            <axis xyz="0 0 1"/><limit lower="-1000" upper="1000" effort="10" velocity="100"/>
+          </joint>
+          <link name="wheel"><inertial><mass value="0.01"/>
+            <inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/>
+          </inertial></link>
+        </robot>"#
+    );
+    Model::from_urdf_str(&xml, BaseKind::Floating).expect("box URDF")
+}
+
+fn box_plant(model: &Model, mu: f64) -> Plant {
+    let config = PlantConfig {
+        supports: Some(vec!["box_sole".into()]),
+        friction_coefficient: mu,
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(model, config).unwrap();
+    let mut q = controller::model::configuration::neutral(model);
+    plant.place_on_floor(&mut q).unwrap();
+    plant.reset(&q, &vec![0.0; model.nv]).unwrap();
+    plant
+}
+
+/// The box on a slope of angle θ (gravity tilted by θ about y, so "downhill" is +x) for
+/// `t` seconds: its x displacement and x velocity, and the cycles flagged sliding.
+fn on_slope(theta: f64, mu: f64, t: f64) -> (f64, f64, u64) {
+    let mut model = box_model();
+    model.gravity = Vector3::new(GRAVITY * theta.sin(), 0.0, -GRAVITY * theta.cos());
+    let mut plant = box_plant(&model, mu);
+    let x0 = plant.q()[0];
+    let tau = [0.0];
+    for _ in 0..(t / 1e-3).round() as usize {
+        plant.step(&tau).unwrap();
+        let st = plant.supports()[0].state();
+        assert!(st.penetration <= 1e-3, "penetration {}", st.penetration);
+        assert!(!plant.fallen());
+    }
+    (
+        plant.q()[0] - x0,
+        plant.v()[0],
+        plant.supports()[0].counters().friction,
+    )
+}
+
+#[test]
+fn a_box_on_a_slope_sticks_exactly_when_coulomb_says() {
+    let mu: f64 = 0.5;
+    for ratio in [0.5, 0.9, 0.99] {
+        let theta = (ratio * mu).atan();
+        let (dx, vx, sliding) = on_slope(theta, mu, 1.0);
+        println!("tan θ = {ratio} μ: moved {dx:e} m, v {vx:e}, sliding cycles {sliding}");
+        assert!(
+            dx.abs() < 1e-6 && vx.abs() < 1e-6,
+            "tan θ = {ratio} μ: {dx} m"
+        );
+        assert_eq!(sliding, 0);
+    }
+    for ratio in [1.01, 1.2, 2.0] {
+        let theta = (ratio * mu).atan();
+        let t = 0.5;
+        let (dx, vx, sliding) = on_slope(theta, mu, t);
+        let a = GRAVITY * (theta.sin() - mu * theta.cos());
+        println!(
+            "tan θ = {ratio} μ: v {vx} m/s vs a t = {} m/s, x {dx} vs ½ a t² = {}",
+            a * t,
+            0.5 * a * t * t
+        );
+        assert!(
+            (vx - a * t).abs() < 1e-6 * (1.0 + a * t),
+            "{vx} vs {}",
+            a * t
+        );
+        // Semi-implicit Euler's position lags ½ a t² by ½ a h t.
+        assert!((dx - 0.5 * a * t * t).abs() < a * 1e-3 * t, "{dx}");
+        assert!(sliding > 400, "sliding cycles {sliding}");
+    }
+}
+
+#[test]
+fn a_dropped_box_comes_to_rest_without_gaining_energy() {
+    let model = box_model();
+    let mut plant = box_plant(&model, 0.8);
+    // 0.2 m up, tilted, spinning and moving sideways.
+    let mut q = plant.q().to_vec();
+    q[2] += 0.2;
+    let (s, c) = (0.15f64.sin(), 0.15f64.cos());
+    q[3..7].copy_from_slice(&[s, 0.0, 0.0, c]); // 0.3 rad about x
+    let mut v = vec![0.0; model.nv];
+    v[0] = 0.5;
+    v[4] = 2.0;
+    v[5] = 1.0;
+    plant.reset(&q, &v).unwrap();
+    let e0 = plant.energy();
+    let mut worst = f64::NEG_INFINITY;
+    let mut max_pen = 0.0f64;
+    for _ in 0..3000 {
+        plant.step(&[0.0]).unwrap();
+        worst = worst.max(plant.energy() - e0);
+        max_pen = max_pen.max(plant.supports()[0].state().penetration);
+    }
+    // The base (the frictionless flywheel keeps its spin).
+    let vmax = plant.v()[..6].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    println!(
+        "energy {e0} J → {} J, largest gain {worst:e} J, |v| {vmax:e}, penetration {max_pen:e}",
+        plant.energy()
+    );
+    // Free flight under semi-implicit Euler alone errs by ~ m g h |v| / 2 per step.
+    assert!(
+        worst < 2.0 * GRAVITY * 1e-3 * 2.5,
+        "energy gained: {worst} J"
+    );
+    assert!(vmax < 1e-6, "not at rest: |v| {vmax}");
+    assert!(plant.supports()[0].state().in_contact);
+    let rest = plant.supports()[0].state().penetration;
+    assert!(rest <= 1e-3, "penetration at rest {rest}");
+}
+
+#[test]
+fn the_passive_humanoid_collapses_and_is_reported_fallen() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+    assert_eq!(plant.ground_name(), "floor");
+    let q0 = builtin::humanoid_stance(&model);
+    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
+    let tau = vec![0.0; plant.na()];
+    for _ in 0..3000 {
+        plant.step(&tau).unwrap();
+    }
+    println!(
+        "base {} m after 3 s, fell at cycle {:?}",
+        plant.q()[2],
+        plant.fell_at()
+    );
+    assert!(plant.fallen() && plant.fell_at().is_some());
+    // The same robot anchored never falls.
+    let mut anchored = Plant::new(&model, common::anchored()).unwrap();
+    anchored.reset(&q0, &vec![0.0; model.nv]).unwrap();
+    for _ in 0..3000 {
+        anchored.step(&tau).unwrap();
+    }
+    assert!(!anchored.fallen());
+}
+
+/// Held by its static torque and a joint PD for 10 s on the floor: the soles neither creep
+/// nor chatter, and the floor carries the weight.
+#[test]
+fn the_held_humanoid_stands_without_creep_or_chatter() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+    let q0 = crouch(&model);
+    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
+    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let mut tau = vec![0.0; plant.na()];
+    let weight = model.total_mass * GRAVITY;
+    for _ in 0..10_000 {
+        pd_torque(&plant, &tau0, &q0, &mut tau);
+        plant.step(&tau).unwrap();
+        for s in plant.supports() {
+            let st = s.state();
+            assert!(st.in_contact && !st.flags.any(), "{}: {st:?}", s.name());
+        }
+    }
+    let normal: f64 = plant
+        .supports()
+        .iter()
+        .map(|s| s.state().normal_force)
+        .sum();
+    let slip = plant
+        .supports()
+        .iter()
+        .map(|s| s.extremes().slip)
+        .fold(0.0, f64::max);
+    let pen = plant
+        .supports()
+        .iter()
+        .map(|s| s.extremes().penetration)
+        .fold(0.0, f64::max);
+    println!(
+        "10 s standing: slip {slip:e} m, drift {:e} m, penetration {pen:e} m, Σ f_n {normal} N (m g {weight})",
+        plant.max_support_drift()
+    );
+    assert!(slip < 1e-4 && plant.max_support_drift() < 1e-4, "creep");
+    assert!(pen <= 1e-3);
+    assert!((normal - weight).abs() < 1e-3 * weight);
+    assert!(!plant.fallen());
+}
+
+#[test]
+fn floor_runs_are_bit_identical() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let run = || {
+        let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+        plant
+            .reset(&builtin::humanoid_stance(&model), &vec![0.0; model.nv])
+            .unwrap();
+        let tau = vec![0.0; plant.na()];
+        for _ in 0..800 {
+            plant.step(&tau).unwrap();
+        }
+        (bits(plant.q()), bits(plant.v()), plant.fell_at())
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn bad_floors_are_refused_with_a_clear_error() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let q0 = builtin::humanoid_stance(&model);
+    let with = |f: &dyn Fn(&mut PlantConfig)| {
+        let mut c = PlantConfig::default();
+        f(&mut c);
+        Plant::new(&model, c).and_then(|mut p| p.reset(&q0, &vec![0.0; model.nv]))
+    };
+    let negative_mu = with(&|c| c.friction_coefficient = -0.1).unwrap_err();
+    println!("{negative_mu}");
+    let high = with(&|c| {
+        c.ground = Ground::Floor(FloorConfig {
+            height: 2.0,
+            ..FloorConfig::default()
+        })
+    })
+    .unwrap_err();
+    assert!(high.to_string().contains("above the base"), "{high}");
+    let sunk = with(&|c| {
+        c.ground = Ground::Floor(FloorConfig {
+            height: 0.1,
+            ..FloorConfig::default()
+        })
+    })
+    .unwrap_err();
+    assert!(sunk.to_string().contains("below the floor"), "{sunk}");
+    let flat = with(&|c| {
+        c.sole_rects = vec![(
+            "l_sole".into(),
+            plant::SoleRect {
+                x: [0.1, 0.1],
+                y: [-0.05, 0.05],
+            },
+        )]
+    })
+    .unwrap_err();
+    assert!(flat.to_string().contains("l_sole"), "{flat}");
+    // An arm URDF's frames as soles: no corner frames, no rectangle given.
+    let floating_arm = Model::from_urdf_str(
+        include_str!("../../controller/robots/arm7.urdf"),
+        BaseKind::Floating,
+    )
+    .unwrap();
+    let frame = floating_arm.frames.last().unwrap().name.clone();
+    let e = Plant::new(
+        &floating_arm,
+        PlantConfig {
+            supports: Some(vec![frame.clone()]),
+            ..PlantConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains(&frame), "{e}");
+}
