@@ -208,28 +208,93 @@ fn unknown_link() {
 }
 
 #[test]
-fn moving_link_without_inertial() {
-    let xml = robot(&[link("base"), bare_link("a"), joint("j1", "base", "a")]);
-    let (err, _) = fails(&xml, &["'a'", "j1", "<inertial>"]);
-    assert!(
-        matches!(&err, ModelError::MissingInertial { link, joint } if link == "a" && joint == "j1"),
-        "{err:?}"
-    );
-    // Deeper in a chain, after a valid joint.
+fn massless_moving_links_load_when_the_merged_model_is_usable() {
+    // A virtual link between two joints (a spherical hip's): no <inertial>, then a real one.
     let xml = robot(&[
         link("base"),
-        link("a"),
-        bare_link("forearm"),
-        joint("j1", "base", "a"),
-        joint_full("elbow", "continuous", "a", "forearm", "0 1 0", ""),
+        bare_link("virtual"),
+        link("thigh"),
+        joint("j1", "base", "virtual"),
+        joint_full("j2", "revolute", "virtual", "thigh", "1 0 0", LIMIT),
     ]);
-    let (err, _) = fails(&xml, &["forearm", "elbow"]);
-    assert!(matches!(err, ModelError::MissingInertial { .. }), "{err:?}");
+    let m = build(&xml).unwrap();
+    assert_eq!((m.nv, m.bodies[1].inertia.mass), (2, 0.0));
+    // The same with an explicit zero mass, and a floating base.
+    let xml = robot(&[
+        link("base"),
+        inertial_link("virtual", "0", "0", "0", "0"),
+        link("thigh"),
+        joint("j1", "base", "virtual"),
+        joint_full("j2", "revolute", "virtual", "thigh", "1 0 0", LIMIT),
+    ]);
+    assert_eq!(
+        Model::from_urdf_str(&xml, BaseKind::Floating).unwrap().nv,
+        8
+    );
+    // A dummy root (tiny mass, singular inertia) welded to the real trunk.
+    let xml = robot(&[
+        inertial_link("base", "1e-6", "0", "0", "0"),
+        link("trunk"),
+        link("leg"),
+        joint_full("weld", "fixed", "base", "trunk", "1 0 0", ""),
+        joint("hip", "trunk", "leg"),
+    ]);
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    assert!(m.warnings.is_empty(), "{:?}", m.warnings);
 }
 
 #[test]
-fn non_positive_mass() {
-    for mass in ["0", "-1", "-0.5"] {
+fn a_joint_that_moves_no_inertia_is_refused() {
+    // A massless leaf: its joint's acceleration is undefined.
+    let xml = robot(&[link("base"), bare_link("a"), joint("j1", "base", "a")]);
+    let (err, _) = fails(&xml, &["'j1'", "'a'", "singular"]);
+    assert!(
+        matches!(&err, ModelError::NoInertiaAboutAxis { joint, link } if joint == "j1" && link == "a"),
+        "{err:?}"
+    );
+    // Deeper in a chain, after a valid joint; a zero mass as well as no <inertial>.
+    for leaf in [
+        bare_link("forearm"),
+        inertial_link("forearm", "0", "0", "0", "0"),
+    ] {
+        let xml = robot(&[
+            link("base"),
+            link("a"),
+            leaf,
+            joint("j1", "base", "a"),
+            joint_full("elbow", "continuous", "a", "forearm", "0 1 0", ""),
+        ]);
+        let (err, _) = fails(&xml, &["'elbow'", "'forearm'"]);
+        assert!(
+            matches!(&err, ModelError::NoInertiaAboutAxis { joint, .. } if joint == "elbow"),
+            "{err:?}"
+        );
+    }
+    // A point mass on the joint's axis (COM at 0 0 0.1, axis z through the origin).
+    let xml = robot(&[
+        link("base"),
+        inertial_link("shank", "2", "0", "0", "0"),
+        joint("knee", "base", "shank"),
+    ]);
+    let (err, _) = fails(&xml, &["'knee'"]);
+    assert!(
+        matches!(&err, ModelError::NoInertiaAboutAxis { joint, .. } if joint == "knee"),
+        "{err:?}"
+    );
+    // A floating base with nothing of mass on it.
+    let xml = robot(&[bare_link("base")]);
+    build(&xml).unwrap();
+    let err = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap_err();
+    assert!(
+        matches!(&err, ModelError::MasslessBase { link } if link == "base"),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("'base'"), "{err}");
+}
+
+#[test]
+fn negative_mass() {
+    for mass in ["-1", "-0.5"] {
         let xml = robot(&[
             link("base"),
             inertial_link("thigh", mass, "0.01", "0.01", "0.01"),
@@ -240,7 +305,7 @@ fn non_positive_mass() {
             &["'thigh'", &format!("mass {}", mass.parse::<f64>().unwrap())],
         );
         assert!(
-            matches!(&err, ModelError::NonPositiveMass { link, mass: m }
+            matches!(&err, ModelError::NegativeMass { link, mass: m }
                 if link == "thigh" && *m == mass.parse::<f64>().unwrap()),
             "{err:?}"
         );
@@ -254,27 +319,21 @@ fn non_positive_mass() {
         joint_full("weld", "fixed", "a", "weight", "1 0 0", ""),
     ]);
     let (err, _) = fails(&xml, &["'weight'"]);
-    assert!(matches!(err, ModelError::NonPositiveMass { .. }), "{err:?}");
+    assert!(matches!(err, ModelError::NegativeMass { .. }), "{err:?}");
 }
 
 #[test]
-fn inertia_not_positive_definite() {
-    for (ixx, iyy, izz) in [
-        ("-1", "0.01", "0.01"),
-        ("0", "0.01", "0.01"),
-        ("0", "0", "0"),
-    ] {
-        let xml = robot(&[
-            link("base"),
-            inertial_link("shank", "2", ixx, iyy, izz),
-            joint("knee", "base", "shank"),
-        ]);
-        let (err, _) = fails(&xml, &["'shank'", "not positive definite"]);
-        assert!(
-            matches!(&err, ModelError::InertiaNotPositive { link, .. } if link == "shank"),
-            "{err:?}"
-        );
-    }
+fn inertia_with_a_negative_moment() {
+    let xml = robot(&[
+        link("base"),
+        inertial_link("shank", "2", "-1", "0.01", "0.01"),
+        joint("knee", "base", "shank"),
+    ]);
+    let (err, _) = fails(&xml, &["'shank'", "negative principal moment"]);
+    assert!(
+        matches!(&err, ModelError::InertiaNotPositive { link, .. } if link == "shank"),
+        "{err:?}"
+    );
     // Positive diagonal but indefinite: ixy too large.
     let xml = robot(&[
         link("base"),
@@ -288,6 +347,163 @@ fn inertia_not_positive_definite() {
         matches!(&err, ModelError::InertiaNotPositive { moments, .. } if moments.iter().any(|&x| x < 0.0)),
         "{err:?}"
     );
+    // Singular (a thin rod), but the joint moves inertia: loads, no warning.
+    let xml = robot(&[
+        link("base"),
+        inertial_link("rod", "2", "0", "0.01", "0.01"),
+        joint("j1", "base", "rod"),
+    ]);
+    assert!(build(&xml).unwrap().warnings.is_empty());
+}
+
+#[test]
+fn triangle_inequality_warns_and_loads() {
+    let xml = robot(&[
+        link("base"),
+        inertial_link("odd", "1", "0.01", "0.01", "0.05"),
+        joint("j1", "base", "odd"),
+    ]);
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(&xml, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        let msg = m.warnings[0].to_string();
+        assert!(msg.contains("'odd'") && msg.contains("triangle"), "{msg}");
+    }
+    // On the boundary (a thin disc: I1 + I2 = I3) it is a body.
+    let xml = robot(&[
+        link("base"),
+        inertial_link("disc", "1", "0.01", "0.01", "0.02"),
+        joint("j1", "base", "disc"),
+    ]);
+    assert!(build(&xml).unwrap().warnings.is_empty());
+}
+
+#[test]
+fn duplicate_names() {
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        link("b"),
+        joint("j1", "base", "a"),
+        joint("j1", "a", "b"),
+    ]);
+    let (err, msg) = fails(&xml, &["'j1'", "joint"]);
+    assert!(
+        matches!(&err, ModelError::DuplicateName { what: "joint", name } if name == "j1"),
+        "{err:?}"
+    );
+    assert!(msg.contains("unique"), "{msg}");
+    // A fixed joint named like a moving one.
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        link("b"),
+        joint("j1", "base", "a"),
+        joint_full("j1", "fixed", "a", "b", "1 0 0", ""),
+    ]);
+    fails(&xml, &["'j1'"]);
+    let xml = robot(&[link("base"), link("a"), link("a"), joint("j1", "base", "a")]);
+    let (err, _) = fails(&xml, &["'a'", "link"]);
+    assert!(
+        matches!(&err, ModelError::DuplicateName { what: "link", name } if name == "a"),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn negative_effort_or_velocity() {
+    for (lim, what, value) in [
+        (
+            r#"<limit lower="-1" upper="1" effort="-10" velocity="2"/>"#,
+            "effort",
+            -10.0,
+        ),
+        (
+            r#"<limit lower="-1" upper="1" effort="10" velocity="-2"/>"#,
+            "velocity",
+            -2.0,
+        ),
+    ] {
+        for kind in ["revolute", "continuous", "prismatic"] {
+            let xml = robot(&[
+                link("base"),
+                link("a"),
+                joint_full("wrist", kind, "base", "a", "0 0 1", lim),
+            ]);
+            let (err, _) = fails(&xml, &["'wrist'", what]);
+            assert!(
+                matches!(&err, ModelError::NegativeLimit { joint, what: w, value: v }
+                    if joint == "wrist" && *w == what && *v == value),
+                "{err:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn absurd_numbers() {
+    let origin = |xyz: &str| {
+        format!(
+            r#"<joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+               <origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="0 0 1"/>{LIMIT}</joint>"#
+        )
+    };
+    for xyz in ["1e308 0 0", "0 -1e308 0", "0 0 2e6"] {
+        let xml = robot(&[link("base"), link("a"), origin(xyz)]);
+        let (err, msg) = fails(&xml, &["'j1'", "origin"]);
+        assert!(
+            matches!(&err, ModelError::OutOfRange { name, .. } if name == "j1"),
+            "{err:?}"
+        );
+        assert!(msg.contains("e"), "{msg}");
+    }
+    let xml = robot(&[
+        link("base"),
+        inertial_link("a", "1e300", "0.01", "0.01", "0.01"),
+        joint("j1", "base", "a"),
+    ]);
+    let (err, _) = fails(&xml, &["'a'", "mass"]);
+    assert!(matches!(err, ModelError::OutOfRange { .. }), "{err:?}");
+    let xml = robot(&[
+        link("base"),
+        inertial_link("a", "1", "0.01", "1e100", "0.01"),
+        joint("j1", "base", "a"),
+    ]);
+    let (err, _) = fails(&xml, &["'a'", "inertia"]);
+    assert!(matches!(err, ModelError::OutOfRange { .. }), "{err:?}");
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        joint_full(
+            "j1",
+            "revolute",
+            "base",
+            "a",
+            "0 0 1",
+            r#"<limit lower="-1" upper="1" effort="NaN" velocity="2"/>"#,
+        ),
+    ]);
+    let (err, _) = fails(&xml, &["'j1'", "effort"]);
+    assert!(matches!(err, ModelError::NotFinite { .. }), "{err:?}");
+}
+
+#[test]
+fn visual_and_material_elements_are_never_read() {
+    // urdf-rs would refuse a <texture> without filename and a mesh without one.
+    let xml = robot(&[
+        r#"<material name="skin"><texture/></material>"#.to_string(),
+        r#"<link name="base"><inertial><mass value="1"/>
+             <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+           <visual><geometry><mesh/></geometry><material name="x"><texture/></material></visual>
+           <collision><geometry><weird/></geometry></collision></link>"#
+            .to_string(),
+        link("a"),
+        joint("j1", "base", "a"),
+        r#"<gazebo reference="a"><material>Gazebo/Grey</material></gazebo>"#.to_string(),
+        r#"<transmission name="t"><type>x</type></transmission>"#.to_string(),
+    ]);
+    let m = build(&xml).unwrap();
+    assert_eq!(m.nv, 1);
 }
 
 #[test]
@@ -357,13 +573,17 @@ fn zero_axis() {
 
 #[test]
 fn only_fixed_joints() {
+    // A rigid robot: nothing moves on a fixed base, six velocities on a floating one
+    // (a quadrotor's body).
     let xml = robot(&[
         link("base"),
         bare_link("a"),
         joint_full("weld", "fixed", "base", "a", "1 0 0", ""),
     ]);
-    let (err, _) = fails(&xml, &["no moving joints"]);
-    assert!(matches!(err, ModelError::NoJoints), "{err:?}");
+    let m = build(&xml).unwrap();
+    assert_eq!((m.nq, m.nv), (0, 0));
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    assert_eq!((m.nq, m.nv), (7, 6));
 }
 
 /// URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll), built independently of `Se3::from_xyz_rpy`.
@@ -469,4 +689,79 @@ fn fixed_links_become_frames_at_composed_origins() {
         "{:?} vs {want:?}",
         body.com
     );
+}
+
+/// The built-in humanoid with one mutation: each accepted-though-wrong case is refused
+/// with one error naming the element (fixed and floating base); the implausible inertia
+/// loads with one warning naming the link.
+#[test]
+fn mutations_of_the_builtin_humanoid() {
+    use controller::model::builtin::HUMANOID24_URDF as H;
+    let once = |from: &str, to: &str| {
+        assert!(H.contains(from), "{from}");
+        H.replacen(from, to, 1)
+    };
+    let refused: [(&str, String, &[&str]); 4] = [
+        (
+            "duplicate actuated joint",
+            once(
+                r#"<joint name="l_hip_roll" type="revolute">"#,
+                r#"<joint name="l_hip_yaw" type="revolute">"#,
+            ),
+            &["two joints", "'l_hip_yaw'"],
+        ),
+        (
+            "negative effort",
+            once(
+                r#"<limit lower="-0.4" upper="0.6" effort="150""#,
+                r#"<limit lower="-0.4" upper="0.6" effort="-150""#,
+            ),
+            &["'l_hip_roll'", "negative effort"],
+        ),
+        (
+            "origin at 1e308",
+            once(
+                r#"<origin xyz="0 0.09 0" rpy="0 0 0"/>"#,
+                r#"<origin xyz="0 1e308 0" rpy="0 0 0"/>"#,
+            ),
+            &["'l_hip_yaw'", "origin", "1e308"],
+        ),
+        (
+            "duplicate link",
+            once(
+                r#"<child link="l_hip_roll_link"/>"#,
+                r#"<child link="l_hip_roll_link"/></joint><link name="pelvis"/><joint name="x" type="fixed"><parent link="l_hip_roll_link"/><child link="l_hip_pitch_link"/>"#,
+            ),
+            &["two links", "'pelvis'"],
+        ),
+    ];
+    for (what, xml, names) in &refused {
+        for base in [BaseKind::Fixed, BaseKind::Floating] {
+            let err = match Model::from_urdf_str(xml, base) {
+                Ok(_) => panic!("{what}: accepted ({base:?})"),
+                Err(e) => e.to_string(),
+            };
+            for n in *names {
+                assert!(err.contains(n), "{what}: {err:?} does not name {n}");
+            }
+        }
+    }
+    let warned = once(
+        r#"<inertia ixx="1.920000e-04" ixy="0" ixz="0" iyy="1.920000e-04" iyz="0" izz="1.920000e-04"/>"#,
+        r#"<inertia ixx="1.920000e-04" ixy="0" ixz="0" iyy="1.920000e-04" iyz="0" izz="9.0e-04"/>"#,
+    );
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(&warned, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        let w = m.warnings[0].to_string();
+        assert!(
+            w.contains("'l_hip_roll_link'") && w.contains("triangle"),
+            "{w}"
+        );
+    }
+    // The unmutated file loads without a warning.
+    assert!(Model::from_urdf_str(H, BaseKind::Floating)
+        .unwrap()
+        .warnings
+        .is_empty());
 }

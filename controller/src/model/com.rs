@@ -1,11 +1,26 @@
 //! Centre of mass of the whole robot, its velocity, drift and Jacobian (Eq. 24:
-//! x_cog = Σ m_i x_com(i) / M, J_cog = Σ m_i J_com(i) / M), all links included
-//! (a fixed base's root too).
+//! x_cog = Σ m_i x_com(i) / M, J_cog = Σ m_i J_com(i) / M). Which links count follows
+//! [`Model::com_convention`]: all of them by default (a fixed base's root too), or only the
+//! moving bodies as Pinocchio does ([`ComConvention::MovingBodies`]).
 
 use super::kinematics::{forward_pass, joint_jacobians};
 use super::spatial::WorldInertia;
-use super::{Data, Model};
+use super::{ComConvention, Data, Model};
 use nalgebra::Vector3;
+
+/// The mass and first moment (world frame) the COM leaves out: under
+/// [`ComConvention::MovingBodies`], a fixed base's root body (welded to the world at the
+/// identity, so constant), unless nothing else has mass.
+fn excluded(model: &Model) -> (f64, Vector3<f64>) {
+    if model.com_convention == ComConvention::MovingBodies
+        && !model.is_floating()
+        && model.moving_mass() > 0.0
+    {
+        let i = &model.bodies[0].inertia;
+        return (i.mass, i.com * i.mass);
+    }
+    (0.0, Vector3::zeros())
+}
 
 /// Subtree masses and first moments (`data.subtree_mass`, `data.subtree_mc`) and `data.com`.
 fn subtree_sums(model: &Model, data: &mut Data) {
@@ -20,13 +35,14 @@ fn subtree_sums(model: &Model, data: &mut Data) {
             data.subtree_mc[p] += mc;
         }
     }
-    data.com = data.subtree_mc[0] / data.subtree_mass[0];
+    let (m0, mc0) = excluded(model);
+    data.com = (data.subtree_mc[0] - mc0) / (data.subtree_mass[0] - m0);
 }
 
 /// COM Jacobian from the subtree sums: the column of velocity d on body i is
 /// (m_sub v_d + ω_d × mc_sub) / M, with S_d = (v_d, ω_d) at the world origin.
 fn jacobian_from_subtrees(model: &Model, data: &mut Data) {
-    let inv_m = 1.0 / data.subtree_mass[0];
+    let inv_m = 1.0 / (data.subtree_mass[0] - excluded(model).0);
     for d in 0..model.nv {
         let i = model.dof_body[d];
         let s = &data.axes[d];
@@ -53,7 +69,7 @@ pub(crate) fn com_terms(model: &Model, data: &mut Data) {
         vel += vc * m;
         acc += (data.oa[i].at_point(&c) + v.ang.cross(&vc)) * m;
     }
-    let inv_m = 1.0 / data.subtree_mass[0];
+    let inv_m = 1.0 / (data.subtree_mass[0] - excluded(model).0);
     data.com_velocity = vel * inv_m;
     data.com_drift = acc * inv_m;
 }
@@ -65,7 +81,8 @@ pub fn center_of_mass<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d V
     for (i, b) in model.bodies.iter().enumerate() {
         mc += data.omi[i].act_point(&b.inertia.com) * b.inertia.mass;
     }
-    data.com = mc / model.total_mass;
+    let (m0, mc0) = excluded(model);
+    data.com = (mc - mc0) / (model.total_mass - m0);
     &data.com
 }
 

@@ -20,6 +20,7 @@ mod urdf;
 
 pub use data::Data;
 pub use spatial::{Force, Inertia, Motion, Se3, WorldInertia};
+pub use urdf::MAX_MAGNITUDE;
 
 use nalgebra::Vector3;
 
@@ -117,9 +118,15 @@ pub struct Model {
     /// Every velocity's ancestors, nearest first, flattened: see [`Model::ancestors`].
     pub(crate) ancestors: Vec<usize>,
     pub(crate) ancestors_start: Vec<usize>,
+    /// Mass of every link (those welded to the world included).
     pub total_mass: f64,
     /// Gravity in the world frame.
     pub gravity: Vector3<f64>,
+    /// Which bodies the COM algorithms count (set it to compare with Pinocchio on a fixed
+    /// base).
+    pub com_convention: ComConvention,
+    /// What the loader found implausible but accepted, one entry per element.
+    pub warnings: Vec<ModelWarning>,
 }
 
 /// What can be wrong with a robot description.
@@ -148,12 +155,16 @@ pub enum ModelError {
     SeveralRoots(String),
     #[error("links not reachable from the root '{root}' (a cycle among them): {links}")]
     Unreachable { root: String, links: String },
-    #[error("link '{link}' is moved by joint '{joint}' but has no <inertial>")]
-    MissingInertial { link: String, joint: String },
-    #[error("link '{link}' has mass {mass}: masses must be positive")]
-    NonPositiveMass { link: String, mass: f64 },
-    #[error("link '{link}' has an inertia that is not positive definite (principal moments {moments:?})")]
+    #[error("two {what}s are named '{name}': names must be unique")]
+    DuplicateName { what: &'static str, name: String },
+    #[error("link '{link}' has mass {mass}: masses must not be negative")]
+    NegativeMass { link: String, mass: f64 },
+    #[error("link '{link}' has an inertia with a negative principal moment (principal moments {moments:?})")]
     InertiaNotPositive { link: String, moments: [f64; 3] },
+    #[error("joint '{joint}' moves no inertia about its axis: the links it carries from '{link}' on are massless or their mass lies on the axis, so the mass matrix is singular")]
+    NoInertiaAboutAxis { joint: String, link: String },
+    #[error("the floating base (root link '{link}') carries no mass: the mass matrix is singular")]
+    MasslessBase { link: String },
     #[error("joint '{joint}' has lower limit {lower} above upper limit {upper}")]
     LimitsInverted {
         joint: String,
@@ -162,10 +173,43 @@ pub enum ModelError {
     },
     #[error("joint '{joint}' has a zero or non-finite axis")]
     BadAxis { joint: String },
+    #[error("joint '{joint}' has a negative {what} limit ({value})")]
+    NegativeLimit {
+        joint: String,
+        what: &'static str,
+        value: f64,
+    },
     #[error("{what} of '{name}' is not finite")]
     NotFinite { what: &'static str, name: String },
-    #[error("the model has no moving joints")]
-    NoJoints,
+    #[error("{what} of '{name}' is {value:e}, beyond ±{max:e} (SI units): not a plausible robot", max = urdf::MAX_MAGNITUDE)]
+    OutOfRange {
+        what: &'static str,
+        name: String,
+        value: f64,
+    },
+}
+
+/// Something implausible in a robot description that still loads (printed by the binaries).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ModelWarning {
+    #[error("link '{link}' has principal moments of inertia {moments:?} that break the triangle inequality (I1 + I2 >= I3): no rigid body has them")]
+    TriangleInequality { link: String, moments: [f64; 3] },
+}
+
+/// Which bodies the centre of mass counts ([`com`]'s algorithms follow
+/// [`Model::com_convention`]). They differ on a fixed base only: links welded to the world
+/// (the root and links fixed to it) never move, so they shift the COM by a constant and
+/// scale its velocity and Jacobian by the moving fraction of the mass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ComConvention {
+    /// Every link, including those welded to the world (the default): the COM of the whole
+    /// robot, with [`Model::total_mass`].
+    #[default]
+    WholeRobot,
+    /// Only the bodies that move, as Pinocchio's `centerOfMass` (its universe body, which
+    /// holds the links welded to the world, is left out), with [`Model::moving_mass`].
+    /// A model with no moving mass (no joints) falls back to the whole robot.
+    MovingBodies,
 }
 
 /// Base of the robot: welded to the world, or free-floating (Pinocchio's free-flyer).
@@ -197,6 +241,16 @@ impl Model {
     /// Number of velocities belonging to the base (6 floating, 0 fixed).
     pub fn base_nv(&self) -> usize {
         self.bodies[0].joint.nv()
+    }
+
+    /// Mass of the bodies that move: [`Model::total_mass`] less, on a fixed base, the links
+    /// welded to the world.
+    pub fn moving_mass(&self) -> f64 {
+        if self.is_floating() {
+            self.total_mass
+        } else {
+            self.total_mass - self.bodies[0].inertia.mass
+        }
     }
 
     /// Index of a frame by name.

@@ -1,16 +1,42 @@
 //! URDF → [`Model`]: validation with errors that name the element, fixed-joint merging,
 //! depth-first numbering.
+//!
+//! The policy (DESIGN.md section 2): accept what Pinocchio accepts whenever the model is
+//! physically usable. Raw links may be massless, have no `<inertial>` or a singular inertia
+//! (dummy roots, virtual links between the joints of a spherical hip); what is checked is
+//! that every number is finite and of a plausible size, that no mass or principal moment
+//! is negative, and that the *merged* model has a positive-definite mass matrix (every
+//! joint moves some inertia about its axis). An inertia that breaks the triangle
+//! inequality loads with a warning. Visual, collision and material elements are never
+//! read, so whatever they hold cannot refuse a robot.
 
 use super::spatial::{Inertia, Se3};
-use super::{BaseKind, Body, Frame, JointKind, JointLimits, Model, ModelError, GRAVITY};
+use super::{
+    BaseKind, Body, ComConvention, Frame, JointKind, JointLimits, Model, ModelError, ModelWarning,
+    GRAVITY,
+};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::{HashMap, HashSet};
 
 const SUPPORTED: [&str; 4] = ["revolute", "continuous", "prismatic", "fixed"];
 
+/// The largest magnitude accepted for a length (m), an angle (rad), a mass (kg) or a moment
+/// of inertia (kg·m²): beyond it a number is a typo or a corrupt file, not a robot, and
+/// its products (m·d², compositions of placements) would overflow or lose every digit.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// A principal moment this far below zero, relative to the largest, is taken as the
+/// rounding of the URDF's printed digits (and accepted); below it, refused.
+const NEGATIVE_MOMENT_TOL: f64 = 1e-6;
+
+/// A Cholesky pivot of the mass matrix below this fraction of its diagonal entry means the
+/// joint moves no inertia of its own (the matrix is singular).
+const PIVOT_TOL: f64 = 1e-9;
+
 pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
-    let with_inertial = prescan(xml)?;
-    let robot = urdf_rs::read_from_string(xml).map_err(|e| ModelError::Xml(e.to_string()))?;
+    let scan = prescan(xml)?;
+    let robot =
+        urdf_rs::read_from_string(&scan.kinematics).map_err(|e| ModelError::Xml(e.to_string()))?;
 
     let link_index: HashMap<&str, usize> = robot
         .links
@@ -54,11 +80,12 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
         robot: &robot,
         link_index: &link_index,
         children: &children,
-        with_inertial: &with_inertial,
+        with_inertial: &scan.with_inertial,
         bodies: Vec::new(),
         frames: Vec::new(),
         joint_names: Vec::new(),
         limits: Vec::new(),
+        warnings: Vec::new(),
         visited: HashSet::new(),
         nq: 0,
         nv: 0,
@@ -81,9 +108,6 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
             root: root.to_string(),
             links: unreached.join(", "),
         });
-    }
-    if b.joint_names.is_empty() {
-        return Err(ModelError::NoJoints);
     }
 
     let mut dof_body = Vec::with_capacity(b.nv);
@@ -110,7 +134,7 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
         ancestors_start.push(ancestors.len());
     }
     let total_mass = b.bodies.iter().map(|x| x.inertia.mass).sum();
-    Ok(Model {
+    let model = Model {
         name: robot.name.clone(),
         nq: b.nq,
         nv: b.nv,
@@ -124,7 +148,11 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
         ancestors_start,
         total_mass,
         gravity: Vector3::new(0.0, 0.0, -GRAVITY),
-    })
+        com_convention: ComConvention::WholeRobot,
+        warnings: b.warnings,
+    };
+    check_mass_matrix(&model)?;
+    Ok(model)
 }
 
 /// The last velocity index of the nearest body at or above `body` that has any.
@@ -139,10 +167,71 @@ fn last_dof_above(bodies: &[Body], mut body: Option<usize>) -> Option<usize> {
     None
 }
 
+/// The mass matrix at a generic configuration (seeded, inside the limits) must be positive
+/// definite: a joint whose pivot vanishes moves nothing that has inertia about its axis, and
+/// its acceleration would be undefined. Structural defects (massless subtrees, masses on
+/// the axis of a joint whose subtree has no other inertia) show at any generic q.
+fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
+    let n = model.nv;
+    if n == 0 {
+        return Ok(());
+    }
+    let mut rng = super::configuration::SplitMix64::new(0x5eed_0f_a11_0bad);
+    let q = super::configuration::random_configuration(model, || rng.uniform());
+    let mut data = super::Data::new(model);
+    super::dynamics::crba(model, &mut data, &q);
+    // Dense LDLᵀ, column by column; nv is at most a few hundred and this runs once.
+    let m = &data.mass_matrix;
+    let mut l = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut d = vec![0.0; n];
+    for j in 0..n {
+        let mut dj = m[(j, j)];
+        for k in 0..j {
+            dj -= l[(j, k)] * l[(j, k)] * d[k];
+        }
+        let diag = m[(j, j)];
+        if !(diag > 0.0 && dj > PIVOT_TOL * diag) {
+            return Err(singular_dof(model, j));
+        }
+        d[j] = dj;
+        l[(j, j)] = 1.0;
+        for i in j + 1..n {
+            let mut x = m[(i, j)];
+            for k in 0..j {
+                x -= l[(i, k)] * l[(j, k)] * d[k];
+            }
+            l[(i, j)] = x / dj;
+        }
+    }
+    Ok(())
+}
+
+fn singular_dof(model: &Model, dof: usize) -> ModelError {
+    let body = &model.bodies[model.dof_body[dof]];
+    match &body.joint_name {
+        Some(joint) => ModelError::NoInertiaAboutAxis {
+            joint: joint.clone(),
+            link: body.name.clone(),
+        },
+        None => ModelError::MasslessBase {
+            link: body.name.clone(),
+        },
+    }
+}
+
+/// What the raw text tells before urdf-rs reads it.
+struct Scan {
+    /// Links that carry an `<inertial>` element (urdf-rs defaults a missing one to zero).
+    with_inertial: HashSet<String>,
+    /// The robot reduced to its links' names and inertials and its joints: the only
+    /// elements the model uses, so visual, collision, material, gazebo and transmission
+    /// elements (which urdf-rs may be stricter about than other parsers) are never parsed.
+    kinematics: String,
+}
+
 /// Checks that urdf-rs does not make: well-formed XML with a position in the message,
-/// joint types we support (named), and which links carry an `<inertial>` element at all
-/// (urdf-rs defaults a missing one to zero mass).
-fn prescan(xml: &str) -> Result<HashSet<String>, ModelError> {
+/// joint types we support (named), unique link and joint names.
+fn prescan(xml: &str) -> Result<Scan, ModelError> {
     let doc = roxmltree::Document::parse(xml).map_err(|e| ModelError::Xml(e.to_string()))?;
     let robot = doc.root_element();
     if robot.tag_name().name() != "robot" {
@@ -152,25 +241,61 @@ fn prescan(xml: &str) -> Result<HashSet<String>, ModelError> {
         )));
     }
     let mut with_inertial = HashSet::new();
+    let mut links = HashSet::new();
+    let mut joints = HashSet::new();
+    let mut out = format!(
+        "<robot name=\"{}\">\n",
+        escape(robot.attribute("name").unwrap_or(""))
+    );
     for node in robot.children().filter(|n| n.is_element()) {
-        let name = node.attribute("name").unwrap_or("").to_string();
+        let name = node.attribute("name").unwrap_or("");
         match node.tag_name().name() {
             "joint" => {
                 let kind = node.attribute("type").unwrap_or("");
                 if !SUPPORTED.contains(&kind) {
                     return Err(ModelError::UnsupportedJoint {
-                        joint: name,
+                        joint: name.to_string(),
                         kind: kind.to_string(),
                     });
                 }
+                if !joints.insert(name) {
+                    return Err(ModelError::DuplicateName {
+                        what: "joint",
+                        name: name.to_string(),
+                    });
+                }
+                out.push_str(&xml[node.range()]);
+                out.push('\n');
             }
-            "link" if node.children().any(|c| c.has_tag_name("inertial")) => {
-                with_inertial.insert(name);
+            "link" => {
+                if !links.insert(name) {
+                    return Err(ModelError::DuplicateName {
+                        what: "link",
+                        name: name.to_string(),
+                    });
+                }
+                out.push_str(&format!("<link name=\"{}\">", escape(name)));
+                if let Some(inertial) = node.children().find(|c| c.has_tag_name("inertial")) {
+                    with_inertial.insert(name.to_string());
+                    out.push_str(&xml[inertial.range()]);
+                }
+                out.push_str("</link>\n");
             }
             _ => {}
         }
     }
-    Ok(with_inertial)
+    out.push_str("</robot>\n");
+    Ok(Scan {
+        with_inertial,
+        kinematics: out,
+    })
+}
+
+/// A string as an XML attribute value.
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('"', "&quot;")
 }
 
 struct Builder<'a> {
@@ -182,6 +307,7 @@ struct Builder<'a> {
     frames: Vec<Frame>,
     joint_names: Vec<String>,
     limits: Vec<JointLimits>,
+    warnings: Vec<ModelWarning>,
     visited: HashSet<&'a str>,
     nq: usize,
     nv: usize,
@@ -209,25 +335,21 @@ impl<'a> Builder<'a> {
         });
         self.nq += joint.nq();
         self.nv += joint.nv();
-        // A fixed base's root is welded to the world: a massless root is fine there.
-        self.attach_link(link, idx, Se3::identity(), joint != JointKind::Fixed)?;
+        self.attach_link(link, idx, Se3::identity())?;
         Ok(idx)
     }
 
     /// Add `link` (at `placement` in body `body`) as a frame and its inertia to the body.
-    /// `moving`: the link starts a moving body (strictly positive mass and inertia needed);
-    /// links welded on by fixed joints may be massless frames or point masses.
     fn attach_link(
         &mut self,
         link: &'a str,
         body: usize,
         placement: Se3,
-        moving: bool,
     ) -> Result<(), ModelError> {
         self.visited.insert(link);
         let l = &self.robot.links[self.link_index[link]];
         if self.with_inertial.contains(link) {
-            let local = link_inertia(l, moving)?;
+            let local = link_inertia(l, &mut self.warnings)?;
             let inertia = &mut self.bodies[body].inertia;
             *inertia = inertia.merged(&local.transformed(&placement));
         }
@@ -249,7 +371,7 @@ impl<'a> Builder<'a> {
             let placement = in_body.compose(&origin);
             let child = j.child.link.as_str();
             if j.joint_type == urdf_rs::JointType::Fixed {
-                self.attach_link(child, body, placement, false)?;
+                self.attach_link(child, body, placement)?;
                 self.visit(child, body, placement)?;
                 continue;
             }
@@ -262,24 +384,10 @@ impl<'a> Builder<'a> {
             }
             let axis = axis / n;
             let (kind, limits) = match j.joint_type {
-                urdf_rs::JointType::Prismatic => (JointKind::Prismatic { axis }, bounded(j)?),
-                urdf_rs::JointType::Revolute => (JointKind::Revolute { axis }, bounded(j)?),
-                _ => (
-                    JointKind::Revolute { axis },
-                    JointLimits {
-                        lower: f64::NEG_INFINITY,
-                        upper: f64::INFINITY,
-                        velocity: j.limit.velocity,
-                        effort: j.limit.effort,
-                    },
-                ),
+                urdf_rs::JointType::Prismatic => (JointKind::Prismatic { axis }, limits(j, true)?),
+                urdf_rs::JointType::Revolute => (JointKind::Revolute { axis }, limits(j, true)?),
+                _ => (JointKind::Revolute { axis }, limits(j, false)?),
             };
-            if !self.with_inertial.contains(child) {
-                return Err(ModelError::MissingInertial {
-                    link: child.to_string(),
-                    joint: j.name.clone(),
-                });
-            }
             self.joint_names.push(j.name.clone());
             self.limits.push(limits);
             let nb = self.push_body(child, Some(body), Some(j.name.clone()), kind, placement)?;
@@ -289,19 +397,45 @@ impl<'a> Builder<'a> {
     }
 }
 
-fn bounded(j: &urdf_rs::Joint) -> Result<JointLimits, ModelError> {
+/// The joint's limits; `bounded`: the position range counts (revolute, prismatic), else it
+/// is (−∞, ∞) (continuous). Velocity and effort must not be negative (0: not given).
+fn limits(j: &urdf_rs::Joint, bounded: bool) -> Result<JointLimits, ModelError> {
     let l = &j.limit;
+    for (what, x) in [
+        ("lower limit", l.lower),
+        ("upper limit", l.upper),
+        ("velocity limit", l.velocity),
+        ("effort limit", l.effort),
+    ] {
+        if x.is_nan() {
+            return Err(ModelError::NotFinite {
+                what,
+                name: j.name.clone(),
+            });
+        }
+    }
+    for (what, value) in [("velocity", l.velocity), ("effort", l.effort)] {
+        if value < 0.0 {
+            return Err(ModelError::NegativeLimit {
+                joint: j.name.clone(),
+                what,
+                value,
+            });
+        }
+    }
+    if !bounded {
+        return Ok(JointLimits {
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
+            velocity: l.velocity,
+            effort: l.effort,
+        });
+    }
     if l.lower > l.upper {
         return Err(ModelError::LimitsInverted {
             joint: j.name.clone(),
             lower: l.lower,
             upper: l.upper,
-        });
-    }
-    if l.lower.is_nan() || l.upper.is_nan() || l.velocity.is_nan() || l.effort.is_nan() {
-        return Err(ModelError::NotFinite {
-            what: "limit",
-            name: j.name.clone(),
         });
     }
     Ok(JointLimits {
@@ -312,49 +446,69 @@ fn bounded(j: &urdf_rs::Joint) -> Result<JointLimits, ModelError> {
     })
 }
 
-fn pose(p: &urdf_rs::Pose, what: &'static str, name: &str) -> Result<Se3, ModelError> {
-    if p.xyz.0.iter().chain(p.rpy.0.iter()).any(|x| !x.is_finite()) {
+/// A number that must be finite and within ±[`MAX_MAGNITUDE`].
+fn plausible(x: f64, what: &'static str, name: &str) -> Result<f64, ModelError> {
+    if !x.is_finite() {
         return Err(ModelError::NotFinite {
             what,
             name: name.to_string(),
         });
     }
+    if x.abs() > MAX_MAGNITUDE {
+        return Err(ModelError::OutOfRange {
+            what,
+            name: name.to_string(),
+            value: x,
+        });
+    }
+    Ok(x)
+}
+
+fn pose(p: &urdf_rs::Pose, what: &'static str, name: &str) -> Result<Se3, ModelError> {
+    for &x in p.xyz.0.iter().chain(p.rpy.0.iter()) {
+        plausible(x, what, name)?;
+    }
     Ok(Se3::from_xyz_rpy(p.xyz.0, p.rpy.0))
 }
 
-fn link_inertia(l: &urdf_rs::Link, moving: bool) -> Result<Inertia, ModelError> {
+fn link_inertia(
+    l: &urdf_rs::Link,
+    warnings: &mut Vec<ModelWarning>,
+) -> Result<Inertia, ModelError> {
     let i = &l.inertial;
-    let mass = i.mass.value;
-    if !mass.is_finite() || mass < 0.0 || (moving && mass == 0.0) {
-        return Err(ModelError::NonPositiveMass {
+    let mass = plausible(i.mass.value, "mass", &l.name)?;
+    if mass < 0.0 {
+        return Err(ModelError::NegativeMass {
             link: l.name.clone(),
             mass,
         });
     }
     let t = &i.inertia;
+    for x in [t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz] {
+        plausible(x, "inertia", &l.name)?;
+    }
     let m = Matrix3::new(
         t.ixx, t.ixy, t.ixz, //
         t.ixy, t.iyy, t.iyz, //
         t.ixz, t.iyz, t.izz,
     );
-    if m.iter().any(|x| !x.is_finite()) {
-        return Err(ModelError::NotFinite {
-            what: "inertia",
-            name: l.name.clone(),
-        });
-    }
     let e = m.symmetric_eigenvalues();
-    // Positive definite for a moving link; a welded point mass may have zero moments,
-    // within rounding of the URDF's printed digits.
-    let bad = if moving {
-        e.iter().any(|&x| x <= 0.0)
-    } else {
-        e.iter().any(|&x| x < -1e-12 * e.amax())
-    };
-    if bad {
+    let mut moments = [e[0], e[1], e[2]];
+    moments.sort_by(f64::total_cmp);
+    // Singular is fine (point masses, thin rods, dummy links merged into real ones);
+    // negative beyond the rounding of printed digits is not a body.
+    if moments[0] < -NEGATIVE_MOMENT_TOL * moments[2].abs().max(f64::MIN_POSITIVE) {
         return Err(ModelError::InertiaNotPositive {
             link: l.name.clone(),
-            moments: [e[0], e[1], e[2]],
+            moments,
+        });
+    }
+    // A rigid body's principal moments satisfy I1 + I2 ≥ I3; within the same rounding.
+    let trace = moments.iter().sum::<f64>();
+    if moments[0] + moments[1] < moments[2] - NEGATIVE_MOMENT_TOL * trace {
+        warnings.push(ModelWarning::TriangleInequality {
+            link: l.name.clone(),
+            moments,
         });
     }
     let origin = pose(&i.origin, "inertial origin", &l.name)?;

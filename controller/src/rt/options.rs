@@ -206,10 +206,14 @@ impl CommonArgs {
         } else {
             BaseKind::Floating
         };
-        match (&self.urdf, self.robot) {
+        let model = match (&self.urdf, self.robot) {
             (Some(path), _) => Model::from_urdf_file(path, base),
             (None, Robot::Humanoid) => Model::from_urdf_str(builtin::HUMANOID24_URDF, base),
             (None, Robot::Arm7) => Model::from_urdf_str(builtin::ARM7_URDF, BaseKind::Fixed),
+        }?;
+        for w in &model.warnings {
+            eprintln!("warning: {w}");
         }
+        Ok(model)
     }
 }
