@@ -2,7 +2,7 @@
 //! valid corner cases (massless frames, point masses welded by fixed joints) are accepted
 //! and fixed links become frames at the composed joint origins.
 
-use controller::model::{kinematics, BaseKind, Data, Model, ModelError, Se3};
+use controller::model::{kinematics, BaseKind, Data, Model, ModelError, ModelWarning, Se3};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 /// A link with a valid inertial (1 kg, 0.01 kg·m² principal moments).
@@ -243,15 +243,33 @@ fn massless_moving_links_load_when_the_merged_model_is_usable() {
     assert!(m.warnings.is_empty(), "{:?}", m.warnings);
 }
 
+/// Loads with one warning naming `names`; `check_invertible` refuses it naming them too.
+fn singular(xml: &str, names: &[&str]) {
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(xml, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        assert!(matches!(
+            m.warnings[0],
+            ModelWarning::SingularMassMatrix { .. }
+        ));
+        let err = m.check_invertible().unwrap_err();
+        assert!(
+            matches!(err, ModelError::SingularMassMatrix { .. }),
+            "{err:?}"
+        );
+        for msg in [m.warnings[0].to_string(), err.to_string()] {
+            for n in names {
+                assert!(msg.contains(n), "{msg:?} does not name {n}");
+            }
+        }
+    }
+}
+
 #[test]
-fn a_joint_that_moves_no_inertia_is_refused() {
-    // A massless leaf: its joint's acceleration is undefined.
+fn a_joint_that_moves_no_inertia_loads_with_a_warning_but_is_not_invertible() {
+    // A massless leaf (Romeo's fingers): its acceleration is undefined.
     let xml = robot(&[link("base"), bare_link("a"), joint("j1", "base", "a")]);
-    let (err, _) = fails(&xml, &["'j1'", "'a'", "singular"]);
-    assert!(
-        matches!(&err, ModelError::NoInertiaAboutAxis { joint, link } if joint == "j1" && link == "a"),
-        "{err:?}"
-    );
+    singular(&xml, &["joint 'j1'", "singular"]);
     // Deeper in a chain, after a valid joint; a zero mass as well as no <inertial>.
     for leaf in [
         bare_link("forearm"),
@@ -264,11 +282,7 @@ fn a_joint_that_moves_no_inertia_is_refused() {
             joint("j1", "base", "a"),
             joint_full("elbow", "continuous", "a", "forearm", "0 1 0", ""),
         ]);
-        let (err, _) = fails(&xml, &["'elbow'", "'forearm'"]);
-        assert!(
-            matches!(&err, ModelError::NoInertiaAboutAxis { joint, .. } if joint == "elbow"),
-            "{err:?}"
-        );
+        singular(&xml, &["joint 'elbow'"]);
     }
     // A point mass on the joint's axis (COM at 0 0 0.1, axis z through the origin).
     let xml = robot(&[
@@ -276,20 +290,21 @@ fn a_joint_that_moves_no_inertia_is_refused() {
         inertial_link("shank", "2", "0", "0", "0"),
         joint("knee", "base", "shank"),
     ]);
-    let (err, _) = fails(&xml, &["'knee'"]);
-    assert!(
-        matches!(&err, ModelError::NoInertiaAboutAxis { joint, .. } if joint == "knee"),
-        "{err:?}"
-    );
+    singular(&xml, &["joint 'knee'"]);
     // A floating base with nothing of mass on it.
     let xml = robot(&[bare_link("base")]);
-    build(&xml).unwrap();
-    let err = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap_err();
-    assert!(
-        matches!(&err, ModelError::MasslessBase { link } if link == "base"),
-        "{err:?}"
-    );
-    assert!(err.to_string().contains("'base'"), "{err}");
+    let m = build(&xml).unwrap();
+    assert!(m.warnings.is_empty() && m.check_invertible().is_ok());
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    let err = m.check_invertible().unwrap_err().to_string();
+    assert!(err.contains("floating base 'base'"), "{err}");
+    // A usable model is invertible.
+    let m = Model::from_urdf_str(
+        controller::model::builtin::HUMANOID24_URDF,
+        BaseKind::Floating,
+    )
+    .unwrap();
+    m.check_invertible().unwrap();
 }
 
 #[test]
@@ -323,17 +338,37 @@ fn negative_mass() {
 }
 
 #[test]
-fn inertia_with_a_negative_moment() {
+fn inertia_with_a_negative_moment_warns_and_loads() {
+    // One warning naming the link; on a fixed base the joint about z still moves inertia
+    // (invertible); on a floating base the indefinite body makes the mass matrix singular,
+    // which a second warning says.
+    let warns = |xml: &str, link: &str| {
+        for base in [BaseKind::Fixed, BaseKind::Floating] {
+            let m = Model::from_urdf_str(xml, base).unwrap();
+            assert!(
+                matches!(&m.warnings[0], ModelWarning::NegativeMoment { link: l, .. } if l == link),
+                "{:?}",
+                m.warnings
+            );
+            let msg = m.warnings[0].to_string();
+            assert!(
+                msg.contains(&format!("'{link}'")) && msg.contains("negative"),
+                "{msg}"
+            );
+            if base == BaseKind::Fixed {
+                assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+                m.check_invertible().unwrap();
+            } else {
+                assert!(m.check_invertible().is_err());
+            }
+        }
+    };
     let xml = robot(&[
         link("base"),
         inertial_link("shank", "2", "-1", "0.01", "0.01"),
         joint("knee", "base", "shank"),
     ]);
-    let (err, _) = fails(&xml, &["'shank'", "negative principal moment"]);
-    assert!(
-        matches!(&err, ModelError::InertiaNotPositive { link, .. } if link == "shank"),
-        "{err:?}"
-    );
+    warns(&xml, "shank");
     // Positive diagonal but indefinite: ixy too large.
     let xml = robot(&[
         link("base"),
@@ -342,18 +377,20 @@ fn inertia_with_a_negative_moment() {
             .to_string(),
         joint("j1", "base", "plate"),
     ]);
-    let (err, _) = fails(&xml, &["'plate'"]);
-    assert!(
-        matches!(&err, ModelError::InertiaNotPositive { moments, .. } if moments.iter().any(|&x| x < 0.0)),
-        "{err:?}"
-    );
-    // Singular (a thin rod), but the joint moves inertia: loads, no warning.
-    let xml = robot(&[
-        link("base"),
-        inertial_link("rod", "2", "0", "0.01", "0.01"),
-        joint("j1", "base", "rod"),
-    ]);
-    assert!(build(&xml).unwrap().warnings.is_empty());
+    warns(&xml, "plate");
+    // Singular (a thin rod), or all but zero (iCub's 1e-20 noise): no warning.
+    for (ixx, ixy) in [("0", "0"), ("1e-20", "1.3e-20")] {
+        let xml = robot(&[
+            link("base"),
+            format!(
+                r#"<link name="rod"><inertial><mass value="2"/><origin xyz="0.1 0 0"/>
+                   <inertia ixx="{ixx}" ixy="{ixy}" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>"#
+            ),
+            joint("j1", "base", "rod"),
+        ]);
+        let m = build(&xml).unwrap();
+        assert!(m.warnings.is_empty(), "{:?}", m.warnings);
+    }
 }
 
 #[test]

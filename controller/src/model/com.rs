@@ -8,18 +8,33 @@ use super::spatial::WorldInertia;
 use super::{ComConvention, Data, Model};
 use nalgebra::Vector3;
 
-/// The mass and first moment (world frame) the COM leaves out: under
-/// [`ComConvention::MovingBodies`], a fixed base's root body (welded to the world at the
-/// identity, so constant), unless nothing else has mass.
-fn excluded(model: &Model) -> (f64, Vector3<f64>) {
+/// The first body the COM counts: under [`ComConvention::MovingBodies`] a fixed base's
+/// root body (welded to the world, so constant) is left out, unless nothing else has mass.
+fn first_counted(model: &Model) -> usize {
     if model.com_convention == ComConvention::MovingBodies
         && !model.is_floating()
         && model.moving_mass() > 0.0
     {
-        let i = &model.bodies[0].inertia;
-        return (i.mass, i.com * i.mass);
+        1
+    } else {
+        0
     }
-    (0.0, Vector3::zeros())
+}
+
+/// Mass and first moment (world frame) of the counted bodies, after the subtree sums:
+/// the root's subtree, or the moving bodies summed from `data.oinertia` (not the total
+/// less the root, which would lose a light arm's digits on a heavy root).
+fn counted_sums(model: &Model, data: &Data) -> (f64, Vector3<f64>) {
+    if first_counted(model) == 0 {
+        return (data.subtree_mass[0], data.subtree_mc[0]);
+    }
+    let mut m = 0.0;
+    let mut mc = Vector3::zeros();
+    for i in first_counted(model)..model.bodies.len() {
+        m += data.oinertia[i].m;
+        mc += data.oinertia[i].mc;
+    }
+    (m, mc)
 }
 
 /// Subtree masses and first moments (`data.subtree_mass`, `data.subtree_mc`) and `data.com`.
@@ -35,14 +50,14 @@ fn subtree_sums(model: &Model, data: &mut Data) {
             data.subtree_mc[p] += mc;
         }
     }
-    let (m0, mc0) = excluded(model);
-    data.com = (data.subtree_mc[0] - mc0) / (data.subtree_mass[0] - m0);
+    let (m, mc) = counted_sums(model, data);
+    data.com = mc / m;
 }
 
 /// COM Jacobian from the subtree sums: the column of velocity d on body i is
 /// (m_sub v_d + ω_d × mc_sub) / M, with S_d = (v_d, ω_d) at the world origin.
 fn jacobian_from_subtrees(model: &Model, data: &mut Data) {
-    let inv_m = 1.0 / (data.subtree_mass[0] - excluded(model).0);
+    let inv_m = 1.0 / counted_sums(model, data).0;
     for d in 0..model.nv {
         let i = model.dof_body[d];
         let s = &data.axes[d];
@@ -69,7 +84,7 @@ pub(crate) fn com_terms(model: &Model, data: &mut Data) {
         vel += vc * m;
         acc += (data.oa[i].at_point(&c) + v.ang.cross(&vc)) * m;
     }
-    let inv_m = 1.0 / (data.subtree_mass[0] - excluded(model).0);
+    let inv_m = 1.0 / counted_sums(model, data).0;
     data.com_velocity = vel * inv_m;
     data.com_drift = acc * inv_m;
 }
@@ -77,12 +92,13 @@ pub(crate) fn com_terms(model: &Model, data: &mut Data) {
 /// Centre of mass at q, into `data.com` (Pinocchio's centerOfMass(q)).
 pub fn center_of_mass<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d Vector3<f64> {
     super::kinematics::forward_kinematics(model, data, q);
+    let mut m = 0.0;
     let mut mc = Vector3::zeros();
-    for (i, b) in model.bodies.iter().enumerate() {
+    for (i, b) in model.bodies.iter().enumerate().skip(first_counted(model)) {
+        m += b.inertia.mass;
         mc += data.omi[i].act_point(&b.inertia.com) * b.inertia.mass;
     }
-    let (m0, mc0) = excluded(model);
-    data.com = (mc - mc0) / (model.total_mass - m0);
+    data.com = mc / m;
     &data.com
 }
 

@@ -159,12 +159,10 @@ pub enum ModelError {
     DuplicateName { what: &'static str, name: String },
     #[error("link '{link}' has mass {mass}: masses must not be negative")]
     NegativeMass { link: String, mass: f64 },
-    #[error("link '{link}' has an inertia with a negative principal moment (principal moments {moments:?})")]
-    InertiaNotPositive { link: String, moments: [f64; 3] },
-    #[error("joint '{joint}' moves no inertia about its axis: the links it carries from '{link}' on are massless or their mass lies on the axis, so the mass matrix is singular")]
-    NoInertiaAboutAxis { joint: String, link: String },
-    #[error("the floating base (root link '{link}') carries no mass: the mass matrix is singular")]
-    MasslessBase { link: String },
+    #[error("nothing moves: a fixed base and no moving joints (try a floating base)")]
+    NothingMoves,
+    #[error("the mass matrix is singular: {velocities} move no inertia about their axis (massless links, or their mass on the axis), so their accelerations are undefined; give those links an <inertial>, or make the joints fixed")]
+    SingularMassMatrix { velocities: String },
     #[error("joint '{joint}' has lower limit {lower} above upper limit {upper}")]
     LimitsInverted {
         joint: String,
@@ -194,6 +192,13 @@ pub enum ModelError {
 pub enum ModelWarning {
     #[error("link '{link}' has principal moments of inertia {moments:?} that break the triangle inequality (I1 + I2 >= I3): no rigid body has them")]
     TriangleInequality { link: String, moments: [f64; 3] },
+    #[error("link '{link}' has a negative principal moment of inertia ({moments:?}): no rigid body has it")]
+    NegativeMoment { link: String, moments: [f64; 3] },
+    /// Loads (Pinocchio loads it, and kinematics, inverse dynamics and the mass matrix are
+    /// fine), but forward dynamics and the controller need an invertible mass matrix:
+    /// [`Model::check_invertible`] refuses it.
+    #[error("the mass matrix is singular: {velocities} move no inertia about their axis; kinematics and inverse dynamics work, simulation and control do not")]
+    SingularMassMatrix { velocities: String },
 }
 
 /// Which bodies the centre of mass counts ([`com`]'s algorithms follow
@@ -249,7 +254,22 @@ impl Model {
         if self.is_floating() {
             self.total_mass
         } else {
-            self.total_mass - self.bodies[0].inertia.mass
+            // Summed, not subtracted: a light arm on a heavy root keeps its digits.
+            self.bodies[1..].iter().map(|b| b.inertia.mass).sum()
+        }
+    }
+
+    /// Refuses a model whose mass matrix is singular (see
+    /// [`ModelWarning::SingularMassMatrix`]): forward dynamics, the plant and the
+    /// controller invert it.
+    pub fn check_invertible(&self) -> Result<(), ModelError> {
+        let singular = urdf::singular_velocities(self);
+        if singular.is_empty() {
+            Ok(())
+        } else {
+            Err(ModelError::SingularMassMatrix {
+                velocities: singular.join(", "),
+            })
         }
     }
 

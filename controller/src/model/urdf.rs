@@ -25,9 +25,12 @@ const SUPPORTED: [&str; 4] = ["revolute", "continuous", "prismatic", "fixed"];
 /// its products (m·d², compositions of placements) would overflow or lose every digit.
 pub const MAX_MAGNITUDE: f64 = 1e6;
 
-/// A principal moment this far below zero, relative to the largest, is taken as the
-/// rounding of the URDF's printed digits (and accepted); below it, refused.
+/// A principal moment this far below zero, relative to the largest, plus
+/// [`ABS_MOMENT_TOL`], is taken as the rounding of the URDF's printed digits (and accepted
+/// silently); below it, a warning. The same margin applies to the triangle inequality.
 const NEGATIVE_MOMENT_TOL: f64 = 1e-6;
+/// kg·m²: the moments of an all-but-zero inertia (iCub's 1e-20) are rounding noise.
+const ABS_MOMENT_TOL: f64 = 1e-15;
 
 /// A Cholesky pivot of the mass matrix below this fraction of its diagonal entry means the
 /// joint moves no inertia of its own (the matrix is singular).
@@ -151,7 +154,13 @@ pub(super) fn build(xml: &str, base: BaseKind) -> Result<Model, ModelError> {
         com_convention: ComConvention::WholeRobot,
         warnings: b.warnings,
     };
-    check_mass_matrix(&model)?;
+    let mut model = model;
+    let singular = singular_velocities(&model);
+    if !singular.is_empty() {
+        model.warnings.push(ModelWarning::SingularMassMatrix {
+            velocities: singular.join(", "),
+        });
+    }
     Ok(model)
 }
 
@@ -167,20 +176,23 @@ fn last_dof_above(bodies: &[Body], mut body: Option<usize>) -> Option<usize> {
     None
 }
 
-/// The mass matrix at a generic configuration (seeded, inside the limits) must be positive
-/// definite: a joint whose pivot vanishes moves nothing that has inertia about its axis, and
-/// its acceleration would be undefined. Structural defects (massless subtrees, masses on
-/// the axis of a joint whose subtree has no other inertia) show at any generic q.
-fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
+/// The velocities (named: a joint, or the floating base's root link) whose pivot of the
+/// mass matrix vanishes at a generic configuration (seeded, inside the limits): they move
+/// nothing that has inertia about their axis (massless subtrees, a mass on the axis), so
+/// the mass matrix is singular and their acceleration undefined. Structural defects show
+/// at any generic q. Empty: positive definite.
+pub(super) fn singular_velocities(model: &Model) -> Vec<String> {
     let n = model.nv;
+    let mut out: Vec<String> = Vec::new();
     if n == 0 {
-        return Ok(());
+        return out;
     }
-    let mut rng = super::configuration::SplitMix64::new(0x5eed_0f_a11_0bad);
+    let mut rng = super::configuration::SplitMix64::new(0x0005_eed0_fa11_0bad);
     let q = super::configuration::random_configuration(model, || rng.uniform());
     let mut data = super::Data::new(model);
     super::dynamics::crba(model, &mut data, &q);
-    // Dense LDLᵀ, column by column; nv is at most a few hundred and this runs once.
+    // Dense LDLᵀ, column by column, a vanishing pivot's column dropped (so the rest is
+    // judged on its own); nv is at most a few hundred and this runs once.
     let m = &data.mass_matrix;
     let mut l = nalgebra::DMatrix::<f64>::zeros(n, n);
     let mut d = vec![0.0; n];
@@ -191,7 +203,15 @@ fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
         }
         let diag = m[(j, j)];
         if !(diag > 0.0 && dj > PIVOT_TOL * diag) {
-            return Err(singular_dof(model, j));
+            let body = &model.bodies[model.dof_body[j]];
+            let name = match &body.joint_name {
+                Some(joint) => format!("joint '{joint}'"),
+                None => format!("the floating base '{}'", body.name),
+            };
+            if !out.contains(&name) {
+                out.push(name);
+            }
+            continue;
         }
         d[j] = dj;
         l[(j, j)] = 1.0;
@@ -203,20 +223,7 @@ fn check_mass_matrix(model: &Model) -> Result<(), ModelError> {
             l[(i, j)] = x / dj;
         }
     }
-    Ok(())
-}
-
-fn singular_dof(model: &Model, dof: usize) -> ModelError {
-    let body = &model.bodies[model.dof_body[dof]];
-    match &body.joint_name {
-        Some(joint) => ModelError::NoInertiaAboutAxis {
-            joint: joint.clone(),
-            link: body.name.clone(),
-        },
-        None => ModelError::MasslessBase {
-            link: body.name.clone(),
-        },
-    }
+    out
 }
 
 /// What the raw text tells before urdf-rs reads it.
@@ -495,17 +502,18 @@ fn link_inertia(
     let e = m.symmetric_eigenvalues();
     let mut moments = [e[0], e[1], e[2]];
     moments.sort_by(f64::total_cmp);
-    // Singular is fine (point masses, thin rods, dummy links merged into real ones);
-    // negative beyond the rounding of printed digits is not a body.
-    if moments[0] < -NEGATIVE_MOMENT_TOL * moments[2].abs().max(f64::MIN_POSITIVE) {
-        return Err(ModelError::InertiaNotPositive {
+    // Singular is fine (point masses, thin rods, dummy links merged into real ones). A
+    // negative moment (beyond the rounding of printed digits) or a broken triangle
+    // inequality is no rigid body, but real files have them on links welded to others
+    // (Tiago's antennas) and Pinocchio loads them: one warning; what must hold is that
+    // the merged model's mass matrix is positive definite (`mass_matrix_warning`).
+    let round = NEGATIVE_MOMENT_TOL * moments[2].abs() + ABS_MOMENT_TOL;
+    if moments[0] < -round {
+        warnings.push(ModelWarning::NegativeMoment {
             link: l.name.clone(),
             moments,
         });
-    }
-    // A rigid body's principal moments satisfy I1 + I2 ≥ I3; within the same rounding.
-    let trace = moments.iter().sum::<f64>();
-    if moments[0] + moments[1] < moments[2] - NEGATIVE_MOMENT_TOL * trace {
+    } else if moments[0] + moments[1] < moments[2] - round {
         warnings.push(ModelWarning::TriangleInequality {
             link: l.name.clone(),
             moments,

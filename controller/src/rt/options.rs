@@ -198,7 +198,9 @@ pub struct CommonArgs {
 }
 
 impl CommonArgs {
-    /// The robot model the flags name.
+    /// The robot model the flags name, its loader warnings printed (one line each).
+    /// Refused here, though the library loads them: a model with nothing that moves, or a
+    /// singular mass matrix (the plant and the controller invert it).
     pub fn model(&self) -> Result<crate::model::Model, crate::model::ModelError> {
         use crate::model::{builtin, BaseKind, Model};
         let base = if self.fixed_base {
@@ -214,6 +216,10 @@ impl CommonArgs {
         for w in &model.warnings {
             eprintln!("warning: {w}");
         }
+        if model.nv == 0 {
+            return Err(crate::model::ModelError::NothingMoves);
+        }
+        model.check_invertible()?;
         Ok(model)
     }
 }
