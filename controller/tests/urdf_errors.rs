@@ -2,7 +2,7 @@
 //! valid corner cases (massless frames, point masses welded by fixed joints) are accepted
 //! and fixed links become frames at the composed joint origins.
 
-use controller::model::{kinematics, BaseKind, Data, Model, ModelError, Se3};
+use controller::model::{kinematics, BaseKind, Data, Model, ModelError, ModelWarning, Se3};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 /// A link with a valid inertial (1 kg, 0.01 kg·m² principal moments).
@@ -208,28 +208,108 @@ fn unknown_link() {
 }
 
 #[test]
-fn moving_link_without_inertial() {
-    let xml = robot(&[link("base"), bare_link("a"), joint("j1", "base", "a")]);
-    let (err, _) = fails(&xml, &["'a'", "j1", "<inertial>"]);
-    assert!(
-        matches!(&err, ModelError::MissingInertial { link, joint } if link == "a" && joint == "j1"),
-        "{err:?}"
-    );
-    // Deeper in a chain, after a valid joint.
+fn massless_moving_links_load_when_the_merged_model_is_usable() {
+    // A virtual link between two joints (a spherical hip's): no <inertial>, then a real one.
     let xml = robot(&[
         link("base"),
-        link("a"),
-        bare_link("forearm"),
-        joint("j1", "base", "a"),
-        joint_full("elbow", "continuous", "a", "forearm", "0 1 0", ""),
+        bare_link("virtual"),
+        link("thigh"),
+        joint("j1", "base", "virtual"),
+        joint_full("j2", "revolute", "virtual", "thigh", "1 0 0", LIMIT),
     ]);
-    let (err, _) = fails(&xml, &["forearm", "elbow"]);
-    assert!(matches!(err, ModelError::MissingInertial { .. }), "{err:?}");
+    let m = build(&xml).unwrap();
+    assert_eq!((m.nv, m.bodies[1].inertia.mass), (2, 0.0));
+    // The same with an explicit zero mass, and a floating base.
+    let xml = robot(&[
+        link("base"),
+        inertial_link("virtual", "0", "0", "0", "0"),
+        link("thigh"),
+        joint("j1", "base", "virtual"),
+        joint_full("j2", "revolute", "virtual", "thigh", "1 0 0", LIMIT),
+    ]);
+    assert_eq!(
+        Model::from_urdf_str(&xml, BaseKind::Floating).unwrap().nv,
+        8
+    );
+    // A dummy root (tiny mass, singular inertia) welded to the real trunk.
+    let xml = robot(&[
+        inertial_link("base", "1e-6", "0", "0", "0"),
+        link("trunk"),
+        link("leg"),
+        joint_full("weld", "fixed", "base", "trunk", "1 0 0", ""),
+        joint("hip", "trunk", "leg"),
+    ]);
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    assert!(m.warnings.is_empty(), "{:?}", m.warnings);
+}
+
+/// Loads with one warning naming `names`; `check_invertible` refuses it naming them too.
+fn singular(xml: &str, names: &[&str]) {
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(xml, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        assert!(matches!(
+            m.warnings[0],
+            ModelWarning::SingularMassMatrix { .. }
+        ));
+        let err = m.check_invertible().unwrap_err();
+        assert!(
+            matches!(err, ModelError::SingularMassMatrix { .. }),
+            "{err:?}"
+        );
+        for msg in [m.warnings[0].to_string(), err.to_string()] {
+            for n in names {
+                assert!(msg.contains(n), "{msg:?} does not name {n}");
+            }
+        }
+    }
 }
 
 #[test]
-fn non_positive_mass() {
-    for mass in ["0", "-1", "-0.5"] {
+fn a_joint_that_moves_no_inertia_loads_with_a_warning_but_is_not_invertible() {
+    // A massless leaf (Romeo's fingers): its acceleration is undefined.
+    let xml = robot(&[link("base"), bare_link("a"), joint("j1", "base", "a")]);
+    singular(&xml, &["joint 'j1'", "singular"]);
+    // Deeper in a chain, after a valid joint; a zero mass as well as no <inertial>.
+    for leaf in [
+        bare_link("forearm"),
+        inertial_link("forearm", "0", "0", "0", "0"),
+    ] {
+        let xml = robot(&[
+            link("base"),
+            link("a"),
+            leaf,
+            joint("j1", "base", "a"),
+            joint_full("elbow", "continuous", "a", "forearm", "0 1 0", ""),
+        ]);
+        singular(&xml, &["joint 'elbow'"]);
+    }
+    // A point mass on the joint's axis (COM at 0 0 0.1, axis z through the origin).
+    let xml = robot(&[
+        link("base"),
+        inertial_link("shank", "2", "0", "0", "0"),
+        joint("knee", "base", "shank"),
+    ]);
+    singular(&xml, &["joint 'knee'"]);
+    // A floating base with nothing of mass on it.
+    let xml = robot(&[bare_link("base")]);
+    let m = build(&xml).unwrap();
+    assert!(m.warnings.is_empty() && m.check_invertible().is_ok());
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    let err = m.check_invertible().unwrap_err().to_string();
+    assert!(err.contains("floating base 'base'"), "{err}");
+    // A usable model is invertible.
+    let m = Model::from_urdf_str(
+        controller::model::builtin::HUMANOID24_URDF,
+        BaseKind::Floating,
+    )
+    .unwrap();
+    m.check_invertible().unwrap();
+}
+
+#[test]
+fn negative_mass() {
+    for mass in ["-1", "-0.5"] {
         let xml = robot(&[
             link("base"),
             inertial_link("thigh", mass, "0.01", "0.01", "0.01"),
@@ -240,7 +320,7 @@ fn non_positive_mass() {
             &["'thigh'", &format!("mass {}", mass.parse::<f64>().unwrap())],
         );
         assert!(
-            matches!(&err, ModelError::NonPositiveMass { link, mass: m }
+            matches!(&err, ModelError::NegativeMass { link, mass: m }
                 if link == "thigh" && *m == mass.parse::<f64>().unwrap()),
             "{err:?}"
         );
@@ -254,27 +334,41 @@ fn non_positive_mass() {
         joint_full("weld", "fixed", "a", "weight", "1 0 0", ""),
     ]);
     let (err, _) = fails(&xml, &["'weight'"]);
-    assert!(matches!(err, ModelError::NonPositiveMass { .. }), "{err:?}");
+    assert!(matches!(err, ModelError::NegativeMass { .. }), "{err:?}");
 }
 
 #[test]
-fn inertia_not_positive_definite() {
-    for (ixx, iyy, izz) in [
-        ("-1", "0.01", "0.01"),
-        ("0", "0.01", "0.01"),
-        ("0", "0", "0"),
-    ] {
-        let xml = robot(&[
-            link("base"),
-            inertial_link("shank", "2", ixx, iyy, izz),
-            joint("knee", "base", "shank"),
-        ]);
-        let (err, _) = fails(&xml, &["'shank'", "not positive definite"]);
-        assert!(
-            matches!(&err, ModelError::InertiaNotPositive { link, .. } if link == "shank"),
-            "{err:?}"
-        );
-    }
+fn inertia_with_a_negative_moment_warns_and_loads() {
+    // One warning naming the link; on a fixed base the joint about z still moves inertia
+    // (invertible); on a floating base the indefinite body makes the mass matrix singular,
+    // which a second warning says.
+    let warns = |xml: &str, link: &str| {
+        for base in [BaseKind::Fixed, BaseKind::Floating] {
+            let m = Model::from_urdf_str(xml, base).unwrap();
+            assert!(
+                matches!(&m.warnings[0], ModelWarning::NegativeMoment { link: l, .. } if l == link),
+                "{:?}",
+                m.warnings
+            );
+            let msg = m.warnings[0].to_string();
+            assert!(
+                msg.contains(&format!("'{link}'")) && msg.contains("negative"),
+                "{msg}"
+            );
+            if base == BaseKind::Fixed {
+                assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+                m.check_invertible().unwrap();
+            } else {
+                assert!(m.check_invertible().is_err());
+            }
+        }
+    };
+    let xml = robot(&[
+        link("base"),
+        inertial_link("shank", "2", "-1", "0.01", "0.01"),
+        joint("knee", "base", "shank"),
+    ]);
+    warns(&xml, "shank");
     // Positive diagonal but indefinite: ixy too large.
     let xml = robot(&[
         link("base"),
@@ -283,11 +377,170 @@ fn inertia_not_positive_definite() {
             .to_string(),
         joint("j1", "base", "plate"),
     ]);
-    let (err, _) = fails(&xml, &["'plate'"]);
+    warns(&xml, "plate");
+    // Singular (a thin rod), or all but zero (iCub's 1e-20 noise): no warning.
+    for (ixx, ixy) in [("0", "0"), ("1e-20", "1.3e-20")] {
+        let xml = robot(&[
+            link("base"),
+            format!(
+                r#"<link name="rod"><inertial><mass value="2"/><origin xyz="0.1 0 0"/>
+                   <inertia ixx="{ixx}" ixy="{ixy}" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>"#
+            ),
+            joint("j1", "base", "rod"),
+        ]);
+        let m = build(&xml).unwrap();
+        assert!(m.warnings.is_empty(), "{:?}", m.warnings);
+    }
+}
+
+#[test]
+fn triangle_inequality_warns_and_loads() {
+    let xml = robot(&[
+        link("base"),
+        inertial_link("odd", "1", "0.01", "0.01", "0.05"),
+        joint("j1", "base", "odd"),
+    ]);
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(&xml, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        let msg = m.warnings[0].to_string();
+        assert!(msg.contains("'odd'") && msg.contains("triangle"), "{msg}");
+    }
+    // On the boundary (a thin disc: I1 + I2 = I3) it is a body.
+    let xml = robot(&[
+        link("base"),
+        inertial_link("disc", "1", "0.01", "0.01", "0.02"),
+        joint("j1", "base", "disc"),
+    ]);
+    assert!(build(&xml).unwrap().warnings.is_empty());
+}
+
+#[test]
+fn duplicate_names() {
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        link("b"),
+        joint("j1", "base", "a"),
+        joint("j1", "a", "b"),
+    ]);
+    let (err, msg) = fails(&xml, &["'j1'", "joint"]);
     assert!(
-        matches!(&err, ModelError::InertiaNotPositive { moments, .. } if moments.iter().any(|&x| x < 0.0)),
+        matches!(&err, ModelError::DuplicateName { what: "joint", name } if name == "j1"),
         "{err:?}"
     );
+    assert!(msg.contains("unique"), "{msg}");
+    // A fixed joint named like a moving one.
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        link("b"),
+        joint("j1", "base", "a"),
+        joint_full("j1", "fixed", "a", "b", "1 0 0", ""),
+    ]);
+    fails(&xml, &["'j1'"]);
+    let xml = robot(&[link("base"), link("a"), link("a"), joint("j1", "base", "a")]);
+    let (err, _) = fails(&xml, &["'a'", "link"]);
+    assert!(
+        matches!(&err, ModelError::DuplicateName { what: "link", name } if name == "a"),
+        "{err:?}"
+    );
+}
+
+#[test]
+fn negative_effort_or_velocity() {
+    for (lim, what, value) in [
+        (
+            r#"<limit lower="-1" upper="1" effort="-10" velocity="2"/>"#,
+            "effort",
+            -10.0,
+        ),
+        (
+            r#"<limit lower="-1" upper="1" effort="10" velocity="-2"/>"#,
+            "velocity",
+            -2.0,
+        ),
+    ] {
+        for kind in ["revolute", "continuous", "prismatic"] {
+            let xml = robot(&[
+                link("base"),
+                link("a"),
+                joint_full("wrist", kind, "base", "a", "0 0 1", lim),
+            ]);
+            let (err, _) = fails(&xml, &["'wrist'", what]);
+            assert!(
+                matches!(&err, ModelError::NegativeLimit { joint, what: w, value: v }
+                    if joint == "wrist" && *w == what && *v == value),
+                "{err:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn absurd_numbers() {
+    let origin = |xyz: &str| {
+        format!(
+            r#"<joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+               <origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="0 0 1"/>{LIMIT}</joint>"#
+        )
+    };
+    for xyz in ["1e308 0 0", "0 -1e308 0", "0 0 2e6"] {
+        let xml = robot(&[link("base"), link("a"), origin(xyz)]);
+        let (err, msg) = fails(&xml, &["'j1'", "origin"]);
+        assert!(
+            matches!(&err, ModelError::OutOfRange { name, .. } if name == "j1"),
+            "{err:?}"
+        );
+        assert!(msg.contains("e"), "{msg}");
+    }
+    let xml = robot(&[
+        link("base"),
+        inertial_link("a", "1e300", "0.01", "0.01", "0.01"),
+        joint("j1", "base", "a"),
+    ]);
+    let (err, _) = fails(&xml, &["'a'", "mass"]);
+    assert!(matches!(err, ModelError::OutOfRange { .. }), "{err:?}");
+    let xml = robot(&[
+        link("base"),
+        inertial_link("a", "1", "0.01", "1e100", "0.01"),
+        joint("j1", "base", "a"),
+    ]);
+    let (err, _) = fails(&xml, &["'a'", "inertia"]);
+    assert!(matches!(err, ModelError::OutOfRange { .. }), "{err:?}");
+    let xml = robot(&[
+        link("base"),
+        link("a"),
+        joint_full(
+            "j1",
+            "revolute",
+            "base",
+            "a",
+            "0 0 1",
+            r#"<limit lower="-1" upper="1" effort="NaN" velocity="2"/>"#,
+        ),
+    ]);
+    let (err, _) = fails(&xml, &["'j1'", "effort"]);
+    assert!(matches!(err, ModelError::NotFinite { .. }), "{err:?}");
+}
+
+#[test]
+fn visual_and_material_elements_are_never_read() {
+    // urdf-rs would refuse a <texture> without filename and a mesh without one.
+    let xml = robot(&[
+        r#"<material name="skin"><texture/></material>"#.to_string(),
+        r#"<link name="base"><inertial><mass value="1"/>
+             <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+           <visual><geometry><mesh/></geometry><material name="x"><texture/></material></visual>
+           <collision><geometry><weird/></geometry></collision></link>"#
+            .to_string(),
+        link("a"),
+        joint("j1", "base", "a"),
+        r#"<gazebo reference="a"><material>Gazebo/Grey</material></gazebo>"#.to_string(),
+        r#"<transmission name="t"><type>x</type></transmission>"#.to_string(),
+    ]);
+    let m = build(&xml).unwrap();
+    assert_eq!(m.nv, 1);
 }
 
 #[test]
@@ -357,13 +610,17 @@ fn zero_axis() {
 
 #[test]
 fn only_fixed_joints() {
+    // A rigid robot: nothing moves on a fixed base, six velocities on a floating one
+    // (a quadrotor's body).
     let xml = robot(&[
         link("base"),
         bare_link("a"),
         joint_full("weld", "fixed", "base", "a", "1 0 0", ""),
     ]);
-    let (err, _) = fails(&xml, &["no moving joints"]);
-    assert!(matches!(err, ModelError::NoJoints), "{err:?}");
+    let m = build(&xml).unwrap();
+    assert_eq!((m.nq, m.nv), (0, 0));
+    let m = Model::from_urdf_str(&xml, BaseKind::Floating).unwrap();
+    assert_eq!((m.nq, m.nv), (7, 6));
 }
 
 /// URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll), built independently of `Se3::from_xyz_rpy`.
@@ -469,4 +726,79 @@ fn fixed_links_become_frames_at_composed_origins() {
         "{:?} vs {want:?}",
         body.com
     );
+}
+
+/// The built-in humanoid with one mutation: each accepted-though-wrong case is refused
+/// with one error naming the element (fixed and floating base); the implausible inertia
+/// loads with one warning naming the link.
+#[test]
+fn mutations_of_the_builtin_humanoid() {
+    use controller::model::builtin::HUMANOID24_URDF as H;
+    let once = |from: &str, to: &str| {
+        assert!(H.contains(from), "{from}");
+        H.replacen(from, to, 1)
+    };
+    let refused: [(&str, String, &[&str]); 4] = [
+        (
+            "duplicate actuated joint",
+            once(
+                r#"<joint name="l_hip_roll" type="revolute">"#,
+                r#"<joint name="l_hip_yaw" type="revolute">"#,
+            ),
+            &["two joints", "'l_hip_yaw'"],
+        ),
+        (
+            "negative effort",
+            once(
+                r#"<limit lower="-0.4" upper="0.6" effort="150""#,
+                r#"<limit lower="-0.4" upper="0.6" effort="-150""#,
+            ),
+            &["'l_hip_roll'", "negative effort"],
+        ),
+        (
+            "origin at 1e308",
+            once(
+                r#"<origin xyz="0 0.09 0" rpy="0 0 0"/>"#,
+                r#"<origin xyz="0 1e308 0" rpy="0 0 0"/>"#,
+            ),
+            &["'l_hip_yaw'", "origin", "1e308"],
+        ),
+        (
+            "duplicate link",
+            once(
+                r#"<child link="l_hip_roll_link"/>"#,
+                r#"<child link="l_hip_roll_link"/></joint><link name="pelvis"/><joint name="x" type="fixed"><parent link="l_hip_roll_link"/><child link="l_hip_pitch_link"/>"#,
+            ),
+            &["two links", "'pelvis'"],
+        ),
+    ];
+    for (what, xml, names) in &refused {
+        for base in [BaseKind::Fixed, BaseKind::Floating] {
+            let err = match Model::from_urdf_str(xml, base) {
+                Ok(_) => panic!("{what}: accepted ({base:?})"),
+                Err(e) => e.to_string(),
+            };
+            for n in *names {
+                assert!(err.contains(n), "{what}: {err:?} does not name {n}");
+            }
+        }
+    }
+    let warned = once(
+        r#"<inertia ixx="1.920000e-04" ixy="0" ixz="0" iyy="1.920000e-04" iyz="0" izz="1.920000e-04"/>"#,
+        r#"<inertia ixx="1.920000e-04" ixy="0" ixz="0" iyy="1.920000e-04" iyz="0" izz="9.0e-04"/>"#,
+    );
+    for base in [BaseKind::Fixed, BaseKind::Floating] {
+        let m = Model::from_urdf_str(&warned, base).unwrap();
+        assert_eq!(m.warnings.len(), 1, "{:?}", m.warnings);
+        let w = m.warnings[0].to_string();
+        assert!(
+            w.contains("'l_hip_roll_link'") && w.contains("triangle"),
+            "{w}"
+        );
+    }
+    // The unmutated file loads without a warning.
+    assert!(Model::from_urdf_str(H, BaseKind::Floating)
+        .unwrap()
+        .warnings
+        .is_empty());
 }

@@ -198,7 +198,9 @@ pub struct CommonArgs {
 }
 
 impl CommonArgs {
-    /// The robot model the flags name.
+    /// The robot model the flags name, its loader warnings printed (one line each).
+    /// Refused here, though the library loads them: a model with nothing that moves, or a
+    /// singular mass matrix (the plant and the controller invert it).
     pub fn model(&self) -> Result<crate::model::Model, crate::model::ModelError> {
         use crate::model::{builtin, BaseKind, Model};
         let base = if self.fixed_base {
@@ -206,10 +208,18 @@ impl CommonArgs {
         } else {
             BaseKind::Floating
         };
-        match (&self.urdf, self.robot) {
+        let model = match (&self.urdf, self.robot) {
             (Some(path), _) => Model::from_urdf_file(path, base),
             (None, Robot::Humanoid) => Model::from_urdf_str(builtin::HUMANOID24_URDF, base),
             (None, Robot::Arm7) => Model::from_urdf_str(builtin::ARM7_URDF, BaseKind::Fixed),
+        }?;
+        for w in &model.warnings {
+            eprintln!("warning: {w}");
         }
+        if model.nv == 0 {
+            return Err(crate::model::ModelError::NothingMoves);
+        }
+        model.check_invertible()?;
+        Ok(model)
     }
 }
