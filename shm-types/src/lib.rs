@@ -10,7 +10,7 @@ mod text;
 mod validate;
 
 pub use text::{decode_name, encode_name, joint_names_hash, NameError};
-pub use validate::{HandshakeMismatch, InvalidMessage};
+pub use validate::{HandshakeMismatch, InvalidMessage, Plausibility, PERIOD_NS_MAX, PERIOD_NS_MIN};
 
 use iceoryx2::prelude::ZeroCopySend;
 

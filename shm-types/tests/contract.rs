@@ -215,3 +215,129 @@ fn joint_hash_depends_on_order() {
     let ba = handshake(role::DRIVER, &["b", "a"], 0);
     assert_ne!(ab.joint_names_hash, ba.joint_names_hash);
 }
+
+#[test]
+fn handshake_refuses_absurd_periods_flags_and_names() {
+    let c = handshake(role::CONTROLLER, &["a", "b"], 0);
+    for bad in [0, 1, PERIOD_NS_MIN - 1, PERIOD_NS_MAX + 1, u64::MAX] {
+        let err = c
+            .check_peer(&handshake(role::DRIVER, &["a", "b"], bad))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("period: peer announces {bad} ns")),
+            "{err}"
+        );
+    }
+    for good in [PERIOD_NS_MIN, 1_000_000, PERIOD_NS_MAX] {
+        assert_eq!(
+            c.check_peer(&handshake(role::DRIVER, &["a", "b"], good)),
+            Ok(())
+        );
+    }
+    // A controller may leave the period to the driver (0), but not announce nonsense.
+    let d = handshake(role::DRIVER, &["a", "b"], 1_000_000);
+    assert_eq!(d.check_peer(&c), Ok(()));
+    let err = d
+        .check_peer(&handshake(role::CONTROLLER, &["a", "b"], u64::MAX))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("period: peer announces"), "{err}");
+
+    let mut odd = d;
+    odd.robot_name[0] = 0xff;
+    let err = c.check_peer(&odd).unwrap_err().to_string();
+    assert!(err.contains("robot name"), "{err}");
+    let mut odd = d;
+    odd.robot_name[10] = b'x';
+    let err = c.check_peer(&odd).unwrap_err().to_string();
+    assert!(err.contains("robot name"), "garbage after the NUL: {err}");
+    let mut odd = d;
+    odd.flags |= 1 << 7;
+    let err = c.check_peer(&odd).unwrap_err().to_string();
+    assert!(err.contains("flags: peer sets unknown bits 0x80"), "{err}");
+}
+
+#[test]
+fn implausible_states_are_invalid() {
+    let inf = f64::INFINITY;
+    let bounds = Plausibility::with_joint_limits(&[-1.0, 0.0, -inf], &[1.0, 0.5, inf]);
+    let now = 20_000_000_000;
+    let mut good = good_state(3);
+    good.stamp_ns = now - 1_000;
+    good.q[..3].copy_from_slice(&[1.15, -0.09, 123.0]);
+    assert_eq!(good.validate(3), Ok(()));
+    assert_eq!(good.check_plausible(&bounds, now, true), Ok(()));
+
+    // A stamp from the future: the age would saturate to 0 and hide it.
+    let mut s = good;
+    s.stamp_ns = now + 10_000_000_000;
+    assert_eq!(
+        s.check_plausible(&bounds, now, true),
+        Err(InvalidMessage::FromTheFuture {
+            ahead_ns: 10_000_000_000
+        })
+    );
+    s.stamp_ns = now + Plausibility::FUTURE_TOLERANCE_NS;
+    assert_eq!(
+        s.check_plausible(&bounds, now, true),
+        Ok(()),
+        "within tolerance"
+    );
+
+    // Joint ranges widened by 10 % or 0.1; continuous joints bounded by 1e6.
+    for (j, x) in [
+        (0, 1.25),
+        (0, -1.25),
+        (1, 0.61),
+        (1, -0.11),
+        (2, 1e300),
+        (0, 1e300),
+    ] {
+        let mut s = good;
+        s.q[j] = x;
+        let e = s.check_plausible(&bounds, now, true).unwrap_err();
+        assert!(
+            matches!(e, InvalidMessage::Implausible { field: "q", index, .. } if index == j),
+            "q[{j}] = {x}: {e:?}"
+        );
+        assert!(e.to_string().starts_with(&format!("q[{j}] = ")), "{e}");
+    }
+    let mut s = good;
+    s.v[1] = -1e300;
+    assert!(matches!(
+        s.check_plausible(&bounds, now, true),
+        Err(InvalidMessage::Implausible {
+            field: "v",
+            index: 1,
+            ..
+        })
+    ));
+    let mut s = good;
+    s.base_pose[2] = 1e300;
+    assert!(matches!(
+        s.check_plausible(&bounds, now, true),
+        Err(InvalidMessage::Implausible {
+            field: "base_pose",
+            index: 2,
+            ..
+        })
+    ));
+    assert_eq!(
+        s.check_plausible(&bounds, now, false),
+        Ok(()),
+        "a fixed base's pose is not looked at"
+    );
+    for i in 0..6 {
+        let mut s = good;
+        s.base_twist[i] = 1e300;
+        assert!(matches!(
+            s.check_plausible(&bounds, now, true),
+            Err(InvalidMessage::Implausible { field: "base_twist", index, .. }) if index == i
+        ));
+    }
+    // Entries past dof are not looked at.
+    let mut s = good;
+    s.q[3] = 1e300;
+    assert_eq!(s.check_plausible(&bounds, now, true), Ok(()));
+}

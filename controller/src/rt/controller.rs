@@ -14,7 +14,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use nalgebra::DVector;
 use shm_types::{
     decode_name, handshake_flags, mode, role, service, status, Command, Diagnostics, Handshake,
-    HandshakeMismatch, InvalidMessage, NameError, State,
+    HandshakeMismatch, InvalidMessage, NameError, Plausibility, State,
 };
 use std::time::Duration;
 
@@ -36,18 +36,28 @@ pub struct ControllerConfig {
     pub handshake_timeout: Duration,
 }
 
-/// Counts of one run, and its histograms.
+/// Counts of one run, and its histograms. Every command sent is counted once:
+/// `commands = normal + safe + repeats`, `cycles = normal + invalid + stale + shutdown`
+/// (new states answered) and `safe = invalid + stale + shutdown + unprompted`.
 #[derive(Debug)]
 pub struct ControllerStats {
-    /// States answered (normal or safe).
+    /// New states answered (normal or safe).
     pub cycles: u64,
+    /// Normal commands, each answering a new state.
     pub normal: u64,
+    /// Safe commands, answering a state or unprompted (not counting repeats).
     pub safe: u64,
-    /// States that failed validation (NaN, dof) or a law that failed.
+    /// States that failed validation (NaN, dof, implausible) or a law that failed.
     pub invalid: u64,
     /// Realtime states older than the stale limit.
     pub stale: u64,
-    /// States received again (a lockstep driver re-sends): answered without recomputing.
+    /// States flagged SHUTTING_DOWN (answered safe).
+    pub shutdown: u64,
+    /// Safe commands sent without a new state: the driver went silent, missed the wake-up
+    /// deadline or died, and the final one at stop.
+    pub unprompted: u64,
+    /// States received again (a lockstep driver re-sends): the previous command re-sent
+    /// without recomputing.
     pub repeats: u64,
     /// States that never reached the loop: gaps in the seq of one driver's states.
     pub lost: u64,
@@ -85,6 +95,8 @@ impl ControllerStats {
             safe: 0,
             invalid: 0,
             stale: 0,
+            shutdown: 0,
+            unprompted: 0,
             repeats: 0,
             lost: 0,
             out_of_order: 0,
@@ -106,9 +118,10 @@ impl ControllerStats {
     pub fn report(&self) -> Vec<String> {
         vec![
             format!(
-                "summary cycles={} normal={} safe={} invalid={} stale={} repeats={} lost={} out_of_order={} safe_episodes={} drivers={}",
-                self.cycles, self.normal, self.safe, self.invalid, self.stale, self.repeats,
-                self.lost, self.out_of_order, self.safe_episodes, self.drivers
+                "summary cycles={} normal={} safe={} invalid={} stale={} shutdown={} unprompted={} repeats={} commands={} lost={} out_of_order={} safe_episodes={} drivers={}",
+                self.cycles, self.normal, self.safe, self.invalid, self.stale, self.shutdown,
+                self.unprompted, self.repeats, self.commands(), self.lost, self.out_of_order,
+                self.safe_episodes, self.drivers
             ),
             self.compute.summary(),
             self.state_age.summary(),
@@ -118,14 +131,22 @@ impl ControllerStats {
         ]
     }
 
+    /// Commands sent: `normal + safe + repeats`.
+    pub fn commands(&self) -> u64 {
+        self.normal + self.safe + self.repeats
+    }
+
     /// Every counter by name, as dumped for `wbc latency` (`duplicated` = repeats).
-    pub fn counters(&self) -> [(&'static str, u64); 12] {
+    pub fn counters(&self) -> [(&'static str, u64); 15] {
         [
             ("cycles", self.cycles),
             ("normal", self.normal),
             ("safe", self.safe),
             ("invalid", self.invalid),
             ("stale", self.stale),
+            ("shutdown", self.shutdown),
+            ("unprompted", self.unprompted),
+            ("commands", self.commands()),
             ("duplicated", self.repeats),
             ("lost", self.lost),
             ("out_of_order", self.out_of_order),
@@ -286,6 +307,7 @@ fn poll_handshakes(
                 mismatch,
             });
         }
+        // check_peer keeps a driver's period within PERIOD_NS_MIN..=PERIOD_NS_MAX.
         let period = hs.period_ns.max(1);
         let lockstep = hs.flags & handshake_flags::LOCKSTEP != 0;
         accepted = Some(Peer {
@@ -294,7 +316,9 @@ fn poll_handshakes(
             period_ns: hs.period_ns,
             lockstep,
             stale_ns: cfg.stale_ns.unwrap_or(period),
-            missing_ns: cfg.missing_ns.unwrap_or((10 * period).max(10_000_000)),
+            missing_ns: cfg
+                .missing_ns
+                .unwrap_or(period.saturating_mul(10).max(10_000_000)),
         });
         eprintln!(
             "{WHO}: accepted driver '{robot}' session {:016x} (dof {}, period {} us, {})",
@@ -399,6 +423,9 @@ pub fn run(
         })?;
 
     let na = model.joint_names.len();
+    let (lower, upper): (Vec<f64>, Vec<f64>) =
+        model.limits.iter().map(|l| (l.lower, l.upper)).unzip();
+    let plausible = Plausibility::with_joint_limits(&lower, &upper);
     let mut c = Cycle {
         model,
         data: Data::new(model),
@@ -428,6 +455,7 @@ pub fn run(
     while !stop_requested() {
         if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
             driver = Some(p);
+            law.set_period(p.period_ns as f64 * 1e-9);
             c.stats.drivers += 1;
             last_state = now_ns();
             have_state = false;
@@ -512,6 +540,7 @@ pub fn run(
             // handshake: read handshakes now rather than drop the state.
             if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
                 driver = Some(p);
+                law.set_period(p.period_ns as f64 * 1e-9);
                 c.stats.drivers += 1;
                 have_state = false;
             }
@@ -548,8 +577,12 @@ pub fn run(
 
         let age = taken.saturating_sub(state.stamp_ns);
         let verdict = if shutdown {
+            c.stats.shutdown += 1;
             Err(SafeReason::Shutdown)
-        } else if let Err(e) = state.validate(peer.dof) {
+        } else if let Err(e) = state
+            .validate(peer.dof)
+            .and_then(|()| state.check_plausible(&plausible, taken, model.is_floating()))
+        {
             c.stats.invalid += 1;
             Err(SafeReason::Invalid(e))
         } else if !peer.lockstep && age > peer.stale_ns {
@@ -613,8 +646,10 @@ pub fn run(
     Ok(c.stats)
 }
 
-/// Publishes the safe command, echoing the last state answered.
+/// Publishes an unprompted safe command, echoing the last state answered.
 fn send_safe(link: &ControllerLink, c: &mut Cycle) -> Result<(), IpcError> {
+    c.stats.safe += 1;
+    c.stats.unprompted += 1;
     c.cmd.mode = mode::SAFE;
     c.cmd.tau.fill(0.0);
     c.cmd.stamp_ns = now_ns();

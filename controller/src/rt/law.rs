@@ -32,4 +32,9 @@ pub trait Law {
     /// after sending the torque, so work needed only for the report belongs here. Must not
     /// allocate.
     fn diagnostics(&mut self, _out: &mut shm_types::Diagnostics) {}
+
+    /// The period (s) the driver announced in its handshake; the loop calls it whenever it
+    /// accepts a driver, before that driver's first cycle. Laws that count time in cycles
+    /// (blend windows) take it from here. Must not allocate.
+    fn set_period(&mut self, _period: f64) {}
 }
