@@ -377,3 +377,122 @@ fn diagnostics_report_errors_and_feasibility() {
     // The posture level has 24 rows but only what the supports and levels above leave.
     assert!(d.level_rank[3] < d.level_dim[3]);
 }
+
+/// Issue 20 item 4: a change that changes nothing (`set-gains --kp nan`, i.e. every gain
+/// kept; the same gains, goal, flag or level) is accepted and leaves the torques
+/// bit-identical to an undisturbed run; it is not counted as a change.
+#[test]
+fn noop_changes_leave_the_torques_bit_identical() {
+    let run = |noop: bool| -> (Vec<Vec<f64>>, u64) {
+        let mut sim = Sim::humanoid();
+        let mut law = WholeBody::new(
+            &sim.model,
+            paper_sec5(&sim.model, PaperOrder::CogFirst).unwrap(),
+            DT,
+        );
+        let mut ctl = Data::new(&sim.model);
+        let mut out = Vec::new();
+        for k in 0..80 {
+            if noop && k == 30 {
+                let h = &law.behavior.hierarchy;
+                let find = |name: &str| h.primitives.iter().find(|p| p.name == name).unwrap();
+                let hand = find("hand");
+                assert!(matches!(
+                    hand.goal_source,
+                    controller::control::GoalSource::Given
+                ));
+                let hand_goal = hand.goal.clone();
+                let g = find("posture").gains;
+                let cog = h.primitives.iter().position(|p| p.name == "cog").unwrap();
+                let cog_level = h.levels.iter().position(|l| l == &[cog]).unwrap();
+                let changes = [
+                    Change::Gains {
+                        primitive: "hand".into(),
+                        kp: None,
+                        kv: None,
+                        v_max: None,
+                    },
+                    Change::Gains {
+                        primitive: "posture".into(),
+                        kp: Some(g.kp),
+                        kv: Some(g.kv),
+                        v_max: Some(g.v_max),
+                    },
+                    Change::Goal {
+                        primitive: "hand".into(),
+                        goal: hand_goal,
+                    },
+                    Change::Enable {
+                        primitive: "hand".into(),
+                        enabled: true,
+                    },
+                    Change::Move {
+                        primitive: "cog".into(),
+                        level: cog_level,
+                        insert: false,
+                    },
+                ];
+                for mut c in changes {
+                    law.apply(&sim.model, &mut c).unwrap();
+                }
+            }
+            out.push(sim.step(&mut law, &mut ctl));
+        }
+        (out, law.changes)
+    };
+    let (calm, _) = run(false);
+    let (touched, changes) = run(true);
+    assert_eq!(changes, 0, "a no-op was counted as a change");
+    let first = calm.iter().zip(&touched).position(|(a, b)| a != b);
+    assert_eq!(
+        first, None,
+        "a no-op change altered the torques from cycle {first:?}"
+    );
+}
+
+/// Issue 20 item 7: the blend window is counted in cycles of the period the driver
+/// announces (`Law::set_period`, called by the loop at the handshake), not of the one the
+/// law was built with: a law built for 1 ms and told 2 ms blends exactly as one built for
+/// 2 ms, and differently from one left at 1 ms.
+#[test]
+fn the_blend_window_follows_the_drivers_period() {
+    let run = |built: f64, told: Option<f64>| -> Vec<Vec<f64>> {
+        let mut sim = Sim::humanoid();
+        let mut b = paper_sec5(&sim.model, PaperOrder::CogFirst).unwrap();
+        b.blend = 0.05;
+        let mut law = WholeBody::new(&sim.model, b, built);
+        if let Some(p) = told {
+            law.set_period(p);
+        }
+        let mut ctl = Data::new(&sim.model);
+        let mut out = Vec::new();
+        for k in 0..120 {
+            if k == 40 {
+                let mut c = Change::Goal {
+                    primitive: "hand".into(),
+                    goal: vec![0.2, -0.3, 1.2],
+                };
+                law.apply(&sim.model, &mut c).unwrap();
+            }
+            out.push(sim.step(&mut law, &mut ctl));
+        }
+        out
+    };
+    let two_ms = run(2e-3, None);
+    assert!(
+        two_ms == run(1e-3, Some(2e-3)),
+        "set_period(2 ms) differs from 2 ms"
+    );
+    assert!(
+        two_ms != run(1e-3, None),
+        "the period does not matter to the blend"
+    );
+    // Nonsense periods are ignored.
+    let one_ms = run(1e-3, None);
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            one_ms == run(1e-3, Some(bad)),
+            "set_period({bad}) was taken"
+        );
+    }
+}

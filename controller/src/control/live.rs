@@ -73,7 +73,7 @@ pub struct WholeBody {
     switched: bool,
     /// Cycles run.
     pub cycles: u64,
-    /// Changes applied.
+    /// Changes applied that changed something (a no-op change is accepted and not counted).
     pub changes: u64,
 }
 
@@ -157,7 +157,9 @@ impl WholeBody {
     /// Apply `change` before the next cycle. Goal, gain and enable changes work in place
     /// and allocate nothing; a move builds a new hierarchy (it allocates, once); a load
     /// swaps the behaviors, so afterwards `change` holds the one replaced. Nothing is
-    /// freed here: the caller drops `change` where it likes (off the RT thread).
+    /// freed here: the caller drops `change` where it likes (off the RT thread). A change
+    /// that changes nothing (the same goal, gains, flag or levels) is accepted and leaves
+    /// the torque bit-identical: no blend starts and `changes` stays.
     pub fn apply(&mut self, model: &Model, change: &mut Change) -> Result<(), ChangeError> {
         let check = |name: &str, what, value: f64, positive: bool| {
             if value.is_finite() && (!positive || value > 0.0) {
@@ -171,7 +173,12 @@ impl WholeBody {
                 })
             }
         };
-        match change {
+        let same = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .map(|x| x.to_bits())
+                .eq(b.iter().map(|x| x.to_bits()))
+        };
+        let changed = match change {
             Change::Goal { primitive, goal } => {
                 let i = self.index(primitive)?;
                 let p = &mut self.behavior.hierarchy.primitives[i];
@@ -185,8 +192,10 @@ impl WholeBody {
                 for &g in goal.iter() {
                     check(primitive, "goal", g, false)?;
                 }
+                let noop = same(&p.goal, goal) && matches!(p.goal_source, super::GoalSource::Given);
                 p.goal.copy_from_slice(goal);
                 p.goal_source = super::GoalSource::Given;
+                !noop
             }
             Change::Gains {
                 primitive,
@@ -205,11 +214,15 @@ impl WholeBody {
                 if let Some(x) = *v_max {
                     g.v_max = check(primitive, "v_max", x, true)?;
                 }
+                let old = self.behavior.hierarchy.primitives[i].gains;
                 self.behavior.hierarchy.primitives[i].gains = g;
+                !same(&[old.kp, old.kv, old.v_max], &[g.kp, g.kv, g.v_max])
             }
             Change::Enable { primitive, enabled } => {
                 let i = self.index(primitive)?;
-                self.behavior.hierarchy.primitives[i].enabled = *enabled;
+                let p = &mut self.behavior.hierarchy.primitives[i];
+                let was = std::mem::replace(&mut p.enabled, *enabled);
+                was != *enabled
             }
             Change::Move {
                 primitive,
@@ -234,7 +247,11 @@ impl WholeBody {
                 }
                 levels[level].push(i);
                 levels.retain(|members| !members.is_empty());
-                self.rebuild(model, levels);
+                let moved = levels != h.levels;
+                if moved {
+                    self.rebuild(model, levels);
+                }
+                moved
             }
             Change::Load(behavior) => {
                 let n = behavior.hierarchy.torque.len();
@@ -248,10 +265,13 @@ impl WholeBody {
                     behavior.hierarchy.limit_to_efforts(model);
                 }
                 std::mem::swap(&mut self.behavior, behavior.as_mut());
+                true
             }
+        };
+        if changed {
+            self.changes += 1;
+            self.switched = true;
         }
-        self.changes += 1;
-        self.switched = true;
         Ok(())
     }
 
@@ -306,6 +326,13 @@ impl Law for WholeBody {
         tau.copy_from_slice(self.torque.as_slice());
         self.cycles += 1;
         Ok(())
+    }
+
+    /// The blend window is counted in cycles of the driver's period.
+    fn set_period(&mut self, period: f64) {
+        if period.is_finite() && period > 0.0 {
+            self.period = period;
+        }
     }
 
     /// The levels' spectra are completed here, after the torque went out.
