@@ -224,3 +224,230 @@ fn structural_mistakes() {
     };
     assert!(e.to_string().contains("/nonexistent/b.toml"), "{e}");
 }
+
+/// Issue 20 item 1: `wbc ctl load /dev/zero` (and a FIFO, a directory, a huge file) is
+/// refused at once by the behavior service's loader instead of reading without end.
+#[test]
+fn loading_a_device_or_huge_file_is_refused_at_once() {
+    use controller::rt::behavior_server::load_behavior;
+    let model = humanoid();
+    let t0 = std::time::Instant::now();
+    for path in ["/dev/zero", "/dev/urandom", "/"] {
+        match load_behavior(&model, path) {
+            Ok(_) => panic!("{path} loaded"),
+            Err(e) => assert!(e.to_string().starts_with(&format!("{path}: ")), "{e}"),
+        }
+    }
+    let err = load_behavior(&model, "/dev/zero")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("not a regular file"), "{err}");
+    let dir = std::env::temp_dir().join(format!("wbc-behavior-load-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let big = dir.join("big.toml");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(controller::rt::input::MAX_TEXT_FILE + 1).unwrap();
+    let err = load_behavior(&model, big.to_str().unwrap())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("larger than"), "{err}");
+    let good = dir.join("eq31.toml");
+    std::fs::write(&good, PAPER_EQ31).unwrap();
+    assert!(load_behavior(&model, good.to_str().unwrap()).is_ok());
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(10),
+        "{:?}",
+        t0.elapsed()
+    );
+}
+
+/// Issue 20 item 8: `hold` is for a fixed base; on the floating humanoid it is refused with
+/// a line that says so and what to run instead.
+#[test]
+fn hold_says_it_is_for_a_fixed_base() {
+    use controller::rt::behavior_server::load_behavior;
+    assert!(load_behavior(&builtin::humanoid(BaseKind::Fixed), "hold").is_ok());
+    assert!(load_behavior(&builtin::arm7(), "hold").is_ok());
+    let err = load_behavior(&humanoid(), "hold")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.starts_with("hold: the built-in 'hold'"), "{err}");
+    assert!(
+        err.contains("fixed-base") && err.contains("paper-eq31"),
+        "{err}"
+    );
+    assert!(load_behavior(&humanoid(), "paper-eq31").is_ok());
+}
+
+/// A small deterministic generator (SplitMix64) for the mutation tests.
+struct Mix(u64);
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// One mutation of `text`: a byte deleted, a token inserted, a line duplicated or dropped,
+/// a number replaced by an absurd one, or the text cut short.
+fn mutate(text: &str, r: &mut Mix) -> String {
+    const TOKENS: [&str; 14] = [
+        "nan",
+        "inf",
+        "-1e300",
+        "1e309",
+        "0",
+        "-0.0",
+        "\"\"",
+        "[",
+        "]]",
+        "=",
+        "\n[[level]]\n",
+        "\u{0}",
+        "é",
+        "<joint",
+    ];
+    let mut s = text.to_string();
+    for _ in 0..1 + r.below(3) {
+        let mut at = r.below(s.len());
+        while !s.is_char_boundary(at) {
+            at -= 1;
+        }
+        match r.below(6) {
+            0 => {
+                if let Some(c) = s[at..].chars().next() {
+                    s.replace_range(at..at + c.len_utf8(), "");
+                }
+            }
+            1 => s.insert_str(at, TOKENS[r.below(TOKENS.len())]),
+            2 | 3 => {
+                let lines: Vec<&str> = s.lines().collect();
+                if lines.is_empty() {
+                    continue;
+                }
+                let i = r.below(lines.len());
+                let mut out: Vec<&str> = lines.clone();
+                if r.below(2) == 0 {
+                    out.insert(i, lines[i]);
+                } else {
+                    out.remove(i);
+                }
+                s = out.join("\n");
+            }
+            4 => {
+                // Replace the number starting at or after `at`.
+                if let Some(off) = s[at..].find(|c: char| c.is_ascii_digit()) {
+                    let start = at + off;
+                    let end = s[start..]
+                        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == 'e'))
+                        .map_or(s.len(), |e| start + e);
+                    s.replace_range(start..end, TOKENS[r.below(6)]);
+                }
+            }
+            _ => s.truncate(at),
+        }
+    }
+    s
+}
+
+/// Mutations of the shipped behavior files: every result is a behavior or one error line,
+/// never a panic, and an accepted behavior runs one cycle to finite torques or an error.
+#[test]
+fn mutated_behavior_files_parse_or_fail_cleanly() {
+    use controller::control::behavior::{HOLD, PAPER_EQ29};
+    let floating = humanoid();
+    let fixed = builtin::humanoid(BaseKind::Fixed);
+    let mut r = Mix(20);
+    let (mut ok, mut err) = (0, 0);
+    for (model, text) in [
+        (&floating, PAPER_EQ31),
+        (&floating, PAPER_EQ29),
+        (&fixed, HOLD),
+    ] {
+        for i in 0..300 {
+            let m = mutate(text, &mut r);
+            let parsed = std::panic::catch_unwind(|| Behavior::from_toml_str(model, &m, "m"));
+            match parsed {
+                Err(_) => panic!("mutation {i} panicked:\n{m}"),
+                Ok(Ok(b)) => {
+                    ok += 1;
+                    let mut law = controller::control::WholeBody::new(model, b, 1e-3);
+                    let q = nalgebra::DVector::from_vec(configuration::neutral(model));
+                    let v = nalgebra::DVector::zeros(model.nv);
+                    let mut tau = vec![0.0; model.joint_names.len()];
+                    let mut data = Data::new(model);
+                    use controller::rt::law::Law;
+                    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        law.update(model, &mut data, &q, &v, &mut tau)
+                    }));
+                    match run {
+                        Err(_) => {
+                            panic!("mutation {i} parsed, then its first cycle panicked:\n{m}")
+                        }
+                        Ok(Ok(())) => assert!(tau.iter().all(|t| t.is_finite()), "{m}"),
+                        Ok(Err(_)) => {}
+                    }
+                }
+                Ok(Err(e)) => {
+                    err += 1;
+                    let line = e.to_string();
+                    assert!(!line.is_empty() && line.starts_with("m"), "{line}");
+                }
+            }
+        }
+    }
+    println!("{ok} mutations accepted, {err} refused");
+    assert!(
+        ok > 0 && err > 0,
+        "the mutations test nothing: {ok} ok, {err} errors"
+    );
+}
+
+/// Mutations of the shipped humanoid URDF: a model or one error, never a panic; an
+/// accepted model has finite dynamics at its neutral configuration.
+#[test]
+fn mutated_urdf_files_build_or_fail_cleanly() {
+    use controller::model::Model;
+    let mut r = Mix(2020);
+    let (mut ok, mut err) = (0, 0);
+    for i in 0..300 {
+        let m = mutate(builtin::HUMANOID24_URDF, &mut r);
+        let built = std::panic::catch_unwind(|| Model::from_urdf_str(&m, BaseKind::Floating));
+        match built {
+            Err(_) => panic!("mutation {i} panicked:\n{m}"),
+            Ok(Ok(model)) => {
+                ok += 1;
+                let q = configuration::neutral(&model);
+                let v = vec![0.0; model.nv];
+                let mut data = Data::new(&model);
+                let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    dynamics::compute_all_terms(&model, &mut data, &q, &v);
+                    kinematics::forward_kinematics(&model, &mut data, &q);
+                }));
+                assert!(
+                    run.is_ok(),
+                    "mutation {i} built, then its dynamics panicked:\n{m}"
+                );
+            }
+            Ok(Err(e)) => {
+                err += 1;
+                assert!(!e.to_string().is_empty());
+            }
+        }
+    }
+    println!("{ok} mutations accepted, {err} refused");
+    assert!(
+        ok > 0 && err > 0,
+        "the mutations test nothing: {ok} ok, {err} errors"
+    );
+}

@@ -4,14 +4,15 @@
 
 use anyhow::Context;
 use clap::Parser;
-use controller::control::{Behavior, WholeBody};
-use controller::rt::behavior_server::Served;
+use controller::control::WholeBody;
+use controller::rt::behavior_server::{load_behavior, Served};
 use controller::rt::controller::{run, ControllerConfig, ControllerError};
 use controller::rt::gravity_pd::GravityPd;
 use controller::rt::law::Law;
 use controller::rt::options::CommonArgs;
 use controller::rt::stats::{write_dump, Dump};
-use controller::rt::{ipc, signal};
+use controller::rt::{input, ipc, signal};
+use shm_types::{PERIOD_NS_MAX, PERIOD_NS_MIN};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -25,9 +26,10 @@ struct Args {
     #[command(flatten)]
     common: CommonArgs,
     /// The behavior to run: a built-in one (paper-eq31: joint limits | COG | right hand |
-    /// posture; paper-eq29: COG and hand share a level; hold: joint limits | posture held
-    /// where it started) or a TOML behavior file. Default: paper-eq31 on a floating base,
-    /// hold on a fixed base. `wbc ctl` changes it while it runs.
+    /// posture, and paper-eq29: COG and hand share a level, both for the humanoid on its
+    /// feet; hold: joint limits | posture held where it started, for a fixed base only) or
+    /// a TOML behavior file. Default: paper-eq31 on a floating base, hold on a fixed base.
+    /// `wbc ctl` changes it while it runs.
     #[arg(long, value_name = "NAME|FILE")]
     behavior: Option<String>,
     /// Run the stand-in law instead of a behavior: gravity compensation and a joint PD
@@ -35,23 +37,27 @@ struct Args {
     #[arg(long)]
     gravity_pd: bool,
     /// Joint PD stiffness of the stand-in law (1/s², scaled by the joint-space inertia).
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = 1000.0, value_parser = input::f64_in(0.0, 1e9))]
     kp: f64,
     /// Joint PD damping of the stand-in law (1/s).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = input::f64_in(0.0, 1e9))]
     kd: f64,
-    /// Refuse a driver whose period differs from this (µs); 0 takes the driver's period.
-    #[arg(long, default_value_t = 0, value_name = "US")]
+    /// Refuse a driver whose period differs from this (µs, 10..=1000000); 0 takes the
+    /// driver's period.
+    #[arg(long, default_value_t = 0, value_name = "US",
+          value_parser = input::u64_in(PERIOD_NS_MIN / 1000, PERIOD_NS_MAX / 1000, true))]
     period_us: u64,
     /// A realtime state older than this when taken is stale → safe output (µs; default:
-    /// one driver period).
-    #[arg(long, value_name = "US")]
+    /// one driver period; 1..=60000000).
+    #[arg(long, value_name = "US", value_parser = input::u64_in(1, 60_000_000, false))]
     stale_us: Option<u64>,
-    /// No state for this long → safe output (ms; default: 10 driver periods, at least 10).
-    #[arg(long, value_name = "MS")]
+    /// No state for this long → safe output (ms; default: 10 driver periods, at least 10;
+    /// 1..=3600000).
+    #[arg(long, value_name = "MS", value_parser = input::u64_in(1, 3_600_000, false))]
     missing_ms: Option<u64>,
-    /// Give up when no driver handshake arrives within this many seconds.
-    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    /// Give up when no driver handshake arrives within this many seconds (0..=1000000).
+    #[arg(long, default_value_t = 30.0, value_name = "S",
+          value_parser = input::f64_in(0.0, 1e6))]
     handshake_timeout_s: f64,
     /// At exit, write the counters and lossless histograms (compute, state age, wake-up
     /// lateness, cycle period, period jitter; ns) to this JSON file, as `wbc latency` reads.
@@ -89,13 +95,14 @@ fn real_main() -> anyhow::Result<()> {
             .behavior
             .as_deref()
             .unwrap_or(controller::control::behavior::default_name(&model));
-        let behavior = Behavior::builtin_or_file(&model, name)?;
+        let behavior = load_behavior(&model, name)?;
         eprintln!(
             "wbc-controller: behavior '{}' ({} levels), live changes on the behavior service",
             behavior.name,
             behavior.hierarchy.levels.len()
         );
-        // The blend window is counted in cycles of the expected period.
+        // The blend window is counted in cycles of the expected period until the driver's
+        // handshake gives the real one (Law::set_period).
         let period = if args.period_us > 0 {
             args.period_us as f64 * 1e-6
         } else {
@@ -113,7 +120,8 @@ fn real_main() -> anyhow::Result<()> {
         period_ns: args.period_us * 1000,
         stale_ns: args.stale_us.map(|us| us * 1000),
         missing_ns: args.missing_ms.map(|ms| ms * 1_000_000),
-        handshake_timeout: Duration::from_secs_f64(args.handshake_timeout_s.max(0.0)),
+        handshake_timeout: Duration::try_from_secs_f64(args.handshake_timeout_s)
+            .context("--handshake-timeout-s")?,
     };
     eprintln!(
         "wbc-controller: robot '{}' ({} joints), domain '{}', waiting for a driver",

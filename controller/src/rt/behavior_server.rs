@@ -8,16 +8,19 @@
 //! Goal, gain and enable changes allocate nothing in the loop; a move rebuilds the
 //! hierarchy's workspace there (once, at the change).
 
+use super::input;
 use super::ipc::{self, Domain, Ipc, IpcError};
 use super::law::{Law, LawError};
 use super::signal::stop_requested;
-use crate::control::{Behavior, Change, WholeBody};
+use crate::control::behavior::BUILTIN;
+use crate::control::{Behavior, Change, SpecError, WholeBody};
 use crate::model::{Data, Model};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use nalgebra::DVector;
 use shm_types::{behavior, decode_name, BehaviorCommand, BehaviorReply, REPLY_TEXT_LEN};
 use std::fmt::Write as _;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::Arc;
@@ -194,6 +197,10 @@ impl Law for Served {
     fn diagnostics(&mut self, out: &mut shm_types::Diagnostics) {
         self.law.diagnostics(out);
     }
+
+    fn set_period(&mut self, period: f64) {
+        self.law.set_period(period);
+    }
 }
 
 fn describe_change(c: &Change) -> &'static str {
@@ -327,6 +334,42 @@ impl Ports {
     }
 }
 
+/// Why `hold` does not run on a floating base.
+pub const HOLD_NEEDS_FIXED_BASE: &str = "the built-in 'hold' (joint limits | posture held \
+    where it started) is for a fixed-base robot; a floating-base robot must name its \
+    supports: run paper-eq31 (the default), paper-eq29, or a behavior file with \
+    `supports = [...]`, or weld the base with --fixed-base";
+
+/// A built-in behavior by name, or else a behavior file read with a size limit
+/// ([`input::MAX_TEXT_FILE`]): only a regular file of at most that size is read, so
+/// `load /dev/zero` or a FIFO is refused at once instead of filling the memory or blocking
+/// the worker for good.
+///
+/// `hold` is for a fixed base; on a floating base it is refused with a line saying so.
+pub fn load_behavior(model: &Model, name_or_path: &str) -> Result<Behavior, SpecError> {
+    if name_or_path == "hold" && model.is_floating() {
+        return Err(SpecError {
+            origin: "hold".into(),
+            line: 0,
+            column: 0,
+            message: HOLD_NEEDS_FIXED_BASE.into(),
+        });
+    }
+    if let Some((name, text)) = BUILTIN.iter().find(|(name, _)| *name == name_or_path) {
+        return Behavior::from_toml_str(model, text, name);
+    }
+    let text =
+        input::read_text_file(Path::new(name_or_path), input::MAX_TEXT_FILE).map_err(|e| {
+            SpecError {
+                origin: name_or_path.to_string(),
+                line: 0,
+                column: 0,
+                message: e.to_string(),
+            }
+        })?;
+    Behavior::from_toml_str(model, &text, name_or_path)
+}
+
 /// Replies kept to answer a repeated command again instead of applying it twice.
 const REMEMBERED: usize = 16;
 
@@ -438,8 +481,7 @@ fn translate(model: &Model, c: &BehaviorCommand) -> Result<Request, String> {
         },
         behavior::LOAD => {
             let path = decode_name(&c.path).map_err(|e| format!("refused: bad path: {e}"))?;
-            let mut b =
-                Behavior::builtin_or_file(model, path).map_err(|e| format!("refused: {e}"))?;
+            let mut b = load_behavior(model, path).map_err(|e| format!("refused: {e}"))?;
             if b.torque_limits {
                 // Here, not in the loop: it allocates.
                 b.hierarchy.limit_to_efforts(model);

@@ -6,6 +6,7 @@ pub mod behavior_server;
 pub mod clock;
 pub mod controller;
 pub mod gravity_pd;
+pub mod input;
 pub mod ipc;
 pub mod law;
 pub mod options;

@@ -207,7 +207,16 @@ impl CommonArgs {
             BaseKind::Floating
         };
         match (&self.urdf, self.robot) {
-            (Some(path), _) => Model::from_urdf_file(path, base),
+            (Some(path), _) => {
+                // Bounded: `--urdf /dev/zero` is an error, not a machine out of memory.
+                let xml = super::input::read_text_file(path, super::input::MAX_TEXT_FILE).map_err(
+                    |e| crate::model::ModelError::Io {
+                        path: path.display().to_string(),
+                        source: std::io::Error::other(e),
+                    },
+                )?;
+                Model::from_urdf_str(&xml, base)
+            }
             (None, Robot::Humanoid) => Model::from_urdf_str(builtin::HUMANOID24_URDF, base),
             (None, Robot::Arm7) => Model::from_urdf_str(builtin::ARM7_URDF, BaseKind::Fixed),
         }
