@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use clap::{Parser, ValueEnum};
 use controller::model::Model;
 use controller::rt::clock::{now_ns, Pacer};
+use controller::rt::input;
 use controller::rt::ipc::{self, DeadNodeMonitor, Domain, DriverLink};
 use controller::rt::options::CommonArgs;
 use controller::rt::signal::{install_termination_handler, stop_requested};
@@ -17,6 +18,7 @@ use log::StateLog;
 use plant::{JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
 use shm_types::{
     decode_name, foot, handshake_flags, mode, role, status, Command, Handshake, State, MAX_FEET,
+    PERIOD_NS_MAX, PERIOD_NS_MIN,
 };
 use stats::Counters;
 use std::path::PathBuf;
@@ -44,18 +46,19 @@ struct Args {
     /// Timing mode.
     #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     mode: Mode,
-    /// Control period (µs); also the simulation step.
-    #[arg(long, default_value_t = 1000, value_name = "US")]
+    /// Control period (µs, 10..=1000000); also the simulation step.
+    #[arg(long, default_value_t = 1000, value_name = "US",
+          value_parser = input::u64_in(PERIOD_NS_MIN / 1000, PERIOD_NS_MAX / 1000, false))]
     period_us: u64,
     /// Realtime: Command[k] must arrive within this many µs after State[k] (default: half
     /// the period); later is a deadline miss.
-    #[arg(long, value_name = "US")]
+    #[arg(long, value_name = "US", value_parser = input::u64_in(1, PERIOD_NS_MAX / 1000, false))]
     budget_us: Option<u64>,
     /// Realtime: after a miss hold the last good torque this many cycles, then damp.
     #[arg(long, default_value_t = 3, value_name = "N")]
     hold_cycles: u32,
     /// Safe damping torque −kd·q̇ of the fallback and of safe commands (N·m·s/rad).
-    #[arg(long, default_value_t = 2.0, value_name = "KD")]
+    #[arg(long, default_value_t = 2.0, value_name = "KD", value_parser = input::f64_in(0.0, 1e6))]
     damping: f64,
     /// Stop after this many cycles (default: run until SIGINT/SIGTERM).
     #[arg(long, value_name = "N")]
@@ -63,35 +66,36 @@ struct Args {
     /// Write the per-cycle true state (q, v, applied torque, status) as CSV at exit.
     #[arg(long, value_name = "FILE")]
     log: Option<PathBuf>,
-    /// Rows the log keeps (preallocated); later cycles are not logged.
-    #[arg(long, default_value_t = 20_000, value_name = "N")]
+    /// Rows the log keeps (preallocated, at most 1000000); later cycles are not logged.
+    #[arg(long, default_value_t = 20_000, value_name = "N",
+          value_parser = input::usize_in(0, 1_000_000))]
     log_max_cycles: usize,
-    /// Integration substeps per period.
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    /// Integration substeps per period (1..=1000).
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = input::usize_in(1, 1000))]
     substeps: usize,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Model mismatch: scale every link's mass and inertia.
-    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    #[arg(long, default_value_t = 1.0, value_name = "S", value_parser = input::f64_in(1e-6, 1e6))]
     mass_scale: f64,
     /// Model mismatch: a point mass on a link, as LINK:KG.
     #[arg(long, value_name = "LINK:KG")]
     payload: Option<String>,
     /// Viscous joint friction (N·m·s/rad).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = input::f64_in(0.0, 1e6))]
     friction_viscous: f64,
     /// Coulomb joint friction (N·m), regularised below 0.01 rad/s.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = input::f64_in(0.0, 1e6))]
     friction_coulomb: f64,
     /// Std of the noise on measured joint positions (rad).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = input::f64_in(0.0, 1e3))]
     noise_q: f64,
     /// Std of the noise on measured joint velocities (rad/s).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = input::f64_in(0.0, 1e3))]
     noise_v: f64,
-    /// Apply each command this many cycles late.
-    #[arg(long, default_value_t = 0, value_name = "N")]
+    /// Apply each command this many cycles late (at most 10000).
+    #[arg(long, default_value_t = 0, value_name = "N", value_parser = input::usize_in(0, 10_000))]
     delay_cycles: usize,
     /// Clip torques to the URDF effort limits.
     #[arg(long)]
@@ -129,6 +133,9 @@ struct Driver {
     last_handshake_ns: u64,
     floating: bool,
     damping: f64,
+    /// Per joint, the largest |τ| applied from a command: its URDF effort, or
+    /// [`EFFORT_WITHOUT_LIMIT`] when the URDF gives none.
+    effort: Vec<f64>,
     hard_stops_before: u64,
     n: Counters,
 }
@@ -138,6 +145,36 @@ const HANDSHAKE_EVERY_NS: u64 = 200_000_000;
 /// Lockstep: wait slice for a command, and the silence after which State[k] is re-sent.
 const LOCKSTEP_SLICE: Duration = Duration::from_millis(10);
 const LOCKSTEP_RESEND_NS: u64 = 100_000_000;
+/// Saturation (N·m or N) of a joint whose URDF gives no positive effort limit.
+const EFFORT_WITHOUT_LIMIT: f64 = 1e4;
+
+/// Command intake's saturation bound per joint, as a drive's current limit: the URDF
+/// effort where it is positive and finite, else [`EFFORT_WITHOUT_LIMIT`].
+fn intake_efforts(model: &Model) -> Vec<f64> {
+    model
+        .limits
+        .iter()
+        .map(|l| {
+            if l.effort.is_finite() && l.effort > 0.0 {
+                l.effort
+            } else {
+                EFFORT_WITHOUT_LIMIT
+            }
+        })
+        .collect()
+}
+
+/// Clamps every torque to ±its bound; true when any was beyond it.
+fn saturate(tau: &mut [f64], effort: &[f64]) -> bool {
+    let mut saturated = false;
+    for (t, &e) in tau.iter_mut().zip(effort) {
+        if t.abs() > e {
+            *t = t.clamp(-e, e);
+            saturated = true;
+        }
+    }
+    saturated
+}
 
 fn knobs(a: &Args) -> anyhow::Result<Knobs> {
     let payload = match &a.payload {
@@ -148,7 +185,9 @@ fn knobs(a: &Args) -> anyhow::Result<Knobs> {
                 .context("--payload takes LINK:KG, e.g. torso:2.5")?;
             Some(Payload {
                 link: link.to_string(),
-                mass: kg.parse().context("--payload mass is not a number")?,
+                mass: input::f64_in(0.0, 1e6)(kg)
+                    .map_err(anyhow::Error::msg)
+                    .context("--payload mass")?,
                 offset: [0.0; 3],
             })
         }
@@ -357,6 +396,15 @@ impl Driver {
             }
             self.n.consecutive_misses = 0;
             self.tau.copy_from_slice(&self.cmd.tau[..na]);
+            if saturate(&mut self.tau, &self.effort) {
+                self.n.saturated_commands += 1;
+                if self.n.saturated_commands == 1 {
+                    eprintln!(
+                        "{WHO}: command for state seq {} exceeds the effort limits: applied saturated (counted in saturated_commands)",
+                        self.state.seq
+                    );
+                }
+            }
             self.last_good.copy_from_slice(&self.tau);
             Applied::Command
         } else if got {
@@ -385,12 +433,37 @@ impl Driver {
             Applied::Damping
         };
         if applied == Applied::Damping {
-            let v = self.plant.measured_joint_velocities();
-            for (t, qd) in self.tau.iter_mut().zip(v) {
-                *t = -self.damping * qd;
-            }
+            self.damp();
         }
         applied
+    }
+
+    /// Safe damping τ = −kd·q̇ into `self.tau`.
+    fn damp(&mut self) {
+        let v = self.plant.measured_joint_velocities();
+        for (t, qd) in self.tau.iter_mut().zip(v) {
+            *t = -self.damping * qd;
+        }
+    }
+
+    /// Steps the plant with `self.tau`. When the physics refuses that torque (the plant is
+    /// left unchanged) the cycle is stepped with safe damping instead: no command can end
+    /// the driver. Only a failing damped step is an error. Returns the status to report.
+    fn step(&mut self, k: u64, applied_status: u32) -> anyhow::Result<u32> {
+        let Err(e) = self.plant.step(&self.tau) else {
+            return Ok(applied_status);
+        };
+        self.n.failed_steps += 1;
+        if self.n.failed_steps == 1 {
+            eprintln!(
+                "{WHO}: error: stepping the plant at cycle {k} failed ({e}): stepped with safe damping instead (counted in failed_steps)"
+            );
+        }
+        self.damp();
+        self.plant
+            .step(&self.tau)
+            .with_context(|| format!("stepping the plant at cycle {k} with safe damping"))?;
+        Ok(status::DAMPING)
     }
 }
 
@@ -488,6 +561,7 @@ fn real_main() -> anyhow::Result<()> {
         last_handshake_ns: now_ns(),
         floating,
         damping: args.damping,
+        effort: intake_efforts(&model),
         hard_stops_before: 0,
         n: Counters::new(period_ns, budget_ns),
     };
@@ -545,9 +619,7 @@ fn real_main() -> anyhow::Result<()> {
             Applied::Damping => status::DAMPING,
         };
         let t0 = now_ns();
-        d.plant
-            .step(&d.tau)
-            .with_context(|| format!("stepping the plant at cycle {k}"))?;
+        applied_status = d.step(k, applied_status)?;
         d.n.physics_step.record(now_ns() - t0);
         k += 1;
         d.n.cycles = k;
@@ -593,4 +665,51 @@ fn real_main() -> anyhow::Result<()> {
             .with_context(|| format!("writing the statistics to {}", path.display()))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller::model::{builtin, BaseKind};
+
+    /// Issue 20 item 2: a finite 1e9 N·m command is applied saturated to the URDF efforts,
+    /// and the humanoid plant keeps stepping under it (before, it failed within 5 cycles).
+    #[test]
+    fn huge_finite_torques_are_saturated_and_the_plant_survives() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let effort = intake_efforts(&model);
+        assert_eq!(effort.len(), model.joint_names.len());
+        assert!(effort.iter().all(|&e| e > 0.0 && e <= 200.0), "{effort:?}");
+        let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+        let stance = builtin::humanoid_stance(&model);
+        plant.reset(&stance, &vec![0.0; model.nv]).unwrap();
+        let mut failed = 0;
+        for k in 0..500 {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let mut tau: Vec<f64> = (0..effort.len())
+                .map(|j| if j % 3 == 0 { -sign * 1e9 } else { sign * 1e9 })
+                .collect();
+            assert!(saturate(&mut tau, &effort));
+            for (t, e) in tau.iter().zip(&effort) {
+                assert_eq!(t.abs(), *e);
+            }
+            if let Err(e) = plant.step(&tau) {
+                failed += 1;
+                // The driver then steps damping; that must work from where the plant is.
+                let damped: Vec<f64> = plant
+                    .measured_joint_velocities()
+                    .iter()
+                    .map(|v| -2.0 * v)
+                    .collect();
+                plant
+                    .step(&damped)
+                    .unwrap_or_else(|e2| panic!("cycle {k}: {e}, then damping: {e2}"));
+            }
+            assert!(plant.q().iter().all(|x| x.is_finite()), "cycle {k}");
+        }
+        println!("500 cycles at the effort limits: {failed} steps refused and damped instead");
+        let mut small = vec![1.0, -5.0];
+        assert!(!saturate(&mut small, &[10.0, 10.0]));
+        assert_eq!(small, [1.0, -5.0]);
+    }
 }

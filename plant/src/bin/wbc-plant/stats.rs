@@ -25,6 +25,12 @@ pub struct Counters {
     pub consecutive_misses: u64,
     pub skipped_periods: u64,
     pub invalid_commands: u64,
+    /// Normal commands with at least one torque beyond its joint's effort limit (applied
+    /// saturated to it).
+    pub saturated_commands: u64,
+    /// Cycles whose physics step failed with the commanded torque (the plant unchanged)
+    /// and that were stepped with safe damping instead.
+    pub failed_steps: u64,
     /// Commands that answer no current state (late + duplicated + mismatched stamps).
     pub stale_commands: u64,
     /// Commands for a missed state, arriving after its deadline.
@@ -64,6 +70,8 @@ impl Counters {
             consecutive_misses: 0,
             skipped_periods: 0,
             invalid_commands: 0,
+            saturated_commands: 0,
+            failed_steps: 0,
             stale_commands: 0,
             late_commands: 0,
             duplicated_commands: 0,
@@ -126,7 +134,7 @@ impl Counters {
     /// The summary line (tests read its `key=value`s) and one line per histogram.
     pub fn report(&self, hard_limit_events: u64, wake_deadline_misses: u64) -> Vec<String> {
         let mut lines = vec![format!(
-            "summary cycles={} states={} answered={} misses={} late_commands={} lost_commands={} skipped_periods={} invalid_commands={} stale_commands={} duplicated_commands={} foreign_commands={} resends={} controllers={} hard_limit_events={hard_limit_events} wake_deadline_misses={wake_deadline_misses} schedule_error_ns={}",
+            "summary cycles={} states={} answered={} misses={} late_commands={} lost_commands={} skipped_periods={} invalid_commands={} saturated_commands={} failed_steps={} stale_commands={} duplicated_commands={} foreign_commands={} resends={} controllers={} hard_limit_events={hard_limit_events} wake_deadline_misses={wake_deadline_misses} schedule_error_ns={}",
             self.cycles,
             self.states,
             self.answered,
@@ -135,6 +143,8 @@ impl Counters {
             self.lost_commands(),
             self.skipped_periods,
             self.invalid_commands,
+            self.saturated_commands,
+            self.failed_steps,
             self.stale_commands,
             self.duplicated_commands,
             self.foreign_commands,
@@ -180,6 +190,8 @@ impl Counters {
             ("overtaken_commands", self.overtaken_commands),
             ("stale_commands", self.stale_commands),
             ("invalid_commands", self.invalid_commands),
+            ("saturated_commands", self.saturated_commands),
+            ("failed_steps", self.failed_steps),
             ("foreign_commands", self.foreign_commands),
             ("skipped_periods", self.skipped_periods),
             ("resends", self.resends),
