@@ -20,7 +20,8 @@ enum ControlCommand {
     /// in double support, built-in humanoid) over many cycles: median, p99, p99.9, max in µs.
     Bench {
         /// Cycles to time (after 1000 untimed warm-up cycles).
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 20_000,
+              value_parser = controller::rt::input::usize_in(1, 10_000_000))]
         cycles: usize,
         /// Pinocchio's timings of the same model (pin_bench output, see
         /// tools/pinocchio/side_by_side.sh): print its summed model update beside ours.

@@ -80,7 +80,7 @@ fn parse_duration(s: &str) -> Result<Duration, String> {
     if !(v.is_finite() && v > 0.0) {
         return Err(format!("'{s}' must be positive"));
     }
-    Ok(Duration::from_secs_f64(v * scale))
+    Duration::try_from_secs_f64(v * scale).map_err(|e| format!("'{s}': {e}"))
 }
 
 /// Build the wire command for `request`.

@@ -77,10 +77,11 @@ enum ModelCommand {
         #[arg(long)]
         frame: Option<String>,
         /// Calls per repetition, each on its own random sample.
-        #[arg(long, default_value_t = 10_000)]
+        #[arg(long, default_value_t = 10_000,
+              value_parser = controller::rt::input::usize_in(1, 100_000_000))]
         calls: usize,
         /// Timed repetitions (after one warm-up); the median is reported.
-        #[arg(long, default_value_t = 7)]
+        #[arg(long, default_value_t = 7, value_parser = controller::rt::input::usize_in(1, 1000))]
         reps: usize,
         /// Output of Pinocchio's pin_bench for the same model (RESULT lines), for ratios.
         #[arg(long, value_name = "FILE")]

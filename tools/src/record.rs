@@ -56,7 +56,8 @@ pub struct RecordArgs {
     /// of shared memory, which a driver under mlockall must be allowed to lock); a running
     /// loop keeps the depth it created them with (4), and recording.json says which depth
     /// each stream got.
-    #[arg(long, default_value_t = 2048, value_name = "N")]
+    #[arg(long, default_value_t = 2048, value_name = "N",
+          value_parser = controller::rt::input::usize_in(1, 1 << 16))]
     buffer: usize,
 }
 
