@@ -58,6 +58,15 @@ pub enum PlantError {
         /// Base height, m.
         base: f64,
     },
+    /// The fall height is at or above the base's height at reset: the robot would count
+    /// as fallen while standing.
+    #[error("the fall height ({fall} m above the floor) is not below the base's starting height ({base} m above it): lower --fall-height")]
+    FallHeightAboveBase {
+        /// Fall height above the floor, m.
+        fall: f64,
+        /// Base height above the floor at reset, m.
+        base: f64,
+    },
     /// A sole starts inside the floor at reset.
     #[error(
         "a sole corner starts {depth} m below the floor: lift the robot (Plant::place_on_floor)"

@@ -47,6 +47,7 @@
 pub mod config;
 mod error;
 pub mod floor;
+pub mod ground_args;
 mod knobs;
 pub mod limits;
 mod response;
@@ -55,6 +56,7 @@ pub mod support;
 pub use config::{Baumgarte, Ground, JointFriction, Knobs, Payload, PlantConfig, SensorNoise};
 pub use error::PlantError;
 pub use floor::{FallDetection, FloorConfig};
+pub use ground_args::{GroundArgs, Supports};
 pub use limits::JointCounters;
 pub use support::{
     SoleRect, Support, SupportCounters, SupportExtremes, SupportFlags, SupportState,
@@ -250,6 +252,10 @@ impl Plant {
                 return Err(PlantError::FloorAboveBase { floor, base });
             }
             fall_height = f.config().fall.base_height.unwrap_or(0.5 * (base - floor));
+            if fall_height >= base - floor {
+                let (fall, base) = (fall_height, base - floor);
+                return Err(PlantError::FallHeightAboveBase { fall, base });
+            }
         }
         kinematics::forward_kinematics(&self.model, &mut self.data, q0);
         if let Some(gap) = self.floor.as_ref().and_then(|f| f.lowest_gap(&self.data)) {

@@ -268,6 +268,16 @@ fn bad_floors_are_refused_with_a_clear_error() {
     })
     .unwrap_err();
     assert!(sunk.to_string().contains("below the floor"), "{sunk}");
+    let fallen_already = with(&|c| {
+        let mut floor = FloorConfig::default();
+        floor.fall.base_height = Some(5.0);
+        c.ground = Ground::Floor(floor);
+    })
+    .unwrap_err();
+    assert!(
+        fallen_already.to_string().contains("fall height"),
+        "{fallen_already}"
+    );
     let flat = with(&|c| {
         c.sole_rects = vec![(
             "l_sole".into(),

@@ -82,13 +82,16 @@ pub mod qos {
 
 /// Bits of [`FootContact::flags`].
 pub mod foot {
-    /// The foot is a support this cycle (its constraint is active).
+    /// The ground bears on the foot this cycle (a bolted foot: always).
     pub const IN_CONTACT: u32 = 1;
-    /// The normal force pulls the foot into the ground (a real foot would lift off).
+    /// The ground would have to pull the foot (bolted), or the foot lifted off after
+    /// bearing load the cycle before (a real floor).
     pub const NEGATIVE_NORMAL: u32 = 1 << 1;
-    /// The centre of pressure lies outside the sole (a real foot would tip).
+    /// The centre of pressure lies outside the sole (bolted), or on its edge: the foot
+    /// pivots about an edge or a corner (a real floor).
     pub const COP_OUTSIDE: u32 = 1 << 2;
-    /// The tangential force exceeds the friction cone (a real foot would slip).
+    /// The tangential force exceeds the friction cone (bolted), or a loaded corner slides
+    /// (a real floor).
     pub const FRICTION_EXCEEDED: u32 = 1 << 3;
 }
 
@@ -104,6 +107,10 @@ pub mod status {
     pub const SIMULATED: u32 = 1 << 3;
     /// The state was deliberately corrupted for a test (fault injection).
     pub const FAULT_INJECTED: u32 = 1 << 4;
+    /// The robot is down: its base fell below the driver's fall height or a sole tipped
+    /// past its fall angle (a simulator's floor; a hardware driver sets it from its own
+    /// fall detection, or never).
+    pub const FALLEN: u32 = 1 << 5;
 }
 
 /// [`Command::mode`] values.

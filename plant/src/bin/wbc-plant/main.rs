@@ -15,7 +15,7 @@ use controller::rt::ipc::{self, DeadNodeMonitor, Domain, DriverLink};
 use controller::rt::options::CommonArgs;
 use controller::rt::signal::{install_termination_handler, stop_requested};
 use log::StateLog;
-use plant::{JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
+use plant::{GroundArgs, JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
 use shm_types::{
     decode_name, foot, handshake_flags, mode, role, status, Command, Handshake, State, MAX_FEET,
     PERIOD_NS_MAX, PERIOD_NS_MIN,
@@ -43,6 +43,8 @@ enum Mode {
 struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    #[command(flatten)]
+    ground: GroundArgs,
     /// Timing mode.
     #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     mode: Mode,
@@ -230,29 +232,18 @@ impl Driver {
             let st = sup.state();
             f.wrench[..3].copy_from_slice(&st.force);
             f.wrench[3..].copy_from_slice(&st.moment);
-            f.flags = foot::IN_CONTACT
-                | if st.flags.unilateral {
-                    foot::NEGATIVE_NORMAL
-                } else {
-                    0
-                }
-                | if st.flags.cop_outside {
-                    foot::COP_OUTSIDE
-                } else {
-                    0
-                }
-                | if st.flags.friction {
-                    foot::FRICTION_EXCEEDED
-                } else {
-                    0
-                };
+            let bit = |on: bool, b: u32| if on { b } else { 0 };
+            f.flags = bit(st.in_contact, foot::IN_CONTACT)
+                | bit(st.flags.unilateral, foot::NEGATIVE_NORMAL)
+                | bit(st.flags.cop_outside, foot::COP_OUTSIDE)
+                | bit(st.flags.friction, foot::FRICTION_EXCEEDED);
         }
         let hard = p.joint_counters().total_hard_stops();
         s.hard_limit_contacts = (hard - self.hard_stops_before) as u32;
         self.hard_stops_before = hard;
         s.hard_limit_events = hard;
         s.missed_commands = self.n.misses;
-        s.status = status::SIMULATED | extra_status;
+        s.status = status::SIMULATED | extra_status | if p.fallen() { status::FALLEN } else { 0 };
     }
 
     fn publish(&mut self) -> anyhow::Result<()> {
@@ -467,6 +458,13 @@ impl Driver {
     }
 }
 
+/// Resets the plant at rest in pose `q`, its lowest sole corner on the floor.
+fn stand(plant: &mut Plant, mut q: Vec<f64>) -> Result<(), plant::PlantError> {
+    plant.place_on_floor(&mut q)?;
+    let v = vec![0.0; plant.model().nv];
+    plant.reset(&q, &v)
+}
+
 fn column_names(model: &Model) -> Vec<String> {
     let mut c = vec!["k".to_string(), "time".to_string()];
     c.extend((0..model.nq).map(|i| format!("q{i}")));
@@ -499,18 +497,24 @@ fn real_main() -> anyhow::Result<()> {
         bail!("--budget-us must be positive and below the period");
     }
     let model = args.common.model().context("loading the robot model")?;
-    let config = PlantConfig {
+    let config = args.ground.apply(PlantConfig {
         dt: period_ns as f64 * 1e-9,
         substeps: args.substeps,
         knobs: knobs(&args)?,
         ..PlantConfig::default()
-    };
+    });
     let mut plant = Plant::new(&model, config).context("building the plant")?;
     if model.is_floating() {
-        // Stand relaxed (knees bent, COM over the soles) rather than on the knee stops.
+        // Stand relaxed (knees bent, COM over the soles) rather than on the knee stops,
+        // the soles flat on the floor; a robot the stance does not fit starts from neutral.
         let stance = controller::model::builtin::humanoid_stance(&model);
-        if let Err(e) = plant.reset(&stance, &vec![0.0; model.nv]) {
+        if let Err(e) = stand(&mut plant, stance) {
             eprintln!("{WHO}: starting from the neutral pose: the stance is not usable: {e}");
+            stand(
+                &mut plant,
+                controller::model::configuration::neutral(&model),
+            )
+            .context("starting from the neutral pose")?;
         }
     }
     let domain = Domain::new(&args.common.domain)?;
@@ -570,8 +574,9 @@ fn real_main() -> anyhow::Result<()> {
         .as_ref()
         .map(|_| StateLog::new(&column_names(d.plant.model()), args.log_max_cycles));
     eprintln!(
-        "{WHO}: robot '{}' ({na} joints), {} at {} us (budget {} us), domain '{}'",
+        "{WHO}: robot '{}' ({na} joints) on {}, {} at {} us (budget {} us), domain '{}'",
         model.name,
+        d.plant.ground_name(),
         if realtime { "realtime" } else { "lockstep" },
         args.period_us,
         budget_ns / 1000,
