@@ -12,7 +12,7 @@ use controller::control::{PrimitiveKind, WholeBody};
 use controller::model::{builtin, kinematics, BaseKind, Data, Model};
 use controller::rt::law::Law;
 use nalgebra::{DVector, Vector3};
-use plant::{Plant, PlantConfig};
+use plant::{GroundArgs, Plant, PlantConfig};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -30,6 +30,24 @@ enum Scenario {
     /// The paper's Section 5: Eq. 29 (COG and hand share a level) against Eq. 31 (COG
     /// first), on the built-in humanoid standing on both feet, in lockstep with the plant.
     PaperSec5(PaperArgs),
+    /// The built-in humanoid with zero torque, from the same standing pose: on the floor it
+    /// must collapse (`fell: true`), the proof that the floor is real.
+    Passive(PassiveArgs),
+}
+
+#[derive(Args)]
+struct PassiveArgs {
+    /// Directory for passive.csv and summary.json (created if missing).
+    #[arg(long, default_value = "out/passive")]
+    out: PathBuf,
+    /// Simulated seconds.
+    #[arg(long, default_value_t = 3.0, value_parser = controller::rt::input::f64_in(1e-3, 1e4))]
+    duration: f64,
+    /// Plant step, s.
+    #[arg(long, default_value_t = 1e-3, value_parser = controller::rt::input::f64_in(1e-5, 1e-2))]
+    dt: f64,
+    #[command(flatten)]
+    ground: GroundArgs,
 }
 
 #[derive(Args)]
@@ -47,6 +65,8 @@ struct PaperArgs {
     /// Control period and plant step, s.
     #[arg(long, default_value_t = 1e-3)]
     dt: f64,
+    #[command(flatten)]
+    ground: GroundArgs,
 }
 
 /// "x,y,z" → three finite numbers.
@@ -64,6 +84,7 @@ pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
 pub fn run(args: ScenarioArgs) -> Result<()> {
     match args.scenario {
         Scenario::PaperSec5(a) => paper(a),
+        Scenario::Passive(a) => passive(a),
     }
 }
 
@@ -90,6 +111,8 @@ struct RunSummary {
     torque_clipped_cycles: u64,
     /// Cycles with some level not fully feasible, per level name.
     infeasible_cycles: Vec<(String, u64)>,
+    #[serde(flatten)]
+    contact: ContactSummary,
     support_flags: SupportSummary,
     max_support_drift_m: f64,
     compute_us_median: f64,
@@ -104,6 +127,50 @@ struct Engaged {
     lower: f64,
     upper: f64,
     closest_to_limit: f64,
+}
+
+/// What the soles and the floor did over a run.
+#[derive(Serialize)]
+struct ContactSummary {
+    /// "floor" (unilateral contact, Coulomb friction) or "anchored" (soles bolted).
+    contact_model: &'static str,
+    /// The base fell below the fall height or a sole tipped past the fall angle.
+    fell: bool,
+    /// When it first did, s.
+    fell_at_s: Option<f64>,
+    /// Largest distance a loaded sole slid over the floor, m.
+    max_slip_m: f64,
+    /// Largest angle between a sole and the floor, rad.
+    max_sole_tilt_rad: f64,
+    /// Smallest normal force on a sole in any cycle, N (floor: 0 when a foot lifted off;
+    /// anchored: negative when the ground had to pull).
+    min_normal_force_n: f64,
+    /// Deepest penetration of a sole corner into the floor, m.
+    max_penetration_m: f64,
+    /// Sole-cycles with the centre of pressure on a sole's edge (floor) or outside it
+    /// (anchored).
+    cop_outside_cycles: u64,
+}
+
+impl ContactSummary {
+    fn of(plant: &Plant) -> Self {
+        let ext = || plant.supports().iter().map(|s| s.extremes());
+        let max = |f: &dyn Fn(&plant::SupportExtremes) -> f64| ext().map(f).fold(0.0, f64::max);
+        Self {
+            contact_model: plant.ground_name(),
+            fell: plant.fell_at().is_some(),
+            fell_at_s: plant.fell_at().map(|k| k as f64 * plant.dt()),
+            max_slip_m: max(&|e| e.slip),
+            max_sole_tilt_rad: max(&|e| e.tilt),
+            min_normal_force_n: ext().map(|e| e.normal_force).fold(f64::INFINITY, f64::min),
+            max_penetration_m: max(&|e| e.penetration),
+            cop_outside_cycles: plant
+                .supports()
+                .iter()
+                .map(|s| s.counters().cop_outside)
+                .sum(),
+        }
+    }
 }
 
 #[derive(Serialize, Default)]
@@ -196,13 +263,7 @@ fn run_one(
         .collect();
     let name = behavior.name.clone();
     let mut law = WholeBody::new(model, behavior, a.dt);
-    let config = PlantConfig {
-        dt: a.dt,
-        ..PlantConfig::default()
-    };
-    let mut plant = Plant::new(model, config)?;
-    let q0 = builtin::humanoid_stance(model);
-    plant.reset(&q0, &vec![0.0; model.nv])?;
+    let mut plant = standing_plant(model, a.dt, &a.ground)?;
     let na = model.joint_names.len();
     let base_q = model.nq - na;
     let mut data = Data::new(model);
@@ -357,6 +418,7 @@ fn run_one(
         hand_distance_start_m: hand_start,
         hand_distance_final_m: hand_final,
         joint_limits_engaged: engaged,
+        contact: ContactSummary::of(&plant),
         hard_limit_contacts: counters.total_hard_stops(),
         hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
         torque_limited_cycles: limited,
@@ -369,6 +431,92 @@ fn run_one(
         nan,
     };
     Ok((summary, trace, target))
+}
+
+/// The plant of `ground` at step `dt`, the humanoid at rest in its stance on the floor.
+fn standing_plant(model: &Model, dt: f64, ground: &GroundArgs) -> Result<Plant> {
+    let config = ground.apply(PlantConfig {
+        dt,
+        ..PlantConfig::default()
+    });
+    let mut plant = Plant::new(model, config).context("building the plant")?;
+    let mut q0 = builtin::humanoid_stance(model);
+    plant.place_on_floor(&mut q0)?;
+    plant
+        .reset(&q0, &vec![0.0; model.nv])
+        .context("starting from the stance")?;
+    Ok(plant)
+}
+
+/// What `wbc scenario passive` measured.
+#[derive(Serialize)]
+struct PassiveSummary {
+    hierarchy: &'static str,
+    cycles: u64,
+    simulated_s: f64,
+    base_height_start_m: f64,
+    base_height_final_m: f64,
+    #[serde(flatten)]
+    contact: ContactSummary,
+}
+
+fn passive(a: PassiveArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create the output directory {}", a.out.display()))?;
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut plant = standing_plant(&model, a.dt, &a.ground)?;
+    let tau = vec![0.0; plant.na()];
+    let cycles = (a.duration / a.dt).round() as u64;
+    let csv_path = a.out.join("passive.csv");
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path)
+            .with_context(|| format!("cannot write {}", csv_path.display()))?,
+    );
+    writeln!(csv, "t_s,base_z_m,fallen")?;
+    let z0 = plant.q()[2];
+    let progress = (cycles / 10).max(1);
+    for k in 0..cycles {
+        plant.step(&tau)?;
+        writeln!(
+            csv,
+            "{:.4},{:.6},{}",
+            plant.time(),
+            plant.q()[2],
+            plant.fallen() as u8
+        )?;
+        if (k + 1) % progress == 0 {
+            eprint!(
+                "\rpassive: t = {:5.2} s of {:.2} s, base at {:.3} m   ",
+                plant.time(),
+                a.duration,
+                plant.q()[2]
+            );
+        }
+    }
+    eprintln!();
+    csv.flush()?;
+    let summary = PassiveSummary {
+        hierarchy: "passive",
+        cycles: plant.cycle(),
+        simulated_s: plant.time(),
+        base_height_start_m: z0,
+        base_height_final_m: plant.q()[2],
+        contact: ContactSummary::of(&plant),
+    };
+    let json = serde_json::to_string_pretty(&[&summary])?;
+    std::fs::write(a.out.join("summary.json"), json + "\n")?;
+    let c = &summary.contact;
+    println!(
+        "passive, soles on the {} model: base {:.3} m -> {:.3} m, fell: {}{}",
+        c.contact_model,
+        z0,
+        summary.base_height_final_m,
+        c.fell,
+        c.fell_at_s
+            .map_or(String::new(), |t| format!(" (at {t:.3} s)"))
+    );
+    println!("wrote {}", a.out.display());
+    Ok(())
 }
 
 fn plots(
@@ -477,6 +625,23 @@ fn table(runs: &[&RunSummary]) -> String {
     });
     row(&mut t, "largest hard-limit penetration", &|s| {
         format!("{:.2e}", s.hard_limit_max_penetration)
+    });
+    row(&mut t, "contact model", &|s| {
+        s.contact.contact_model.to_string()
+    });
+    row(&mut t, "fell (at s)", &|s| match s.contact.fell_at_s {
+        Some(t) => format!("yes ({t:.2})"),
+        None => "no".into(),
+    });
+    row(&mut t, "max sole slip (mm) / tilt (rad)", &|s| {
+        format!(
+            "{:.3}/{:.3}",
+            s.contact.max_slip_m * 1e3,
+            s.contact.max_sole_tilt_rad
+        )
+    });
+    row(&mut t, "min normal force (N)", &|s| {
+        format!("{:.1}", s.contact.min_normal_force_n)
     });
     row(&mut t, "support flags: unilateral/CoP/friction", &|s| {
         let f = &s.support_flags;

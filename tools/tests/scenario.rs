@@ -1,15 +1,64 @@
-//! `wbc scenario paper-sec5`: both hierarchies run, every output is written, and the result
-//! has the paper's shape: COG first holds the COG within 2 mm while the hand stops short of
-//! a target beyond reach, the shared level lets the COG drift more, no hard limit touched.
+//! `wbc scenario`: paper-sec5 runs both hierarchies, writes every output, and on bolted soles
+//! (the law's own model) has the paper's shape: COG first holds the COG within 2 mm while
+//! the hand stops short of a target beyond reach, the shared level lets the COG drift more,
+//! no hard limit touched. `passive` proves the floor is real: with zero torque the humanoid
+//! collapses on it, and on bolted soles it does not count as fallen.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// Runs `wbc scenario <args> --out DIR` and returns DIR and its summary.json.
+fn scenario(name: &str, args: &[&str]) -> (PathBuf, Vec<serde_json::Value>) {
+    let out = std::env::temp_dir().join(format!("wbc-{name}-{}", std::process::id()));
+    let run = Command::new(env!("CARGO_BIN_EXE_wbc"))
+        .arg("scenario")
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    (out, summary.as_array().unwrap().clone())
+}
+
+#[test]
+fn a_passive_humanoid_collapses_on_the_floor() {
+    let (out, runs) = scenario("passive", &["passive", "--duration", "2"]);
+    let r = &runs[0];
+    assert_eq!(r["contact_model"].as_str(), Some("floor"));
+    assert_eq!(r["fell"].as_bool(), Some(true), "{r}");
+    assert!(r["fell_at_s"].as_f64().unwrap() < 2.0);
+    assert!(r["base_height_final_m"].as_f64() < r["base_height_start_m"].as_f64());
+    let (out_a, runs) = scenario(
+        "passive-anchored",
+        &["passive", "--duration", "2", "--supports", "anchored"],
+    );
+    assert_eq!(runs[0]["contact_model"].as_str(), Some("anchored"));
+    assert_eq!(runs[0]["fell"].as_bool(), Some(false));
+    for d in [out, out_a] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
 
 #[test]
 fn paper_sec5_reproduces_the_shape_of_the_paper() {
     let out = std::env::temp_dir().join(format!("wbc-sec5-{}", std::process::id()));
     let run = Command::new(env!("CARGO_BIN_EXE_wbc"))
-        .args(["scenario", "paper-sec5", "--duration", "4", "--out"])
+        .args([
+            "scenario",
+            "paper-sec5",
+            "--duration",
+            "4",
+            "--supports",
+            "anchored",
+        ])
+        .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
@@ -43,6 +92,8 @@ fn paper_sec5_reproduces_the_shape_of_the_paper() {
         (Some("eq29"), Some("eq31"))
     );
     for r in runs {
+        assert_eq!(r["contact_model"].as_str(), Some("anchored"));
+        assert_eq!(r["fell"].as_bool(), Some(false));
         assert_eq!(r["cycles"].as_u64(), Some(4000));
         assert_eq!(r["nan"].as_bool(), Some(false));
         assert_eq!(
@@ -88,6 +139,9 @@ fn bad_arguments_are_one_error_line() {
         &["scenario", "paper-sec5", "--target", "1,2"][..],
         &["scenario", "paper-sec5", "--target", "1,nan,2"][..],
         &["scenario", "paper-sec5", "--out", "/proc/forbidden/x"][..],
+        &["scenario", "paper-sec5", "--mu", "-0.5"][..],
+        &["scenario", "passive", "--fall-height", "5"][..],
+        &["scenario", "passive", "--supports", "glue"][..],
     ] {
         let run = Command::new(env!("CARGO_BIN_EXE_wbc"))
             .args(args)
