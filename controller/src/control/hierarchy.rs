@@ -15,6 +15,7 @@
 //! with (·)⁺_w the faded inverse of Eq. 23. The torque of level k is τ_k = P⁺ g_k; the fixed
 //! base adds h.
 
+use super::contact::Contact;
 use super::eigen::SymmetricEigen;
 use super::linalg::{
     axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, reflector, set_identity, times,
@@ -82,6 +83,8 @@ pub struct Hierarchy {
     pub tasks: Vec<TaskRows>,
     /// Supports of a floating base (`None`: fixed base).
     pub support: Option<SupportSpace>,
+    /// Their contact wrench cones (`None`: the supports are treated as bolted).
+    pub contact: Option<Contact>,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -176,6 +179,7 @@ impl Hierarchy {
             effort: Vec::new(),
             saturation: Saturation::new(contributions, n),
             support,
+            contact: None,
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -337,7 +341,24 @@ impl Hierarchy {
                 &mut self.saturation,
             );
         }
+        self.contact_step(model, data);
         &self.torque
+    }
+
+    /// The contact step on `self.torque` (internal forces, else the lowest parts scaled:
+    /// [`Contact::apply`]); nothing without contact cones. Run by [`Hierarchy::control`],
+    /// and again by a caller that changed the torque since (a blend).
+    pub fn contact_step(&mut self, model: &Model, data: &Data) {
+        if let Some(c) = &mut self.contact {
+            c.apply(
+                model,
+                data,
+                &self.parts,
+                &self.saturation.scale,
+                &self.effort,
+                self.torque.as_mut_slice(),
+            );
+        }
     }
 
     /// The eigenvalues and condition numbers [`Hierarchy::control`] left for later, from

@@ -283,6 +283,10 @@ impl WholeBody {
         h.fade = old.fade;
         h.damping = old.damping;
         h.effort = std::mem::take(&mut old.effort);
+        h.contact = old.contact.take().map(|mut c| {
+            c.resize_parts(h.parts.ncols());
+            c
+        });
         self.behavior.hierarchy = h;
     }
 }
@@ -321,6 +325,14 @@ impl Law for WholeBody {
             self.blend_left -= 1;
             for (t, e) in self.torque.iter_mut().zip(&self.behavior.hierarchy.effort) {
                 *t = t.clamp(-e, *e);
+            }
+            // The blended torque goes through the contact step too: no change may tip
+            // the robot.
+            let h = &mut self.behavior.hierarchy;
+            if h.contact.is_some() {
+                h.torque.copy_from(&self.torque);
+                h.contact_step(model, data);
+                self.torque.copy_from(&h.torque);
             }
         }
         tau.copy_from_slice(self.torque.as_slice());

@@ -2,11 +2,13 @@
 //! support-consistent reduction for a floating base.
 
 pub mod behavior;
+pub mod contact;
 pub mod eigen;
 pub mod hierarchy;
 mod linalg;
 pub mod live;
 pub mod primitive;
+mod qp;
 pub mod saturation;
 mod space;
 pub mod spec;

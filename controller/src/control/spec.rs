@@ -3,6 +3,7 @@
 //! and the key it is about. The format is documented in the README ("Behavior files").
 
 use super::behavior::Behavior;
+use super::contact::{sole_rect, Contact, ContactSpec, Sole};
 use super::hierarchy::{Fade, Hierarchy};
 use super::primitive::{Gains, GoalSource, Primitive, PrimitiveKind};
 use super::support::SupportSpace;
@@ -57,12 +58,30 @@ struct FileSpec {
     #[serde(default)]
     fade: Option<Spanned<FadeSpec>>,
     #[serde(default)]
+    contact: Option<Spanned<ContactFileSpec>>,
+    #[serde(default)]
     pose: BTreeMap<String, Spanned<PoseSpec>>,
     level: Spanned<Vec<Spanned<LevelSpec>>>,
 }
 
 /// A named pose: joint name = position (rad or m); unlisted joints at mid-range.
 type PoseSpec = BTreeMap<Spanned<String>, Spanned<f64>>;
+
+/// `[contact]`: the supports' wrench cones (default: on, when every support is a sole
+/// with corner frames).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ContactFileSpec {
+    #[serde(default = "yes")]
+    enabled: bool,
+    mu: Option<Spanned<f64>>,
+    min_normal: Option<Spanned<f64>>,
+    cop_margin: Option<Spanned<f64>>,
+}
+
+fn yes() -> bool {
+    true
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -334,6 +353,65 @@ impl Reader<'_> {
         Ok(values)
     }
 
+    /// The supports' soles and cone margins: `[contact]` as given, or by default every
+    /// support that has sole corner frames (none when one lacks them).
+    fn contact(
+        &self,
+        file: &FileSpec,
+        supports: &[crate::model::FrameId],
+    ) -> Result<Option<(Vec<Sole>, ContactSpec)>, SpecError> {
+        let model = self.model;
+        let given = file.contact.as_ref();
+        if supports.is_empty() || given.is_some_and(|c| !c.get_ref().enabled) {
+            return Ok(None);
+        }
+        let mut soles = Vec::new();
+        for &f in supports {
+            match sole_rect(model, f) {
+                Some((x, y)) => soles.push(Sole {
+                    frame: f,
+                    center: [0.5 * (x[0] + x[1]), 0.5 * (y[0] + y[1])],
+                    half: [0.5 * (x[1] - x[0]), 0.5 * (y[1] - y[0])],
+                }),
+                None => {
+                    let Some(c) = given else {
+                        return Ok(None);
+                    };
+                    return Err(self.error(
+                        c.span(),
+                        format!(
+                            "`[contact]` needs each support to be a sole with corner frames '{0}_fl', '{0}_fr', '{0}_bl', '{0}_br' on its body",
+                            model.frames[f].name
+                        ),
+                    ));
+                }
+            }
+        }
+        let mut spec = ContactSpec::default();
+        if let Some(c) = given {
+            let c = c.get_ref();
+            if let Some(x) = &c.mu {
+                spec.mu = self.non_negative(x, "mu")?;
+            }
+            if let Some(x) = &c.min_normal {
+                spec.min_normal = self.non_negative(x, "min_normal")?;
+            }
+            if let Some(x) = &c.cop_margin {
+                spec.cop_margin = self.non_negative(x, "cop_margin")?;
+                if soles
+                    .iter()
+                    .any(|s| spec.cop_margin >= s.half[0].min(s.half[1]))
+                {
+                    return Err(self.error(
+                        x.span(),
+                        "`cop_margin` leaves no sole: it must be below half the sole's width",
+                    ));
+                }
+            }
+        }
+        Ok(Some((soles, spec)))
+    }
+
     fn behavior(&self, file: FileSpec) -> Result<Behavior, SpecError> {
         let model = self.model;
         let mut supports = Vec::new();
@@ -412,8 +490,11 @@ impl Reader<'_> {
             }
             levels.push(ids);
         }
+        let contact = self.contact(&file, &supports)?;
         let support = (!supports.is_empty()).then(|| SupportSpace::new(model, supports));
         let mut hierarchy = Hierarchy::new(model, prims, levels, support);
+        hierarchy.contact =
+            contact.map(|(soles, spec)| Contact::new(model, soles, spec, hierarchy.parts.ncols()));
         if let Some(d) = &file.damping {
             hierarchy.damping = self.non_negative(d, "damping")?;
         }

@@ -1,0 +1,625 @@
+//! Contact feasibility (DESIGN.md section 3): the supports are unilateral soles on a floor,
+//! not bolts. With rigid supports the contact wrenches are affine in the torque,
+//!
+//! ```text
+//! w(τ) = Λ_s (J_s A⁻¹ (h − Uᵀτ) − J̇_s v),      Λ_s⁻¹ = J_s A⁻¹ J_sᵀ
+//! ```
+//!
+//! (the ground's wrench on each foot, force then moment about the sole frame, world axes).
+//! Each must stay inside its sole's contact wrench cone (Caron, Pham & Nakamura, RSS 2015:
+//! f_z ≥ f_min, friction pyramid, centre of pressure inside the shrunk sole, yaw bound).
+//! Two levers, in this order:
+//!
+//! 1. Internal forces. A wrench change Δw with J_bᵀ Δw = 0 (J_b: the base columns of J_s)
+//!    is produced by τ_z = −J_aᵀ Δw and changes no acceleration (Uᵀτ_z + J_sᵀ Δw = 0):
+//!    6 directions in double support. The smallest |Δw| that puts every wrench inside its
+//!    cone, with the torques inside their limits, is a 6-variable QP ([`super::qp`]).
+//!    Strict priority and decoupling are untouched: q̈ is the same.
+//! 2. When no internal force suffices, the motion asks for an infeasible centroidal
+//!    wrench: the lowest contributions (the residual damping, then the lowest level, ...)
+//!    are scaled down first, each as little as it must (bisection on its scale, the QP as
+//!    the test), as the torque limits do; the levels above stay exact.
+
+use super::qp::Qp;
+use crate::model::{cholesky, kinematics, Data, FrameId, Model};
+use nalgebra::{DMatrix, Vector3};
+
+/// The cone margins and friction the law assumes (a behavior file's `[contact]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactSpec {
+    /// Friction coefficient the law keeps within (at most the floor's), ≥ 0.
+    pub mu: f64,
+    /// Smallest normal force a support keeps, N (> 0 keeps every foot loaded).
+    pub min_normal: f64,
+    /// The centre of pressure stays this far inside every sole edge, m.
+    pub cop_margin: f64,
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        Self {
+            mu: 0.5,
+            min_normal: 20.0,
+            cop_margin: 0.015,
+        }
+    }
+}
+
+/// A sole: its frame and rectangle (centre and half sizes in the sole frame, m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sole {
+    pub frame: FrameId,
+    pub center: [f64; 2],
+    pub half: [f64; 2],
+}
+
+/// The rectangle of the corner frames `<sole>_fl/_fr/_bl/_br` on the sole's body, in the
+/// sole frame: (x range, y range). `None` without all four or on another body.
+pub fn sole_rect(model: &Model, sole: FrameId) -> Option<([f64; 2], [f64; 2])> {
+    let s = &model.frames[sole];
+    let (mut x, mut y) = (
+        [f64::INFINITY, f64::NEG_INFINITY],
+        [f64::INFINITY, f64::NEG_INFINITY],
+    );
+    for suffix in ["_fl", "_fr", "_bl", "_br"] {
+        let c = &model.frames[model.frame_id(&format!("{}{suffix}", s.name))?];
+        if c.body != s.body {
+            return None;
+        }
+        let p = s.placement.rot.transpose() * (c.placement.trans - s.placement.trans);
+        x = [x[0].min(p.x), x[1].max(p.x)];
+        y = [y[0].min(p.y), y[1].max(p.y)];
+    }
+    Some((x, y))
+}
+
+/// One support this cycle, after the contact step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SoleReport {
+    /// Ground on foot: force N, moment N·m about the sole frame origin, world axes.
+    pub wrench: [f64; 6],
+    /// Normal force (along the sole's z), N.
+    pub normal: f64,
+    /// Distance of the centre of pressure inside the nearest edge of the (unshrunk) sole,
+    /// m; negative outside, −∞ without a positive normal force.
+    pub cop_margin: f64,
+    /// Tangential over normal force (∞ without a positive normal force).
+    pub friction_ratio: f64,
+}
+
+/// What the contact step did this cycle.
+#[derive(Clone, Debug, Default)]
+pub struct ContactReport {
+    pub soles: Vec<SoleReport>,
+    /// Internal forces were added (lever 1).
+    pub internal: bool,
+    /// Scale of each torque part (`Hierarchy::parts` columns) left by the step; 1: exact.
+    pub scale: Vec<f64>,
+    /// Some part was scaled (lever 2).
+    pub scaled: bool,
+    /// No scaling of any level made the wrenches feasible: the torque is the law's,
+    /// unchanged, and some wrench is outside its cone.
+    pub infeasible: bool,
+}
+
+/// Rows per sole: f_z ≥ f_min, 4 friction, 4 centre of pressure, 8 yaw.
+const ROWS: usize = 17;
+/// Constraint tolerance (N, N·m; the rows are unit vectors).
+const TOL: f64 = 1e-9;
+
+/// The contact step's model and workspace, sized once.
+pub struct Contact {
+    pub spec: ContactSpec,
+    pub soles: Vec<Sole>,
+    pub report: ContactReport,
+    m: usize,
+    /// Internal-force directions: an orthonormal basis of null(J_bᵀ), m × ni.
+    basis: DMatrix<f64>,
+    ni: usize,
+    js: DMatrix<f64>,
+    drift: Vec<f64>,
+    ainv_jt: DMatrix<f64>,
+    lam: DMatrix<f64>,
+    /// τ_z per unit of each internal direction, na × ni.
+    t_int: DMatrix<f64>,
+    /// Each sole's cone rows in its rectangle-centre coordinates, and in world-aligned
+    /// wrench coordinates this cycle (all soles, ROWS each, m columns).
+    local: Vec<[[f64; 6]; ROWS]>,
+    world: DMatrix<f64>,
+    bound: Vec<f64>,
+    /// The QP: constraint rows on the internal amounts, right-hand sides.
+    a: DMatrix<f64>,
+    b: Vec<f64>,
+    qp: Qp,
+    w: Vec<f64>,
+    w_part: Vec<f64>,
+    x: Vec<f64>,
+    tau0: Vec<f64>,
+    /// nv scratch, and the orthonormal range of J_b (m × base).
+    scratch: Vec<f64>,
+    range: DMatrix<f64>,
+    u: Vec<f64>,
+}
+
+impl Contact {
+    /// For `soles` on a floating base of `model`.
+    pub fn new(model: &Model, soles: Vec<Sole>, spec: ContactSpec, parts: usize) -> Self {
+        let (nv, na) = (model.nv, model.nv - model.base_nv());
+        let m = 6 * soles.len();
+        let ni = m.saturating_sub(model.base_nv());
+        let rows = ROWS * soles.len() + 2 * na;
+        let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
+        Self {
+            report: ContactReport {
+                soles: vec![SoleReport::default(); soles.len()],
+                scale: vec![1.0; parts],
+                ..ContactReport::default()
+            },
+            spec,
+            soles,
+            m,
+            basis: DMatrix::zeros(m, ni),
+            ni,
+            js: DMatrix::zeros(m, nv),
+            drift: vec![0.0; m],
+            ainv_jt: DMatrix::zeros(nv, m),
+            lam: DMatrix::zeros(m, m),
+            t_int: DMatrix::zeros(na, ni),
+            local,
+            world: DMatrix::zeros(ROWS * m / 6, m),
+            bound: vec![0.0; ROWS * m / 6],
+            a: DMatrix::zeros(rows, ni),
+            b: vec![0.0; rows],
+            qp: Qp::new(ni),
+            w: vec![0.0; m],
+            w_part: vec![0.0; m],
+            x: vec![0.0; ni],
+            tau0: vec![0.0; na],
+            scratch: vec![0.0; nv],
+            range: DMatrix::zeros(m, model.base_nv()),
+            u: vec![0.0; m],
+        }
+    }
+
+    /// For a hierarchy rebuilt with `parts` torque parts (allocates: not in a cycle).
+    pub fn resize_parts(&mut self, parts: usize) {
+        self.report.scale = vec![1.0; parts];
+    }
+
+    /// Make the wrenches of `torque` (= Σ scale_k · parts column k) feasible: add internal
+    /// forces, else scale the lowest parts; `effort` (empty: none) bounds |τ|. `scale`: the
+    /// scales the torque limits left (1 each without them). Writes the report.
+    pub fn apply(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        parts: &DMatrix<f64>,
+        scale: &[f64],
+        effort: &[f64],
+        torque: &mut [f64],
+    ) {
+        let r = &mut self.report;
+        r.internal = false;
+        r.scaled = false;
+        r.infeasible = false;
+        r.scale.copy_from_slice(scale);
+        if self.m == 0 {
+            return;
+        }
+        self.dynamics(model, data);
+        self.wrench(model, data, torque);
+        self.tau0.copy_from_slice(torque);
+        if !self.feasible(torque, effort) {
+            // Lever 2: the lowest parts give way first.
+            let mut done = false;
+            for k in (1..parts.ncols()).rev() {
+                let s_now = self.report.scale[k];
+                if s_now == 0.0 {
+                    continue;
+                }
+                let part = parts.column(k);
+                self.part_wrench(model, data, part.as_slice());
+                for (t, p) in torque.iter_mut().zip(part.iter()) {
+                    *t -= s_now * p;
+                }
+                for (w, p) in self.w.iter_mut().zip(&self.w_part) {
+                    *w -= s_now * p;
+                }
+                if !self.feasible(torque, effort) {
+                    self.report.scale[k] = 0.0;
+                    continue;
+                }
+                // The largest s in [0, s_now] that is feasible: bisection.
+                let (mut lo, mut hi) = (0.0, s_now);
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    self.shift(torque, part.as_slice(), mid);
+                    let ok = self.feasible(torque, effort);
+                    self.shift(torque, part.as_slice(), -mid);
+                    if ok {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                self.shift(torque, part.as_slice(), lo);
+                self.report.scale[k] = lo;
+                done = self.feasible(torque, effort);
+                break;
+            }
+            self.report.scaled = true;
+            if !done {
+                // Nothing helps: the law's torque as it was, reported.
+                torque.copy_from_slice(&self.tau0);
+                self.report.scale.copy_from_slice(scale);
+                self.report.scaled = false;
+                self.report.infeasible = true;
+                self.wrench(model, data, torque);
+                self.x.fill(0.0);
+            }
+        }
+        // Add the internal forces found by the last feasible test.
+        let used = self.x.iter().any(|x| *x != 0.0);
+        self.report.internal = used;
+        if used {
+            for (j, t) in torque.iter_mut().enumerate() {
+                *t += (0..self.ni)
+                    .map(|c| self.t_int[(j, c)] * self.x[c])
+                    .sum::<f64>();
+            }
+            for (i, w) in self.w.iter_mut().enumerate() {
+                *w += (0..self.ni)
+                    .map(|c| self.basis[(i, c)] * self.x[c])
+                    .sum::<f64>();
+            }
+        }
+        self.fill_report(model, data);
+    }
+
+    /// torque += s·part, w += s·w_part.
+    fn shift(&mut self, torque: &mut [f64], part: &[f64], s: f64) {
+        for (t, p) in torque.iter_mut().zip(part) {
+            *t += s * p;
+        }
+        for (w, p) in self.w.iter_mut().zip(&self.w_part) {
+            *w += s * p;
+        }
+    }
+
+    /// J_s, J̇_s v, Λ_s⁻¹ (factored), the internal basis and its torques, the cone rows in
+    /// world axes.
+    fn dynamics(&mut self, model: &Model, data: &Data) {
+        let (nv, m, base) = (model.nv, self.m, model.base_nv());
+        for (s, sole) in self.soles.iter().enumerate() {
+            kinematics::frame_jacobian(
+                model,
+                data,
+                sole.frame,
+                self.js.view_mut((6 * s, 0), (6, nv)),
+            );
+            let d = kinematics::frame_drift(model, data, sole.frame);
+            self.drift[6 * s..6 * s + 3].copy_from_slice(d.lin.as_slice());
+            self.drift[6 * s + 3..6 * s + 6].copy_from_slice(d.ang.as_slice());
+        }
+        for r in 0..m {
+            let col = &mut self.ainv_jt.as_mut_slice()[r * nv..(r + 1) * nv];
+            for (d, x) in col.iter_mut().enumerate() {
+                *x = self.js[(r, d)];
+            }
+            cholesky::solve(model, &data.chol_u, col);
+        }
+        for r in 0..m {
+            for c in 0..=r {
+                let s = (0..nv)
+                    .map(|d| self.js[(r, d)] * self.ainv_jt[(d, c)])
+                    .sum();
+                self.lam[(r, c)] = s;
+            }
+        }
+        let ok = cholesky::dense_decompose(&mut self.lam, m);
+        debug_assert!(
+            ok,
+            "supports checked independent when the behavior was built"
+        );
+        // Internal directions: complete the base columns of J_s to an orthonormal basis of
+        // R^m (Gram–Schmidt on them, then on the unit vectors); the completion spans
+        // null(J_bᵀ).
+        let mut kept = 0;
+        for c in 0..base {
+            for i in 0..m {
+                self.u[i] = self.js[(i, c)];
+            }
+            if orthonormalize(&mut self.u, &self.range.columns(0, kept)) {
+                self.range.column_mut(kept).copy_from_slice(&self.u);
+                kept += 1;
+            }
+        }
+        let mut found = 0;
+        for e in 0..m {
+            if found == self.ni {
+                break;
+            }
+            self.u.fill(0.0);
+            self.u[e] = 1.0;
+            let ok = orthonormalize(&mut self.u, &self.range.columns(0, kept))
+                && orthonormalize(&mut self.u, &self.basis.columns(0, found));
+            if ok {
+                self.basis.column_mut(found).copy_from_slice(&self.u);
+                found += 1;
+            }
+        }
+        // τ_z = −J_aᵀ Δw per direction.
+        for c in 0..self.ni {
+            for j in 0..nv - base {
+                self.t_int[(j, c)] = -(0..m)
+                    .map(|i| self.js[(i, base + j)] * self.basis[(i, c)])
+                    .sum::<f64>();
+            }
+        }
+        // Cone rows in world axes: a_f' = R (a_f + c × a_m), a_m' = R a_m.
+        for (s, sole) in self.soles.iter().enumerate() {
+            let rot = kinematics::frame_placement(model, data, sole.frame).rot;
+            let c = Vector3::new(sole.center[0], sole.center[1], 0.0);
+            for (k, row) in self.local[s].iter().enumerate() {
+                let af = Vector3::new(row[0], row[1], row[2]);
+                let am = Vector3::new(row[3], row[4], row[5]);
+                let (wf, wm) = (rot * (af + c.cross(&am)), rot * am);
+                let i = ROWS * s + k;
+                self.world.row_mut(i).fill(0.0);
+                for d in 0..3 {
+                    self.world[(i, 6 * s + d)] = wf[d];
+                    self.world[(i, 6 * s + 3 + d)] = wm[d];
+                }
+                self.bound[i] = if k == 0 { self.spec.min_normal } else { 0.0 };
+            }
+        }
+    }
+
+    /// w ← w(τ).
+    fn wrench(&mut self, model: &Model, data: &Data, torque: &[f64]) {
+        let (nv, base) = (model.nv, model.base_nv());
+        let x = &mut self.scratch;
+        for d in 0..nv {
+            x[d] = data.nle[d] - if d >= base { torque[d - base] } else { 0.0 };
+        }
+        cholesky::solve(model, &data.chol_u, x);
+        for i in 0..self.m {
+            self.w[i] = (0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>() - self.drift[i];
+        }
+        cholesky::dense_solve(&self.lam, self.m, &mut self.w);
+    }
+
+    /// w_part ← the wrench change per unit of the torque `part`: −Λ_s J_s A⁻¹ Uᵀ part.
+    fn part_wrench(&mut self, model: &Model, data: &Data, part: &[f64]) {
+        let (nv, base) = (model.nv, model.base_nv());
+        let x = &mut self.scratch;
+        x[..base].fill(0.0);
+        x[base..].copy_from_slice(part);
+        cholesky::solve(model, &data.chol_u, x);
+        for i in 0..self.m {
+            self.w_part[i] = -(0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>();
+        }
+        cholesky::dense_solve(&self.lam, self.m, &mut self.w_part);
+    }
+
+    /// Whether internal forces x exist with every cone row and torque limit satisfied at
+    /// (torque, self.w); on success `self.x` holds the smallest.
+    fn feasible(&mut self, torque: &[f64], effort: &[f64]) -> bool {
+        let mut rows = 0;
+        let mut push = |a: &mut DMatrix<f64>,
+                        b: &mut [f64],
+                        coef: &mut dyn FnMut(usize) -> f64,
+                        rhs: f64,
+                        ni: usize|
+         -> bool {
+            let mut norm = 0.0;
+            for c in 0..ni {
+                let v = coef(c);
+                a[(rows, c)] = v;
+                norm += v * v;
+            }
+            let norm = norm.sqrt();
+            if norm < 1e-12 {
+                // Internal forces cannot move this row: it holds or the test fails.
+                return rhs <= TOL;
+            }
+            for c in 0..ni {
+                a[(rows, c)] /= norm;
+            }
+            b[rows] = rhs / norm;
+            rows += 1;
+            true
+        };
+        let ni = self.ni;
+        for i in 0..self.world.nrows() {
+            let slack: f64 = (0..self.m).map(|k| self.world[(i, k)] * self.w[k]).sum();
+            let (world, basis) = (&self.world, &self.basis);
+            let mut coef = |c: usize| {
+                (0..self.m)
+                    .map(|k| world[(i, k)] * basis[(k, c)])
+                    .sum::<f64>()
+            };
+            if !push(
+                &mut self.a,
+                &mut self.b,
+                &mut coef,
+                self.bound[i] - slack,
+                ni,
+            ) {
+                self.x.fill(0.0);
+                return false;
+            }
+        }
+        for (j, e) in effort.iter().enumerate() {
+            if !e.is_finite() {
+                continue;
+            }
+            let t = &self.t_int;
+            // e − τ − T x ≥ 0 and e + τ + T x ≥ 0.
+            if !push(
+                &mut self.a,
+                &mut self.b,
+                &mut |c| -t[(j, c)],
+                torque[j] - e,
+                ni,
+            ) || !push(
+                &mut self.a,
+                &mut self.b,
+                &mut |c| t[(j, c)],
+                -e - torque[j],
+                ni,
+            ) {
+                self.x.fill(0.0);
+                return false;
+            }
+        }
+        if rows == 0 {
+            self.x.fill(0.0);
+            return true;
+        }
+        let ok = self.qp.solve(&self.a, &self.b, rows, TOL * 1e-3).is_ok();
+        if ok {
+            self.x.copy_from_slice(&self.qp.y);
+        } else {
+            self.x.fill(0.0);
+        }
+        ok
+    }
+
+    fn fill_report(&mut self, model: &Model, data: &Data) {
+        for (s, sole) in self.soles.iter().enumerate() {
+            let rep = &mut self.report.soles[s];
+            let w = &self.w[6 * s..6 * s + 6];
+            rep.wrench.copy_from_slice(w);
+            let pose = kinematics::frame_placement(model, data, sole.frame);
+            let rt = pose.rot.transpose();
+            let f = rt * Vector3::new(w[0], w[1], w[2]);
+            let mo = rt * Vector3::new(w[3], w[4], w[5]);
+            rep.normal = f.z;
+            if f.z > 0.0 {
+                // CoP in the sole frame: p = (−m_y, m_x) / f_z … of the moment about the origin.
+                let p = [-mo.y / f.z, mo.x / f.z];
+                let d = [
+                    sole.half[0] - (p[0] - sole.center[0]).abs(),
+                    sole.half[1] - (p[1] - sole.center[1]).abs(),
+                ];
+                rep.cop_margin = d[0].min(d[1]);
+                rep.friction_ratio = (f.x * f.x + f.y * f.y).sqrt() / f.z;
+            } else {
+                rep.cop_margin = f64::NEG_INFINITY;
+                rep.friction_ratio = f64::INFINITY;
+            }
+        }
+    }
+}
+
+/// Remove from `u` its components along the orthonormal columns of `basis` (twice, for
+/// round-off) and normalise. False when almost nothing is left (u was dependent).
+fn orthonormalize(u: &mut [f64], basis: &nalgebra::DMatrixView<'_, f64>) -> bool {
+    for _ in 0..2 {
+        for c in 0..basis.ncols() {
+            let b = basis.column(c);
+            let d: f64 = b.iter().zip(u.iter()).map(|(b, u)| b * u).sum();
+            for (u, b) in u.iter_mut().zip(b.iter()) {
+                *u -= d * b;
+            }
+        }
+    }
+    let n = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if n < 0.3 {
+        return false;
+    }
+    for x in u.iter_mut() {
+        *x /= n;
+    }
+    true
+}
+
+/// The contact wrench cone of a rectangular sole (Caron, Pham & Nakamura, RSS 2015) as
+/// rows a·(f, m) ≥ b in the sole's axes, moment about the rectangle's centre, with the
+/// sole shrunk by the CoP margin: b = f_min for the first row, 0 for the others.
+fn cone_rows(spec: &ContactSpec, sole: &Sole) -> [[f64; 6]; ROWS] {
+    let mu = spec.mu;
+    let x = (sole.half[0] - spec.cop_margin).max(0.0);
+    let y = (sole.half[1] - spec.cop_margin).max(0.0);
+    let mut rows = [[0.0; 6]; ROWS];
+    rows[0] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    // |f_x|, |f_y| ≤ μ f_z.
+    rows[1] = [-1.0, 0.0, mu, 0.0, 0.0, 0.0];
+    rows[2] = [1.0, 0.0, mu, 0.0, 0.0, 0.0];
+    rows[3] = [0.0, -1.0, mu, 0.0, 0.0, 0.0];
+    rows[4] = [0.0, 1.0, mu, 0.0, 0.0, 0.0];
+    // |m_x| ≤ Y f_z, |m_y| ≤ X f_z.
+    rows[5] = [0.0, 0.0, y, -1.0, 0.0, 0.0];
+    rows[6] = [0.0, 0.0, y, 1.0, 0.0, 0.0];
+    rows[7] = [0.0, 0.0, x, 0.0, -1.0, 0.0];
+    rows[8] = [0.0, 0.0, x, 0.0, 1.0, 0.0];
+    // τ_min ≤ m_z ≤ τ_max:
+    //   m_z + μ(X+Y) f_z − |Y f_x − μ m_x| − |X f_y − μ m_y| ≥ 0,
+    //   μ(X+Y) f_z − m_z − |Y f_x + μ m_x| − |X f_y + μ m_y| ≥ 0.
+    let mut k = 9;
+    for s1 in [-1.0, 1.0] {
+        for s2 in [-1.0, 1.0] {
+            rows[k] = [-s1 * y, -s2 * x, mu * (x + y), s1 * mu, s2 * mu, 1.0];
+            rows[k + 1] = [-s1 * y, -s2 * x, mu * (x + y), -s1 * mu, -s2 * mu, -1.0];
+            k += 2;
+        }
+    }
+    rows
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every wrench that four corner forces inside their friction pyramids produce lies
+    /// inside the cone, and the cone's faces are tight: scaling a face-hugging wrench
+    /// outward leaves it.
+    #[test]
+    fn the_cone_holds_every_corner_force_combination() {
+        let spec = ContactSpec {
+            mu: 0.6,
+            min_normal: 0.0,
+            cop_margin: 0.0,
+        };
+        let sole = Sole {
+            frame: 0,
+            center: [0.02, -0.01],
+            half: [0.1, 0.05],
+        };
+        let mut rows = cone_rows(&spec, &sole);
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let corners = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+        let mut tightest = f64::INFINITY;
+        for _ in 0..20000 {
+            let mut w = [0.0; 6];
+            for c in corners {
+                let fz = rnd();
+                // Extremes of the pyramid are the likeliest to find a wrong face.
+                let fx = spec.mu * fz * if rnd() < 0.5 { -1.0 } else { 1.0 } * rnd().sqrt();
+                let fy = spec.mu * fz * if rnd() < 0.5 { -1.0 } else { 1.0 } * rnd().sqrt();
+                let p = [c[0] * sole.half[0], c[1] * sole.half[1], 0.0];
+                let f = [fx, fy, fz];
+                for d in 0..3 {
+                    w[d] += f[d];
+                }
+                // m = p × f about the centre.
+                w[3] += p[1] * f[2] - p[2] * f[1];
+                w[4] += p[2] * f[0] - p[0] * f[2];
+                w[5] += p[0] * f[1] - p[1] * f[0];
+            }
+            for r in rows.iter_mut() {
+                let s: f64 = (0..6).map(|d| r[d] * w[d]).sum();
+                assert!(s >= -1e-12, "row {r:?} violated by {s} at {w:?}");
+                tightest = tightest.min(s / w[2]);
+            }
+        }
+        assert!(tightest < 1e-3, "no face reached: {tightest}");
+    }
+}

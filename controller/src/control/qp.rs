@@ -1,0 +1,270 @@
+//! The small strictly convex QP of the contact step, min ½|y|² subject to A y ≥ b, by the
+//! dual active-set method of Goldfarb & Idnani (Math. Programming 27, 1983) with H = I:
+//! start at the unconstrained minimum y = 0, add the most violated constraint, step in the
+//! null space of the active normals while the multipliers stay ≥ 0, drop the one that would
+//! turn negative. Every iterate is optimal for the constraints it has seen, so it stops at
+//! the exact optimum in a finite number of steps, or proves the set empty. Preallocated:
+//! no allocation per solve.
+
+use nalgebra::DMatrix;
+
+/// Why a solve gave no point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpError {
+    /// No y satisfies every constraint.
+    Infeasible,
+    /// The iteration bound was reached (degenerate constraints); treated as infeasible.
+    Stalled,
+}
+
+/// Workspace for up to `n` unknowns and `m` constraints.
+#[derive(Clone, Debug)]
+pub struct Qp {
+    n: usize,
+    /// The solution of the last solve.
+    pub y: Vec<f64>,
+    /// The active constraints and their multipliers.
+    active: Vec<usize>,
+    u: Vec<f64>,
+    /// NᵀN of the active normals, its Cholesky factor, Nᵀa_p and r.
+    ntn: DMatrix<f64>,
+    rhs: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+}
+
+impl Qp {
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            y: vec![0.0; n],
+            active: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            ntn: DMatrix::zeros(n, n),
+            rhs: vec![0.0; n],
+            r: vec![0.0; n],
+            z: vec![0.0; n],
+        }
+    }
+
+    /// min ½|y|² s.t. row_i(a) · y ≥ b_i for i < m; `a` holds one constraint per row (n
+    /// used columns), rows of unit norm so that `tol` is a distance. On success `self.y`
+    /// is the solution and every constraint holds to `tol`.
+    pub fn solve(
+        &mut self,
+        a: &DMatrix<f64>,
+        b: &[f64],
+        m: usize,
+        tol: f64,
+    ) -> Result<(), QpError> {
+        let n = self.n;
+        self.y.fill(0.0);
+        self.active.clear();
+        self.u.clear();
+        let slack = |y: &[f64], i: usize| (0..n).map(|c| a[(i, c)] * y[c]).sum::<f64>() - b[i];
+        for _ in 0..(4 * m + 8 * n + 16) {
+            // The most violated constraint.
+            let mut p = usize::MAX;
+            let mut worst = -tol;
+            for i in 0..m {
+                let s = slack(&self.y, i);
+                if s < worst {
+                    worst = s;
+                    p = i;
+                }
+            }
+            if p == usize::MAX {
+                return Ok(());
+            }
+            let mut up = 0.0;
+            // Steps until p joins the active set (or the problem is shown infeasible).
+            loop {
+                let q = self.active.len();
+                // r = (NᵀN)⁻¹ Nᵀ a_p, z = a_p − N r.
+                for (j, &i) in self.active.iter().enumerate() {
+                    for (k, &l) in self.active.iter().enumerate() {
+                        self.ntn[(j, k)] = (0..n).map(|c| a[(i, c)] * a[(l, c)]).sum();
+                    }
+                    self.rhs[j] = (0..n).map(|c| a[(i, c)] * a[(p, c)]).sum();
+                }
+                if !spd_solve(&mut self.ntn, q, &self.rhs[..q], &mut self.r[..q]) {
+                    return Err(QpError::Stalled);
+                }
+                for c in 0..n {
+                    let mut zc = a[(p, c)];
+                    for (j, &i) in self.active.iter().enumerate() {
+                        zc -= a[(i, c)] * self.r[j];
+                    }
+                    self.z[c] = zc;
+                }
+                // Partial step: the first active multiplier to reach zero.
+                let mut t2 = f64::INFINITY;
+                let mut drop = usize::MAX;
+                for j in 0..q {
+                    if self.r[j] > 1e-14 {
+                        let t = self.u[j] / self.r[j];
+                        if t < t2 {
+                            t2 = t;
+                            drop = j;
+                        }
+                    }
+                }
+                let zz: f64 = self.z.iter().map(|z| z * z).sum();
+                // Unit rows: z below 1e-6 in length means a_p lies in the active span.
+                let t1 = if q < n && zz > 1e-12 {
+                    -slack(&self.y, p) / zz
+                } else {
+                    f64::INFINITY
+                };
+                let t = t1.min(t2);
+                if !t.is_finite() {
+                    return Err(QpError::Infeasible);
+                }
+                if t1.is_finite() {
+                    for c in 0..n {
+                        self.y[c] += t * self.z[c];
+                    }
+                }
+                for j in 0..q {
+                    self.u[j] -= t * self.r[j];
+                }
+                up += t;
+                if t == t1 {
+                    self.active.push(p);
+                    self.u.push(up);
+                    break;
+                }
+                self.active.remove(drop);
+                self.u.remove(drop);
+            }
+        }
+        Err(QpError::Stalled)
+    }
+}
+
+/// Solve S x = rhs for the leading q × q block of the symmetric positive definite S (its
+/// lower triangle overwritten by the Cholesky factor). False when S is singular.
+fn spd_solve(s: &mut DMatrix<f64>, q: usize, rhs: &[f64], x: &mut [f64]) -> bool {
+    for j in 0..q {
+        let mut d = s[(j, j)];
+        for k in 0..j {
+            d -= s[(j, k)] * s[(j, k)];
+        }
+        if d <= 1e-18 {
+            return false;
+        }
+        let d = d.sqrt();
+        s[(j, j)] = d;
+        for i in j + 1..q {
+            let mut v = s[(i, j)];
+            for k in 0..j {
+                v -= s[(i, k)] * s[(j, k)];
+            }
+            s[(i, j)] = v / d;
+        }
+    }
+    for i in 0..q {
+        let mut v = rhs[i];
+        for k in 0..i {
+            v -= s[(i, k)] * x[k];
+        }
+        x[i] = v / s[(i, i)];
+    }
+    for i in (0..q).rev() {
+        let mut v = x[i];
+        for k in i + 1..q {
+            v -= s[(k, i)] * x[k];
+        }
+        x[i] = v / s[(i, i)];
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against a brute force over active sets on random small problems: the same optimum,
+    /// or both infeasible.
+    #[test]
+    fn matches_the_optimum_of_every_active_set_or_proves_infeasibility() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let (n, m) = (3, 6);
+        let mut qp = Qp::new(n);
+        let (mut solved, mut infeasible) = (0, 0);
+        for _ in 0..400 {
+            let mut a = DMatrix::zeros(m, n);
+            let mut b = vec![0.0; m];
+            for i in 0..m {
+                let row: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+                for c in 0..n {
+                    a[(i, c)] = row[c] / norm;
+                }
+                b[i] = rnd();
+            }
+            // Brute force: every subset of ≤ n constraints held with equality.
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for mask in 0u32..(1 << m) {
+                let idx: Vec<usize> = (0..m).filter(|i| mask >> i & 1 == 1).collect();
+                if idx.len() > n {
+                    continue;
+                }
+                // y = Nᵀ λ with N Nᵀ λ = b_S (the projection of 0 on the face).
+                let k = idx.len();
+                let mut g = DMatrix::zeros(k, k);
+                for (r, &i) in idx.iter().enumerate() {
+                    for (c, &j) in idx.iter().enumerate() {
+                        g[(r, c)] = (0..n).map(|d| a[(i, d)] * a[(j, d)]).sum();
+                    }
+                }
+                let rhs = nalgebra::DVector::from_iterator(k, idx.iter().map(|&i| b[i]));
+                let lam = if k == 0 {
+                    rhs
+                } else {
+                    match g.clone().lu().solve(&rhs) {
+                        Some(l) => l,
+                        None => continue,
+                    }
+                };
+                if lam.iter().any(|l| *l < -1e-12) {
+                    continue;
+                }
+                let y: Vec<f64> = (0..n)
+                    .map(|d| {
+                        idx.iter()
+                            .zip(lam.iter())
+                            .map(|(&i, l)| a[(i, d)] * l)
+                            .sum()
+                    })
+                    .collect();
+                let ok =
+                    (0..m).all(|i| (0..n).map(|d| a[(i, d)] * y[d]).sum::<f64>() >= b[i] - 1e-9);
+                let f: f64 = y.iter().map(|x| x * x).sum();
+                if ok && best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+                    best = Some((f, y));
+                }
+            }
+            match (qp.solve(&a, &b, m, 1e-12), best) {
+                (Ok(()), Some((_, y))) => {
+                    solved += 1;
+                    for d in 0..n {
+                        assert!((qp.y[d] - y[d]).abs() < 1e-8, "{:?} vs {:?}", qp.y, y);
+                    }
+                }
+                (Err(QpError::Infeasible), None) => infeasible += 1,
+                (got, best) => panic!("qp {got:?}, brute force {best:?}"),
+            }
+        }
+        assert!(
+            solved > 50 && infeasible > 10,
+            "{solved} solved, {infeasible} infeasible"
+        );
+    }
+}
