@@ -53,6 +53,18 @@ pub struct Sole {
     pub half: [f64; 2],
 }
 
+impl Sole {
+    /// The sole at `frame`, its rectangle from the corner frames ([`sole_rect`]).
+    pub fn of(model: &Model, frame: FrameId) -> Option<Sole> {
+        let (x, y) = sole_rect(model, frame)?;
+        Some(Sole {
+            frame,
+            center: [0.5 * (x[0] + x[1]), 0.5 * (y[0] + y[1])],
+            half: [0.5 * (x[1] - x[0]), 0.5 * (y[1] - y[0])],
+        })
+    }
+}
+
 /// The rectangle of the corner frames `<sole>_fl/_fr/_bl/_br` on the sole's body, in the
 /// sole frame: (x range, y range). `None` without all four or on another body.
 pub fn sole_rect(model: &Model, sole: FrameId) -> Option<([f64; 2], [f64; 2])> {

@@ -3,7 +3,7 @@
 //! and the key it is about. The format is documented in the README ("Behavior files").
 
 use super::behavior::Behavior;
-use super::contact::{sole_rect, Contact, ContactSpec, Sole};
+use super::contact::{Contact, ContactSpec, Sole};
 use super::hierarchy::{Fade, Hierarchy};
 use super::primitive::{Gains, GoalSource, Primitive, PrimitiveKind};
 use super::support::SupportSpace;
@@ -367,12 +367,8 @@ impl Reader<'_> {
         }
         let mut soles = Vec::new();
         for &f in supports {
-            match sole_rect(model, f) {
-                Some((x, y)) => soles.push(Sole {
-                    frame: f,
-                    center: [0.5 * (x[0] + x[1]), 0.5 * (y[0] + y[1])],
-                    half: [0.5 * (x[1] - x[0]), 0.5 * (y[1] - y[0])],
-                }),
+            match Sole::of(model, f) {
+                Some(sole) => soles.push(sole),
                 None => {
                     let Some(c) = given else {
                         return Ok(None);

@@ -1,0 +1,298 @@
+//! The contact step (DESIGN.md section 3, "Contact feasibility") on random standing states
+//! and references of the humanoid, in the model's own constrained dynamics:
+//! - no cone violated by today's torque: the torque is today's, bit for bit;
+//! - internal forces used: every wrench the plant's constraint solve finds is inside its
+//!   cone (checked by the closed form, not the law's rows) and q̈ is today's (so every
+//!   decoupling and priority property of today holds unchanged);
+//! - levels scaled: lowest first (a part is scaled only when every part below it is off),
+//!   every level above the scaled one still reaches exactly today's acceleration, and the
+//!   wrenches are inside their cones;
+//! - nothing helps: reported, and the torque is today's.
+
+mod common;
+
+use common::Rng;
+use controller::control::contact::{Contact, ContactSpec, Sole};
+use controller::control::{Gains, Hierarchy, Primitive, PrimitiveKind, SupportSpace};
+use controller::model::{builtin, contact, dynamics, kinematics, BaseKind, Data, Model};
+use nalgebra::{DMatrix, DVector, Vector3};
+
+const SPEC: ContactSpec = ContactSpec {
+    mu: 0.5,
+    min_normal: 20.0,
+    cop_margin: 0.015,
+};
+
+fn gains(rng: &mut Rng) -> Gains {
+    Gains {
+        kp: 20.0 + 200.0 * rng.uniform(),
+        kv: 5.0 + 20.0 * rng.uniform(),
+        v_max: 0.2 + rng.uniform(),
+    }
+}
+
+/// COG (3-D), right hand, posture: three levels, goals and gains from `seed`.
+fn hierarchy(
+    model: &Model,
+    data: &Data,
+    feet: &[usize],
+    seed: u64,
+    with_contact: bool,
+) -> Hierarchy {
+    let mut rng = Rng::new(seed);
+    // A third of the draws ask gently (near the state), the others hard.
+    let reach = [0.02, 0.3, 0.8][(seed % 3) as usize];
+    let palm = kinematics::frame_placement(model, data, model.frame_id("r_palm").unwrap()).trans;
+    let hand = model.frame_id("r_palm").unwrap();
+    let cog = Primitive::new(
+        model,
+        "cog",
+        PrimitiveKind::Cog { horizontal: false },
+        gains(&mut rng),
+        (0..3)
+            .map(|i| data.com[i] + 0.1 * reach * rng.normal())
+            .collect(),
+    );
+    let hand = Primitive::new(
+        model,
+        "hand",
+        PrimitiveKind::FramePosition { frame: hand },
+        gains(&mut rng),
+        (0..3).map(|i| palm[i] + reach * rng.normal()).collect(),
+    );
+    let posture = Primitive::new(
+        model,
+        "posture",
+        PrimitiveKind::Posture,
+        gains(&mut rng),
+        vec![],
+    );
+    let support = SupportSpace::new(model, feet.to_vec());
+    let levels = vec![vec![0], vec![1], vec![2]];
+    let mut h = Hierarchy::new(model, vec![cog, hand, posture], levels, Some(support));
+    h.damping = 0.5;
+    h.limit_to_efforts(model);
+    if with_contact {
+        let soles = feet.iter().map(|&f| Sole::of(model, f).unwrap()).collect();
+        h.contact = Some(Contact::new(model, soles, SPEC, h.parts.ncols()));
+    }
+    h
+}
+
+/// The stance with random joint offsets and a random velocity that keeps the supports.
+fn standing_state(model: &Model, rng: &mut Rng, feet: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let mut q = builtin::humanoid_stance(model);
+    let base_q = model.nq - model.joint_names.len();
+    for (j, l) in model.limits.iter().enumerate() {
+        let x = &mut q[base_q + j];
+        *x = (*x + 0.05 * rng.normal()).clamp(l.lower + 0.05, l.upper - 0.05);
+    }
+    let mut data = Data::new(model);
+    kinematics::joint_jacobians(model, &mut data, &q);
+    let nv = model.nv;
+    let mut js = DMatrix::zeros(6 * feet.len(), nv);
+    for (i, &f) in feet.iter().enumerate() {
+        kinematics::frame_jacobian(model, &data, f, js.view_mut((6 * i, 0), (6, nv)));
+    }
+    let v0 = DVector::from_vec(rng.normals(nv)) * 0.1;
+    let jjt = &js * js.transpose();
+    let corr = js.transpose() * jjt.cholesky().unwrap().solve(&(&js * &v0));
+    (q, (v0 - corr).as_slice().to_vec())
+}
+
+/// q̈ and the contact wrenches of the rigid-contact plant under the actuated torque.
+fn plant(
+    model: &Model,
+    q: &[f64],
+    v: &[f64],
+    tau_a: &[f64],
+    feet: &[usize],
+) -> (Vec<f64>, Vec<f64>) {
+    let mut data = Data::new(model);
+    let mut cd = contact::ContactData::new(model, feet.len());
+    let mut tau = vec![0.0; model.nv];
+    tau[model.base_nv()..].copy_from_slice(tau_a);
+    contact::constrained_forward_dynamics(model, &mut data, &mut cd, q, v, &tau, feet, None)
+        .unwrap();
+    (
+        data.ddq.as_slice().to_vec(),
+        cd.wrench.as_slice()[..6 * feet.len()].to_vec(),
+    )
+}
+
+/// The worst violation (N or N·m, ≤ 0 inside) of a wrench (world axes, about the sole
+/// origin) against the sole's cone, by the closed form: f_z ≥ f_min, |f_t| in the pyramid,
+/// the centre of pressure in the shrunk rectangle, τ_min ≤ m_z ≤ τ_max.
+fn cone_violation(model: &Model, data: &Data, sole: &Sole, w: &[f64]) -> f64 {
+    let pose = kinematics::frame_placement(model, data, sole.frame);
+    let rt = pose.rot.transpose();
+    let f = rt * Vector3::new(w[0], w[1], w[2]);
+    let c = Vector3::new(sole.center[0], sole.center[1], 0.0);
+    let m = rt * Vector3::new(w[3], w[4], w[5]) - c.cross(&f);
+    let (mu, x, y) = (
+        SPEC.mu,
+        sole.half[0] - SPEC.cop_margin,
+        sole.half[1] - SPEC.cop_margin,
+    );
+    let tmin = -mu * (x + y) * f.z + (y * f.x - mu * m.x).abs() + (x * f.y - mu * m.y).abs();
+    let tmax = mu * (x + y) * f.z - (y * f.x + mu * m.x).abs() - (x * f.y + mu * m.y).abs();
+    [
+        SPEC.min_normal - f.z,
+        f.x.abs() - mu * f.z,
+        f.y.abs() - mu * f.z,
+        m.x.abs() - y * f.z,
+        m.y.abs() - x * f.z,
+        tmin - m.z,
+        m.z - tmax,
+    ]
+    .into_iter()
+    .fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn level_acc(h: &Hierarchy, level: usize, ddq: &[f64]) -> Vec<f64> {
+    let t = &h.tasks[level];
+    (0..t.rows)
+        .map(|r| {
+            t.drift[r]
+                + (0..ddq.len())
+                    .map(|c| t.jacobian[(r, c)] * ddq[c])
+                    .sum::<f64>()
+        })
+        .collect()
+}
+
+fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
+    let scale = common::max_abs(b).max(1.0);
+    common::max_diff(a, b) <= tol * scale
+}
+
+#[test]
+fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    let soles: Vec<Sole> = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(2026);
+    let (mut untouched, mut internal, mut scaled, mut hopeless) = (0, 0, 0, 0);
+    for trial in 0..300 {
+        let (q, v) = standing_state(&model, &mut rng, &feet);
+        let seed = rng.next_u64();
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let mut today = hierarchy(&model, &data, &feet, seed, false);
+        let tau0 = today.update(&model, &data, &q, &v).clone();
+        let mut h = hierarchy(&model, &data, &feet, seed, true);
+        let tau = h.update(&model, &data, &q, &v).clone();
+        let report = h.contact.as_ref().unwrap().report.clone();
+        let (ddq0, w0) = plant(&model, &q, &v, tau0.as_slice(), &feet);
+        let (ddq, w) = plant(&model, &q, &v, tau.as_slice(), &feet);
+        let worst0 = (0..2)
+            .map(|s| cone_violation(&model, &data, &soles[s], &w0[6 * s..6 * s + 6]))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let worst = (0..2)
+            .map(|s| cone_violation(&model, &data, &soles[s], &w[6 * s..6 * s + 6]))
+            .fold(f64::NEG_INFINITY, f64::max);
+        // The law's own report of its wrenches is the plant's.
+        for (s, r) in report.soles.iter().enumerate() {
+            assert!(
+                close(&r.wrench, &w[6 * s..6 * s + 6], 1e-8),
+                "trial {trial}: reported wrench"
+            );
+        }
+        if report.infeasible {
+            hopeless += 1;
+            assert!(
+                worst0 > 0.0,
+                "trial {trial}: infeasible though today's torque is fine"
+            );
+            assert_eq!(tau, tau0, "trial {trial}: infeasible, torque not today's");
+            continue;
+        }
+        assert!(
+            worst <= 1e-9 * (1.0 + w.iter().fold(0.0f64, |a, x| a.max(x.abs()))),
+            "trial {trial}: a wrench leaves its cone by {worst:.3e}"
+        );
+        for (j, (t, e)) in tau.iter().zip(&h.effort).enumerate() {
+            assert!(
+                t.abs() <= e * (1.0 + 1e-12),
+                "trial {trial}: joint {j} over its effort"
+            );
+        }
+        if worst0 <= -1e-6 && !report.internal && !report.scaled {
+            untouched += 1;
+            assert_eq!(tau, tau0, "trial {trial}: nothing to do, torque changed");
+        } else if !report.scaled {
+            internal += 1;
+            assert!(
+                close(&ddq, &ddq0, 1e-9),
+                "trial {trial}: internal forces moved q̈"
+            );
+            for l in 0..h.tasks.len() {
+                assert!(close(
+                    &level_acc(&h, l, &ddq),
+                    &level_acc(&today, l, &ddq0),
+                    1e-9
+                ));
+            }
+        } else {
+            scaled += 1;
+            let sc = &report.scale;
+            // Lowest first: the first part scaled (from the top) has only zeros below it.
+            let k = sc.iter().position(|s| *s < 1.0).unwrap();
+            assert!(k >= 1, "trial {trial}: the base part was scaled");
+            assert!(
+                sc[k + 1..].iter().all(|s| *s == 0.0),
+                "trial {trial}: scales {sc:?}"
+            );
+            // Levels above part k (levels are parts 1..) keep today's acceleration.
+            for l in 0..k - 1 {
+                let (a, b) = (level_acc(&h, l, &ddq), level_acc(&today, l, &ddq0));
+                assert!(
+                    close(&a, &b, 1e-8),
+                    "trial {trial}: level {l} above the scaled part {k} moved"
+                );
+            }
+        }
+    }
+    println!(
+        "untouched {untouched}, internal forces {internal}, scaled {scaled}, infeasible {hopeless}"
+    );
+    assert!(
+        untouched >= 10 && internal >= 10 && scaled >= 10,
+        "cases not all exercised: untouched {untouched}, internal {internal}, scaled {scaled}"
+    );
+}
+
+/// Cones no torque can meet (each foot must push with 100 kN): reported infeasible, and
+/// the torque is today's law, unchanged.
+#[test]
+fn impossible_cones_are_reported_and_the_law_left_as_it_is() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(5);
+    let (q, v) = standing_state(&model, &mut rng, &feet);
+    dynamics::compute_all_terms(&model, &mut data, &q, &v);
+    let tau0 = hierarchy(&model, &data, &feet, 1, false)
+        .update(&model, &data, &q, &v)
+        .clone();
+    let mut h = hierarchy(&model, &data, &feet, 1, false);
+    let soles = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let spec = ContactSpec {
+        min_normal: 1e5,
+        ..SPEC
+    };
+    h.contact = Some(Contact::new(&model, soles, spec, h.parts.ncols()));
+    let tau = h.update(&model, &data, &q, &v).clone();
+    let report = &h.contact.as_ref().unwrap().report;
+    assert!(
+        report.infeasible && !report.scaled && !report.internal,
+        "{report:?}"
+    );
+    assert_eq!(tau, tau0);
+}
