@@ -30,9 +30,149 @@ enum Scenario {
     /// The paper's Section 5: Eq. 29 (COG and hand share a level) against Eq. 31 (COG
     /// first), on the built-in humanoid standing on both feet, in lockstep with the plant.
     PaperSec5(PaperArgs),
+    /// Right-hand reaches from standing, both hierarchies, on the floor: targets inside and
+    /// far outside the workspace (high, low, lateral, behind, across the body).
+    Reach(ReachArgs),
     /// The built-in humanoid with zero torque, from the same standing pose: on the floor it
     /// must collapse (`fell: true`), the proof that the floor is real.
     Passive(PassiveArgs),
+}
+
+#[derive(Args)]
+struct ReachArgs {
+    /// Directory for the per-run CSVs, the filmstrip and summary.json (created if missing).
+    #[arg(long, default_value = "out/reach")]
+    out: PathBuf,
+    /// Simulated seconds per target and hierarchy.
+    #[arg(long, default_value_t = 3.0, value_parser = controller::rt::input::f64_in(1e-3, 1e4))]
+    duration: f64,
+    /// Control period and plant step, s.
+    #[arg(long, default_value_t = 1e-3, value_parser = controller::rt::input::f64_in(1e-5, 1e-2))]
+    dt: f64,
+    /// Right-hand targets in world coordinates, m, instead of the built-in set (repeat).
+    #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    target: Vec<[f64; 3]>,
+    #[command(flatten)]
+    ground: GroundArgs,
+}
+
+/// The built-in reach set: (name, right-hand target in world coordinates, m). The robot
+/// stands at the origin facing +x, its right hand on the −y side.
+const REACH_TARGETS: [(&str, [f64; 3]); 14] = [
+    ("front", [0.35, -0.2, 0.9]),
+    ("front_far", [1.0, -0.2, 0.9]),
+    ("high", [0.2, -0.2, 1.5]),
+    ("high_far", [0.3, -0.3, 2.3]),
+    ("low_front", [0.55, -0.25, 0.25]),
+    ("floor", [0.3, -0.2, 0.0]),
+    ("lateral", [0.0, -0.6, 0.9]),
+    ("lateral_far", [0.0, -1.3, 0.9]),
+    ("low_lateral", [0.0, -0.6, 0.2]),
+    ("behind", [-0.4, -0.2, 0.9]),
+    ("behind_far", [-1.0, -0.3, 0.8]),
+    ("behind_high", [-0.3, -0.1, 1.5]),
+    ("across", [0.3, 0.3, 0.9]),
+    ("across_far", [0.2, 0.9, 0.6]),
+];
+
+/// One reach: which target, and the run's summary.
+#[derive(Serialize)]
+struct ReachSummary {
+    target_name: String,
+    target: [f64; 3],
+    #[serde(flatten)]
+    run: RunSummary,
+}
+
+fn reach(a: ReachArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create the output directory {}", a.out.display()))?;
+    let model = builtin::humanoid(BaseKind::Floating);
+    let targets: Vec<(String, [f64; 3])> = if a.target.is_empty() {
+        REACH_TARGETS
+            .iter()
+            .map(|(n, t)| (n.to_string(), *t))
+            .collect()
+    } else {
+        a.target
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (format!("target{i}"), *t))
+            .collect()
+    };
+    let mut out = Vec::new();
+    let mut finals = Vec::new();
+    for (name, t) in &targets {
+        for (h, order) in [("eq29", PaperOrder::Shared), ("eq31", PaperOrder::CogFirst)] {
+            let run = PaperArgs {
+                out: a.out.clone(),
+                duration: a.duration,
+                target: Some(*t),
+                dt: a.dt,
+                ground: a.ground.clone(),
+            };
+            let (summary, trace, target) = run_one(&model, &format!("{h}_{name}"), order, &run)?;
+            if h == "eq31" {
+                if let Some(q) = trace.q.last() {
+                    finals.push((q.clone(), name.clone(), target));
+                }
+            }
+            out.push(ReachSummary {
+                target_name: name.clone(),
+                target: *t,
+                run: summary,
+            });
+        }
+    }
+    let json = serde_json::to_string_pretty(&out)?;
+    std::fs::write(a.out.join("summary.json"), json + "\n")?;
+    let poses: Vec<Pose> = finals
+        .iter()
+        .map(|(q, name, target)| Pose {
+            q,
+            label: name.clone(),
+            target: Some(*target),
+        })
+        .collect();
+    filmstrip(
+        &a.out.join("eq31_final_poses.png"),
+        "Eq. 31 (COG first): final pose per target",
+        &model,
+        &poses,
+        STICK_FRAMES,
+    )?;
+    println!(
+        "{:<14} {:<5} {:>5} {:>12} {:>12} {:>11} {:>12} {:>10}",
+        "target",
+        "hier.",
+        "fell",
+        "hand err (m)",
+        "COG max (mm)",
+        "min Fn (N)",
+        "min CoP (mm)",
+        "slip (mm)"
+    );
+    for r in &out {
+        let (s, c) = (&r.run, &r.run.contact);
+        println!(
+            "{:<14} {:<5} {:>5} {:>12.3} {:>12.2} {:>11.1} {:>12.1} {:>10.3}",
+            r.target_name,
+            &s.hierarchy[..4],
+            if c.fell { "YES" } else { "no" },
+            s.hand_distance_final_m,
+            s.cog_error_max_x_m.max(s.cog_error_max_y_m) * 1e3,
+            c.min_normal_force_n,
+            c.min_cop_margin_m * 1e3,
+            c.max_slip_m * 1e3
+        );
+    }
+    let fell = out.iter().filter(|r| r.run.contact.fell).count();
+    println!(
+        "{fell} of {} runs fell; wrote {}",
+        out.len(),
+        a.out.display()
+    );
+    Ok(())
 }
 
 #[derive(Args)]
@@ -85,13 +225,14 @@ pub fn run(args: ScenarioArgs) -> Result<()> {
     match args.scenario {
         Scenario::PaperSec5(a) => paper(a),
         Scenario::Passive(a) => passive(a),
+        Scenario::Reach(a) => reach(a),
     }
 }
 
 /// What one run measured, as written to summary.json.
 #[derive(Serialize)]
 struct RunSummary {
-    hierarchy: &'static str,
+    hierarchy: String,
     behavior: String,
     cycles: u64,
     simulated_s: f64,
@@ -150,10 +291,23 @@ struct ContactSummary {
     /// Sole-cycles with the centre of pressure on a sole's edge (floor) or outside it
     /// (anchored).
     cop_outside_cycles: u64,
+    /// Smallest distance of a loaded sole's centre of pressure inside its edges, m
+    /// (negative: outside).
+    min_cop_margin_m: f64,
+}
+
+/// The smallest CoP margin of the loaded soles this cycle (+∞ when none is loaded).
+fn cop_margin(plant: &Plant) -> f64 {
+    plant
+        .supports()
+        .iter()
+        .filter_map(|s| Some(s.sole()?.edge_margin(s.state().cop?)))
+        .fold(f64::INFINITY, f64::min)
 }
 
 impl ContactSummary {
-    fn of(plant: &Plant) -> Self {
+    /// From the plant's extremes and the smallest CoP margin seen.
+    fn of(plant: &Plant, min_cop_margin_m: f64) -> Self {
         let ext = || plant.supports().iter().map(|s| s.extremes());
         let max = |f: &dyn Fn(&plant::SupportExtremes) -> f64| ext().map(f).fold(0.0, f64::max);
         Self {
@@ -169,6 +323,7 @@ impl ContactSummary {
                 .iter()
                 .map(|s| s.counters().cop_outside)
                 .sum(),
+            min_cop_margin_m,
         }
     }
 }
@@ -228,7 +383,7 @@ fn paper(a: PaperArgs) -> Result<()> {
 
 fn run_one(
     model: &Model,
-    tag: &'static str,
+    tag: &str,
     order: PaperOrder,
     a: &PaperArgs,
 ) -> Result<(RunSummary, Trace, Vector3<f64>)> {
@@ -301,6 +456,7 @@ fn run_one(
     let mut cog_final = [0.0; 2];
     let mut hand_final = 0.0;
     let mut row = String::new();
+    let mut min_cop = f64::INFINITY;
     let stride = ((0.01 / a.dt).round() as usize).max(1);
     let progress = (cycles / 10).max(1);
     for k in 0..cycles {
@@ -350,6 +506,7 @@ fn run_one(
             trace.q.push(q.as_slice().to_vec());
         }
         plant.step(&tau)?;
+        min_cop = min_cop.min(cop_margin(&plant));
         // CSV row (after the step: flags and hard stops of this cycle).
         row.clear();
         write!(
@@ -407,7 +564,7 @@ fn run_one(
         })
         .collect();
     let summary = RunSummary {
-        hierarchy: tag,
+        hierarchy: tag.to_string(),
         behavior: name,
         cycles: plant.cycle(),
         simulated_s: plant.time(),
@@ -418,7 +575,7 @@ fn run_one(
         hand_distance_start_m: hand_start,
         hand_distance_final_m: hand_final,
         joint_limits_engaged: engaged,
-        contact: ContactSummary::of(&plant),
+        contact: ContactSummary::of(&plant, min_cop),
         hard_limit_contacts: counters.total_hard_stops(),
         hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
         torque_limited_cycles: limited,
@@ -475,8 +632,10 @@ fn passive(a: PassiveArgs) -> Result<()> {
     writeln!(csv, "t_s,base_z_m,fallen")?;
     let z0 = plant.q()[2];
     let progress = (cycles / 10).max(1);
+    let mut min_cop = f64::INFINITY;
     for k in 0..cycles {
         plant.step(&tau)?;
+        min_cop = min_cop.min(cop_margin(&plant));
         writeln!(
             csv,
             "{:.4},{:.6},{}",
@@ -501,7 +660,7 @@ fn passive(a: PassiveArgs) -> Result<()> {
         simulated_s: plant.time(),
         base_height_start_m: z0,
         base_height_final_m: plant.q()[2],
-        contact: ContactSummary::of(&plant),
+        contact: ContactSummary::of(&plant, min_cop),
     };
     let json = serde_json::to_string_pretty(&[&summary])?;
     std::fs::write(a.out.join("summary.json"), json + "\n")?;
@@ -582,12 +741,12 @@ fn compare_plot(runs: &[(RunSummary, Trace)], out: &Path) -> Result<()> {
         let p = fig.panel(format!("COG error {}", ["x", "y"][axis]), "mm");
         for (s, tr) in runs {
             let y: Vec<f64> = tr.cog_err[axis].iter().map(|v| v * 1e3).collect();
-            p.line(s.hierarchy, &tr.t, &y);
+            p.line(s.hierarchy.as_str(), &tr.t, &y);
         }
     }
     let p = fig.panel("right hand distance to target", "m");
     for (s, tr) in runs {
-        p.line(s.hierarchy, &tr.t, &tr.hand_dist);
+        p.line(s.hierarchy.as_str(), &tr.t, &tr.hand_dist);
     }
     fig.save_png(&out.join("cog_error.png"))
 }
