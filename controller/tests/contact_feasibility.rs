@@ -4,10 +4,11 @@
 //! - internal forces used: every wrench the plant's constraint solve finds is inside its
 //!   cone (checked by the closed form, not the law's rows) and q̈ is today's (so every
 //!   decoupling and priority property of today holds unchanged);
-//! - levels scaled: lowest first (a part is scaled only when every part below it is off),
+//! - levels scaled: lowest first (never the base part; the parts above the first scaled one
+//!   exact),
 //!   every level above the scaled one still reaches exactly today's acceleration, and the
 //!   wrenches are inside their cones;
-//! - nothing helps: reported, and the torque is today's.
+//! - nothing helps: reported, the torque inside its limits, the violation least.
 
 mod common;
 
@@ -207,7 +208,10 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
                 worst0 > 0.0,
                 "trial {trial}: infeasible though today's torque is fine"
             );
-            assert_eq!(tau, tau0, "trial {trial}: infeasible, torque not today's");
+            for (j, (t, e)) in tau.iter().zip(&h.effort).enumerate() {
+                assert!(t.abs() <= e * (1.0 + 1e-12), "trial {trial}: joint {j}");
+            }
+            assert!(report.scale.iter().all(|s| (0.0..=1.0).contains(s)));
             continue;
         }
         assert!(
@@ -239,11 +243,12 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
         } else {
             scaled += 1;
             let sc = &report.scale;
-            // Lowest first: the first part scaled (from the top) has only zeros below it.
+            // Lowest first: the first part scaled (from the top) is a level's or the
+            // damping's, never the base part, and every scale is in [0, 1].
             let k = sc.iter().position(|s| *s < 1.0).unwrap();
             assert!(k >= 1, "trial {trial}: the base part was scaled");
             assert!(
-                sc[k + 1..].iter().all(|s| *s == 0.0),
+                sc.iter().all(|s| (0.0..=1.0).contains(s)),
                 "trial {trial}: scales {sc:?}"
             );
             // Levels above part k (levels are parts 1..) keep today's acceleration.
@@ -265,10 +270,11 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
     );
 }
 
-/// Cones no torque can meet (each foot must push with 100 kN): reported infeasible, and
-/// the torque is today's law, unchanged.
+/// Cones no torque can meet (each foot must push with 100 kN): reported infeasible, the
+/// torque inside its limits and the feet pushing at least as hard as under today's law
+/// (the least violation of the binding rows, f_z ≥ f_min).
 #[test]
-fn impossible_cones_are_reported_and_the_law_left_as_it_is() {
+fn impossible_cones_are_reported_and_violated_least() {
     let model = builtin::humanoid(BaseKind::Floating);
     let feet = [
         model.frame_id("l_sole").unwrap(),
@@ -278,9 +284,8 @@ fn impossible_cones_are_reported_and_the_law_left_as_it_is() {
     let mut rng = Rng::new(5);
     let (q, v) = standing_state(&model, &mut rng, &feet);
     dynamics::compute_all_terms(&model, &mut data, &q, &v);
-    let tau0 = hierarchy(&model, &data, &feet, 1, false)
-        .update(&model, &data, &q, &v)
-        .clone();
+    let mut today = hierarchy(&model, &data, &feet, 1, false);
+    let tau0 = today.update(&model, &data, &q, &v).clone();
     let mut h = hierarchy(&model, &data, &feet, 1, false);
     let soles = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
     let spec = ContactSpec {
@@ -290,9 +295,60 @@ fn impossible_cones_are_reported_and_the_law_left_as_it_is() {
     h.contact = Some(Contact::new(&model, soles, spec, h.parts.ncols()));
     let tau = h.update(&model, &data, &q, &v).clone();
     let report = &h.contact.as_ref().unwrap().report;
+    assert!(report.infeasible && report.scaled, "{report:?}");
+    for (t, e) in tau.iter().zip(&h.effort) {
+        assert!(t.abs() <= e * (1.0 + 1e-12));
+    }
+    let (_, w0) = plant(&model, &q, &v, tau0.as_slice(), &feet);
+    let (_, w) = plant(&model, &q, &v, tau.as_slice(), &feet);
+    let least = |w: &[f64]| w[2].min(w[8]);
     assert!(
-        report.infeasible && !report.scaled && !report.internal,
-        "{report:?}"
+        least(&w) >= least(&w0) - 1e-6,
+        "normal forces {} < today's {}",
+        least(&w),
+        least(&w0)
     );
-    assert_eq!(tau, tau0);
+}
+
+/// The motion split the second lever scales: the holding part (column 0) accelerates no
+/// level (ẍ_k = 0 for every full-rank level), each level's motion part adds its own
+/// reference on top of what the levels above leave, and Σ parts is the torque.
+#[test]
+fn the_holding_part_accelerates_no_level() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(77);
+    for _ in 0..50 {
+        let (q, v) = standing_state(&model, &mut rng, &feet);
+        let seed = rng.next_u64();
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let mut h = hierarchy(&model, &data, &feet, seed, false);
+        h.update(&model, &data, &q, &v);
+        // The unsaturated torque.
+        let tau: DVector<f64> = h.parts.column_sum();
+        h.split_motion(&model, &data);
+        let sum: DVector<f64> = h.parts.column_sum();
+        assert!(close(sum.as_slice(), tau.as_slice(), 1e-10));
+        let hold = h.parts.column(0).clone_owned();
+        let (ddq, _) = plant(&model, &q, &v, hold.as_slice(), &feet);
+        for l in 0..2 {
+            if h.reports[l].rank == h.tasks[l].rows {
+                let acc = level_acc(&h, l, &ddq);
+                assert!(common::max_abs(&acc) < 1e-8, "level {l}: {acc:?}");
+            }
+        }
+        let (ddq_all, _) = plant(&model, &q, &v, tau.as_slice(), &feet);
+        // The top level's motion part alone (with the holding part) gives its full ẍ.
+        let top: DVector<f64> = &hold + h.parts.column(1);
+        let (ddq_top, _) = plant(&model, &q, &v, top.as_slice(), &feet);
+        assert!(close(
+            &level_acc(&h, 0, &ddq_top),
+            &level_acc(&h, 0, &ddq_all),
+            1e-8
+        ));
+    }
 }

@@ -277,6 +277,8 @@ struct ContactSummary {
     contact_model: &'static str,
     /// The base fell below the fall height or a sole tipped past the fall angle.
     fell: bool,
+    /// The simulation became non-finite here (counted as a fall).
+    diverged_at_s: Option<f64>,
     /// When it first did, s.
     fell_at_s: Option<f64>,
     /// Largest distance a loaded sole slid over the floor, m.
@@ -307,13 +309,17 @@ fn cop_margin(plant: &Plant) -> f64 {
 
 impl ContactSummary {
     /// From the plant's extremes and the smallest CoP margin seen.
-    fn of(plant: &Plant, min_cop_margin_m: f64) -> Self {
+    fn of(plant: &Plant, min_cop_margin_m: f64, diverged_at_s: Option<f64>) -> Self {
         let ext = || plant.supports().iter().map(|s| s.extremes());
         let max = |f: &dyn Fn(&plant::SupportExtremes) -> f64| ext().map(f).fold(0.0, f64::max);
         Self {
             contact_model: plant.ground_name(),
-            fell: plant.fell_at().is_some(),
-            fell_at_s: plant.fell_at().map(|k| k as f64 * plant.dt()),
+            fell: plant.fell_at().is_some() || diverged_at_s.is_some(),
+            fell_at_s: plant
+                .fell_at()
+                .map(|k| k as f64 * plant.dt())
+                .or(diverged_at_s),
+            diverged_at_s,
             max_slip_m: max(&|e| e.slip),
             max_sole_tilt_rad: max(&|e| e.tilt),
             min_normal_force_n: ext().map(|e| e.normal_force).fold(f64::INFINITY, f64::min),
@@ -443,6 +449,14 @@ fn run_one(
         write!(header, ",tau_{j}_Nm")?;
     }
     header.push_str(",support_flags,hard_stops,compute_us");
+    if law.hierarchy().contact.is_some() {
+        header.push_str(
+            ",contact_internal,contact_infeasible,contact_min_normal_n,contact_min_cop_m",
+        );
+        for l in &level_names {
+            write!(header, ",contact_scale_{l}")?;
+        }
+    }
     writeln!(csv, "{header}")?;
 
     let mut trace = Trace::default();
@@ -457,6 +471,7 @@ fn run_one(
     let mut hand_final = 0.0;
     let mut row = String::new();
     let mut min_cop = f64::INFINITY;
+    let mut diverged = None;
     let stride = ((0.01 / a.dt).round() as usize).max(1);
     let progress = (cycles / 10).max(1);
     for k in 0..cycles {
@@ -505,7 +520,11 @@ fn run_one(
             trace.hand_dist.push(dist);
             trace.q.push(q.as_slice().to_vec());
         }
-        plant.step(&tau)?;
+        if let Err(e) = plant.step(&tau) {
+            eprintln!("\n{tag}: {e}; counted as a fall");
+            diverged = Some(t);
+            break;
+        }
         min_cop = min_cop.min(cop_margin(&plant));
         // CSV row (after the step: flags and hard stops of this cycle).
         row.clear();
@@ -530,6 +549,27 @@ fn run_one(
             plant.joint_counters().total_hard_stops(),
             compute[compute.len() - 1]
         )?;
+        if let Some(c) = &h.contact {
+            let r = &c.report;
+            let fz = r
+                .soles
+                .iter()
+                .map(|s| s.normal)
+                .fold(f64::INFINITY, f64::min);
+            let cop = r
+                .soles
+                .iter()
+                .map(|s| s.cop_margin)
+                .fold(f64::INFINITY, f64::min);
+            write!(
+                row,
+                ",{},{},{fz:.2},{cop:.4}",
+                r.internal as u8, r.infeasible as u8
+            )?;
+            for s in &r.scale[1..=level_names.len()] {
+                write!(row, ",{s:.4}")?;
+            }
+        }
         writeln!(csv, "{row}")?;
         if (k + 1) % progress == 0 {
             eprint!(
@@ -575,7 +615,7 @@ fn run_one(
         hand_distance_start_m: hand_start,
         hand_distance_final_m: hand_final,
         joint_limits_engaged: engaged,
-        contact: ContactSummary::of(&plant, min_cop),
+        contact: ContactSummary::of(&plant, min_cop, diverged),
         hard_limit_contacts: counters.total_hard_stops(),
         hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
         torque_limited_cycles: limited,
@@ -660,7 +700,7 @@ fn passive(a: PassiveArgs) -> Result<()> {
         simulated_s: plant.time(),
         base_height_start_m: z0,
         base_height_final_m: plant.q()[2],
-        contact: ContactSummary::of(&plant, min_cop),
+        contact: ContactSummary::of(&plant, min_cop, None),
     };
     let json = serde_json::to_string_pretty(&[&summary])?;
     std::fs::write(a.out.join("summary.json"), json + "\n")?;

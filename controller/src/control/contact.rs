@@ -16,9 +16,11 @@
 //!    cone, with the torques inside their limits, is a 6-variable QP ([`super::qp`]).
 //!    Strict priority and decoupling are untouched: q̈ is the same.
 //! 2. When no internal force suffices, the motion asks for an infeasible centroidal
-//!    wrench: the lowest contributions (the residual damping, then the lowest level, ...)
-//!    are scaled down first, each as little as it must (bisection on its scale, the QP as
-//!    the test), as the torque limits do; the levels above stay exact.
+//!    wrench: the lowest contributions (the residual damping, then the lowest level's
+//!    motion, ...) are scaled down first, each as little as it must (bisection on its
+//!    scale, the QP as the test, torque limits and cones together); the levels above stay
+//!    exact. A level gives way by its motion only: the torque that holds its task still
+//!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
 
 use super::qp::Qp;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -109,8 +111,9 @@ pub struct ContactReport {
     pub scale: Vec<f64>,
     /// Some part was scaled (lever 2).
     pub scaled: bool,
-    /// No scaling of any level made the wrenches feasible: the torque is the law's,
-    /// unchanged, and some wrench is outside its cone.
+    /// No scaling of any level made the wrenches feasible: every part but the first is at
+    /// zero and the internal forces bring the wrenches as close to their cones as they can
+    /// (some wrench is outside).
     pub infeasible: bool,
 }
 
@@ -144,9 +147,11 @@ pub struct Contact {
     b: Vec<f64>,
     qp: Qp,
     w: Vec<f64>,
-    w_part: Vec<f64>,
+    /// Wrench change per unit of each torque part, m × parts.
+    w_part: DMatrix<f64>,
     x: Vec<f64>,
-    tau0: Vec<f64>,
+    /// Relaxation of every cone row (N, N·m) while the least violation is searched.
+    relax: f64,
     /// nv scratch, and the orthonormal range of J_b (m × base).
     scratch: Vec<f64>,
     range: DMatrix<f64>,
@@ -159,7 +164,7 @@ impl Contact {
         let (nv, na) = (model.nv, model.nv - model.base_nv());
         let m = 6 * soles.len();
         let ni = m.saturating_sub(model.base_nv());
-        let rows = ROWS * soles.len() + 2 * na;
+        let rows = ROWS * soles.len() + 2 * na + 2 * parts;
         let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
         Self {
             report: ContactReport {
@@ -180,13 +185,13 @@ impl Contact {
             local,
             world: DMatrix::zeros(ROWS * m / 6, m),
             bound: vec![0.0; ROWS * m / 6],
-            a: DMatrix::zeros(rows, ni),
+            a: DMatrix::zeros(rows, ni + parts),
             b: vec![0.0; rows],
-            qp: Qp::new(ni),
+            qp: Qp::new(ni + parts),
             w: vec![0.0; m],
-            w_part: vec![0.0; m],
+            w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
-            tau0: vec![0.0; na],
+            relax: 0.0,
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
             u: vec![0.0; m],
@@ -195,7 +200,15 @@ impl Contact {
 
     /// For a hierarchy rebuilt with `parts` torque parts (allocates: not in a cycle).
     pub fn resize_parts(&mut self, parts: usize) {
+        let na = self.t_int.nrows();
         self.report.scale = vec![1.0; parts];
+        self.w_part = DMatrix::zeros(self.m, parts);
+        self.a = DMatrix::zeros(
+            ROWS * self.soles.len() + 2 * na + 2 * parts,
+            self.ni + parts,
+        );
+        self.b = vec![0.0; self.a.nrows()];
+        self.qp = Qp::new(self.ni + parts);
     }
 
     /// Make the wrenches of `torque` (= Σ scale_k · parts column k) feasible: add internal
@@ -210,67 +223,112 @@ impl Contact {
         effort: &[f64],
         torque: &mut [f64],
     ) {
+        if !self.begin(model, data, scale, effort, torque) {
+            self.give_way(model, data, parts, effort, torque);
+        }
+        self.finish(model, data, torque);
+    }
+
+    /// Lever 1: the supports' dynamics this cycle and the wrenches of `torque`; whether
+    /// internal forces make them feasible (then [`Contact::finish`] adds them). `scale`:
+    /// the parts' scales so far, copied to the report.
+    pub fn begin(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        scale: &[f64],
+        effort: &[f64],
+        torque: &[f64],
+    ) -> bool {
         let r = &mut self.report;
         r.internal = false;
         r.scaled = false;
         r.infeasible = false;
         r.scale.copy_from_slice(scale);
         if self.m == 0 {
-            return;
+            return true;
         }
         self.dynamics(model, data);
         self.wrench(model, data, torque);
-        self.tau0.copy_from_slice(torque);
-        if !self.feasible(torque, effort) {
-            // Lever 2: the lowest parts give way first.
-            let mut done = false;
-            for k in (1..parts.ncols()).rev() {
-                let s_now = self.report.scale[k];
-                if s_now == 0.0 {
-                    continue;
-                }
-                let part = parts.column(k);
-                self.part_wrench(model, data, part.as_slice());
-                for (t, p) in torque.iter_mut().zip(part.iter()) {
-                    *t -= s_now * p;
-                }
-                for (w, p) in self.w.iter_mut().zip(&self.w_part) {
-                    *w -= s_now * p;
-                }
-                if !self.feasible(torque, effort) {
-                    self.report.scale[k] = 0.0;
-                    continue;
-                }
-                // The largest s in [0, s_now] that is feasible: bisection.
-                let (mut lo, mut hi) = (0.0, s_now);
-                for _ in 0..40 {
-                    let mid = 0.5 * (lo + hi);
-                    self.shift(torque, part.as_slice(), mid);
-                    let ok = self.feasible(torque, effort);
-                    self.shift(torque, part.as_slice(), -mid);
-                    if ok {
-                        lo = mid;
-                    } else {
-                        hi = mid;
+        self.feasible(torque, effort)
+    }
+
+    /// Lever 2, after [`Contact::begin`] failed: `torque` (= Σ report.scale_k · parts
+    /// column k) loses its lowest parts first. Stage k frees the scales of parts k.. (each
+    /// in [0, its scale]) as unknowns of the QP beside the internal forces, weighted so
+    /// that a higher part moves 10× less willingly than the one below; the first stage
+    /// (from the lowest part up) with a solution is taken, and the parts above k stay
+    /// exact. When no stage has one, every part but the first is zero and the internal
+    /// forces bring the wrenches as close to their cones as they can, reported infeasible.
+    pub fn give_way(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        parts: &DMatrix<f64>,
+        effort: &[f64],
+        torque: &mut [f64],
+    ) {
+        self.wrench(model, data, torque);
+        self.report.scaled = true;
+        let np = parts.ncols();
+        for k in (1..np).rev() {
+            self.part_wrench(model, data, parts, k);
+            if self.report.scale[k] == 0.0 {
+                continue;
+            }
+            if self.feasible_with(torque, effort, parts, k) {
+                // Take the scales found (x stays for finish).
+                for j in k..np {
+                    let d = self.y_sigma(j, k);
+                    if d != 0.0 {
+                        self.report.scale[j] += d;
+                        self.shift(torque, parts.column(j).as_slice(), j, d);
                     }
                 }
-                self.shift(torque, part.as_slice(), lo);
-                self.report.scale[k] = lo;
-                done = self.feasible(torque, effort);
-                break;
-            }
-            self.report.scaled = true;
-            if !done {
-                // Nothing helps: the law's torque as it was, reported.
-                torque.copy_from_slice(&self.tau0);
-                self.report.scale.copy_from_slice(scale);
-                self.report.scaled = false;
-                self.report.infeasible = true;
-                self.wrench(model, data, torque);
-                self.x.fill(0.0);
+                return;
             }
         }
-        // Add the internal forces found by the last feasible test.
+        // No stage has a solution: the least violation, every scale free (the cone rows
+        // relaxed by the smallest δ ≥ 0 that is feasible, by bisection).
+        self.report.infeasible = true;
+        let (mut lo, mut hi) = (0.0, 1.0);
+        self.relax = hi;
+        while !self.feasible_with(torque, effort, parts, 1) && hi < 1e7 {
+            lo = hi;
+            hi *= 10.0;
+            self.relax = hi;
+        }
+        for _ in 0..30 {
+            self.relax = 0.5 * (lo + hi);
+            if self.feasible_with(torque, effort, parts, 1) {
+                hi = self.relax;
+            } else {
+                lo = self.relax;
+            }
+        }
+        self.relax = hi;
+        let found = self.feasible_with(torque, effort, parts, 1);
+        self.relax = 0.0;
+        if found {
+            for j in 1..np {
+                let d = self.y_sigma(j, 1);
+                self.report.scale[j] += d;
+                self.shift(torque, parts.column(j).as_slice(), j, d);
+            }
+        } else {
+            // Not even the torque limits can be met with the cones relaxed: clip to them.
+            for (t, e) in torque.iter_mut().zip(effort) {
+                *t = t.clamp(-e, *e);
+            }
+            self.wrench(model, data, torque);
+        }
+    }
+
+    /// Add the internal forces the last feasible test found; fill the report.
+    pub fn finish(&mut self, model: &Model, data: &Data, torque: &mut [f64]) {
+        if self.m == 0 {
+            return;
+        }
         let used = self.x.iter().any(|x| *x != 0.0);
         self.report.internal = used;
         if used {
@@ -288,14 +346,21 @@ impl Contact {
         self.fill_report(model, data);
     }
 
-    /// torque += s·part, w += s·w_part.
-    fn shift(&mut self, torque: &mut [f64], part: &[f64], s: f64) {
+    /// torque += d·part, w += d·(its wrench change, column `j` of `w_part`).
+    fn shift(&mut self, torque: &mut [f64], part: &[f64], j: usize, d: f64) {
         for (t, p) in torque.iter_mut().zip(part) {
-            *t += s * p;
+            *t += d * p;
         }
-        for (w, p) in self.w.iter_mut().zip(&self.w_part) {
-            *w += s * p;
+        for (i, w) in self.w.iter_mut().enumerate() {
+            *w += d * self.w_part[(i, j)];
         }
+    }
+
+    /// The scale change of part j found by [`Contact::feasible_with`] from stage k.
+    fn y_sigma(&self, j: usize, k: usize) -> f64 {
+        let s = self.report.scale[j];
+        let d = self.qp.y[self.ni + j - k] / weight(j, k);
+        (s + d).clamp(0.0, s) - s
     }
 
     /// J_s, J̇_s v, Λ_s⁻¹ (factored), the internal basis and its torques, the cone rows in
@@ -401,97 +466,138 @@ impl Contact {
         cholesky::dense_solve(&self.lam, self.m, &mut self.w);
     }
 
-    /// w_part ← the wrench change per unit of the torque `part`: −Λ_s J_s A⁻¹ Uᵀ part.
-    fn part_wrench(&mut self, model: &Model, data: &Data, part: &[f64]) {
+    /// Column j of w_part ← the wrench change per unit of parts column j:
+    /// −Λ_s J_s A⁻¹ Uᵀ part.
+    fn part_wrench(&mut self, model: &Model, data: &Data, parts: &DMatrix<f64>, j: usize) {
         let (nv, base) = (model.nv, model.base_nv());
         let x = &mut self.scratch;
         x[..base].fill(0.0);
-        x[base..].copy_from_slice(part);
+        x[base..].copy_from_slice(parts.column(j).as_slice());
         cholesky::solve(model, &data.chol_u, x);
-        for i in 0..self.m {
-            self.w_part[i] = -(0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>();
+        let m = self.m;
+        let w = &mut self.w_part.as_mut_slice()[j * m..(j + 1) * m];
+        for (i, w) in w.iter_mut().enumerate() {
+            *w = -(0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>();
         }
-        cholesky::dense_solve(&self.lam, self.m, &mut self.w_part);
+        cholesky::dense_solve(&self.lam, m, w);
     }
 
-    /// Whether internal forces x exist with every cone row and torque limit satisfied at
-    /// (torque, self.w); on success `self.x` holds the smallest.
+    /// [`Contact::feasible`] with no scale free.
     fn feasible(&mut self, torque: &[f64], effort: &[f64]) -> bool {
+        let np = self.w_part.ncols();
+        self.feasible_inner(torque, effort, None, np)
+    }
+
+    /// Whether internal forces and scales of parts k.. (each in [0, its scale]) satisfy
+    /// every cone row and torque limit; the QP's y holds x then the weighted scale changes.
+    fn feasible_with(
+        &mut self,
+        torque: &[f64],
+        effort: &[f64],
+        parts: &DMatrix<f64>,
+        k: usize,
+    ) -> bool {
+        self.feasible_inner(torque, effort, Some(parts), k)
+    }
+
+    /// Whether internal forces x (and, with `parts`, the scales of parts k..) exist with
+    /// every cone row and torque limit satisfied at (torque, self.w); on success `self.x`
+    /// holds the smallest x.
+    fn feasible_inner(
+        &mut self,
+        torque: &[f64],
+        effort: &[f64],
+        parts: Option<&DMatrix<f64>>,
+        k: usize,
+    ) -> bool {
+        let (ni, m) = (self.ni, self.m);
+        let np = self.w_part.ncols();
+        let free = if parts.is_some() { np - k } else { 0 };
+        let n = ni + free;
         let mut rows = 0;
-        let mut push = |a: &mut DMatrix<f64>,
-                        b: &mut [f64],
-                        coef: &mut dyn FnMut(usize) -> f64,
-                        rhs: f64,
-                        ni: usize|
-         -> bool {
-            let mut norm = 0.0;
-            for c in 0..ni {
-                let v = coef(c);
-                a[(rows, c)] = v;
-                norm += v * v;
+        // One row coef · y ≥ rhs, normalised; false when it has no unknown and fails.
+        let mut push =
+            |a: &mut DMatrix<f64>, b: &mut [f64], coef: &dyn Fn(usize) -> f64, rhs: f64| {
+                let mut norm = 0.0;
+                for c in 0..n {
+                    let v = coef(c);
+                    a[(rows, c)] = v;
+                    norm += v * v;
+                }
+                let norm = norm.sqrt();
+                if norm < 1e-12 {
+                    // Nothing free can move this row: it holds or the test fails.
+                    return rhs <= TOL;
+                }
+                for c in 0..n {
+                    a[(rows, c)] /= norm;
+                }
+                b[rows] = rhs / norm;
+                rows += 1;
+                true
+            };
+        let ok = 'rows: {
+            let (world, basis, wp, t) = (&self.world, &self.basis, &self.w_part, &self.t_int);
+            for i in 0..world.nrows() {
+                let slack: f64 =
+                    (0..m).map(|c| world[(i, c)] * self.w[c]).sum::<f64>() + self.relax;
+                let coef = |c: usize| {
+                    let (col, w) = if c < ni {
+                        (basis.column(c), 1.0)
+                    } else {
+                        (wp.column(k + c - ni), weight(k + c - ni, k))
+                    };
+                    (0..m).map(|r| world[(i, r)] * col[r]).sum::<f64>() / w
+                };
+                if !push(&mut self.a, &mut self.b, &coef, self.bound[i] - slack) {
+                    break 'rows false;
+                }
             }
-            let norm = norm.sqrt();
-            if norm < 1e-12 {
-                // Internal forces cannot move this row: it holds or the test fails.
-                return rhs <= TOL;
+            for (j, e) in effort.iter().enumerate() {
+                if !e.is_finite() {
+                    continue;
+                }
+                // e − τ − Δτ ≥ 0 and e + τ + Δτ ≥ 0, Δτ = T x + Σ part·ỹ / weight.
+                let d = |c: usize| {
+                    if c < ni {
+                        t[(j, c)]
+                    } else {
+                        let p = parts.map_or(0.0, |p| p[(j, k + c - ni)]);
+                        p / weight(k + c - ni, k)
+                    }
+                };
+                if !push(&mut self.a, &mut self.b, &|c| -d(c), torque[j] - e)
+                    || !push(&mut self.a, &mut self.b, &d, -e - torque[j])
+                {
+                    break 'rows false;
+                }
             }
-            for c in 0..ni {
-                a[(rows, c)] /= norm;
+            // Each free scale in [0, its current value]: −S s ≤ ỹ ≤ 0.
+            for v in 0..free {
+                let j = k + v;
+                let unit = |c: usize| if c == ni + v { 1.0 } else { 0.0 };
+                let lo = -weight(j, k) * self.report.scale[j];
+                if !push(&mut self.a, &mut self.b, &|c| -unit(c), 0.0)
+                    || !push(&mut self.a, &mut self.b, &unit, lo)
+                {
+                    break 'rows false;
+                }
             }
-            b[rows] = rhs / norm;
-            rows += 1;
             true
         };
-        let ni = self.ni;
-        for i in 0..self.world.nrows() {
-            let slack: f64 = (0..self.m).map(|k| self.world[(i, k)] * self.w[k]).sum();
-            let (world, basis) = (&self.world, &self.basis);
-            let mut coef = |c: usize| {
-                (0..self.m)
-                    .map(|k| world[(i, k)] * basis[(k, c)])
-                    .sum::<f64>()
-            };
-            if !push(
-                &mut self.a,
-                &mut self.b,
-                &mut coef,
-                self.bound[i] - slack,
-                ni,
-            ) {
-                self.x.fill(0.0);
-                return false;
-            }
-        }
-        for (j, e) in effort.iter().enumerate() {
-            if !e.is_finite() {
-                continue;
-            }
-            let t = &self.t_int;
-            // e − τ − T x ≥ 0 and e + τ + T x ≥ 0.
-            if !push(
-                &mut self.a,
-                &mut self.b,
-                &mut |c| -t[(j, c)],
-                torque[j] - e,
-                ni,
-            ) || !push(
-                &mut self.a,
-                &mut self.b,
-                &mut |c| t[(j, c)],
-                -e - torque[j],
-                ni,
-            ) {
-                self.x.fill(0.0);
-                return false;
-            }
+        if !ok {
+            self.x.fill(0.0);
+            return false;
         }
         if rows == 0 {
             self.x.fill(0.0);
+            self.qp.y.fill(0.0);
             return true;
         }
+        self.qp.set_unknowns(n);
         let ok = self.qp.solve(&self.a, &self.b, rows, TOL * 1e-3).is_ok();
         if ok {
-            self.x.copy_from_slice(&self.qp.y);
+            self.x.copy_from_slice(&self.qp.y[..ni]);
         } else {
             self.x.fill(0.0);
         }
@@ -523,6 +629,12 @@ impl Contact {
             }
         }
     }
+}
+
+/// How much more a scale change of part j costs than a newton of internal force, at stage
+/// k: 10⁴ for part k, ten times less per part below.
+fn weight(j: usize, k: usize) -> f64 {
+    1e4 * 0.1f64.powi((j - k) as i32)
 }
 
 /// Remove from `u` its components along the orthonormal columns of `basis` (twice, for

@@ -85,6 +85,8 @@ pub struct Hierarchy {
     pub support: Option<SupportSpace>,
     /// Their contact wrench cones (`None`: the supports are treated as bolted).
     pub contact: Option<Contact>,
+    /// `parts` holds the motion split of [`Hierarchy::split_motion`] this cycle.
+    split: bool,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -107,6 +109,8 @@ struct Workspace {
     /// The forces g of the columns of `parts` (the levels and the damping; r entries each),
     /// mapped to torques in one pass at the end of the cycle.
     forces: DMatrix<f64>,
+    /// The parts before [`Hierarchy::split_motion`].
+    full: DMatrix<f64>,
     /// B_k rows (r entries) and A_k = S B_k C rows (rc entries).
     bt: DMatrix<f64>,
     at: DMatrix<f64>,
@@ -180,6 +184,7 @@ impl Hierarchy {
             saturation: Saturation::new(contributions, n),
             support,
             contact: None,
+            split: false,
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -190,6 +195,7 @@ impl Hierarchy {
                 fresh: true,
                 g_acc: DVector::zeros(n),
                 forces: DMatrix::zeros(n, contributions),
+                full: DMatrix::zeros(n, contributions),
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
                 se: vec![0.0; m],
@@ -261,7 +267,6 @@ impl Hierarchy {
                 }
             }
         }
-        let damp = self.parts.ncols() - 1;
         if !space.ready() {
             // Supports that do not pin the base: nothing can be controlled.
             for (task, report) in self.tasks.iter().zip(&mut self.reports) {
@@ -277,18 +282,56 @@ impl Hierarchy {
             return &self.torque;
         }
         ws.r = space.dim();
+        self.split = false;
+        let base = model.base_nv();
+        let damping = (self.damping > 0.0).then_some(&v[base..base + n]);
+        self.forces(model, data, damping);
+        self.torque.fill(0.0);
+        for k in 0..self.parts.ncols() {
+            self.torque += self.parts.column(k);
+        }
+        if !self.effort.is_empty() {
+            saturate(
+                &self.parts,
+                &self.effort,
+                self.torque.as_mut_slice(),
+                &mut self.saturation,
+            );
+        }
+        self.contact_step(model, data);
+        &self.torque
+    }
+
+    /// The level forces g_k (Eq. 15–23) and, with `damping` (the actuated velocities), the
+    /// residual damping, mapped to torques in parts columns 1.. (the base column is left as
+    /// it is). Needs the tasks evaluated and the coordinates updated this cycle.
+    fn forces(&mut self, model: &Model, data: &Data, damping: Option<&[f64]>) {
+        let Hierarchy {
+            support,
+            fixed,
+            ws,
+            tasks,
+            reports,
+            parts,
+            fade,
+            damping: gain,
+            ..
+        } = self;
+        let space: &mut dyn Reduced = match support {
+            None => fixed,
+            Some(s) => s,
+        };
+        let damp = parts.ncols() - 1;
         ws.fresh = true;
         ws.g_acc.fill(0.0);
-        let base = model.base_nv();
         // N_pᵀ v after the last level, in g: N_p P v_a (DESIGN.md section 3), into ws.damp.
         // The last level projects v_a itself, and only when something is left to damp.
-        let damping = (self.damping > 0.0).then_some(&v[base..base + n]);
-        let last = self.tasks.iter().rposition(|t| t.rows > 0);
+        let last = tasks.iter().rposition(|t| t.rows > 0);
         if let (Some(v_a), None) = (damping, last) {
             space.project(model, data, v_a, &mut ws.damp.as_mut_slice()[..ws.r]);
         }
-        for (l, task) in self.tasks.iter().enumerate() {
-            let report = &mut self.reports[l];
+        for (l, task) in tasks.iter().enumerate() {
+            let report = &mut reports[l];
             report.rows = task.rows;
             ws.pending[l] = None;
             let g = col_mut(&mut ws.forces, l + 1, ws.r);
@@ -307,7 +350,7 @@ impl Hierarchy {
                 data,
                 task,
                 report,
-                self.fade,
+                *fade,
                 l + 1,
                 last,
                 damping,
@@ -322,43 +365,71 @@ impl Hierarchy {
         let g = col_mut(&mut ws.forces, damp, r);
         if damping.is_some() {
             for (g, x) in g.iter_mut().zip(&ws.damp.as_slice()[..r]) {
-                *g = -self.damping * x;
+                *g = -*gain * x;
             }
         } else {
             g.fill(0.0);
         }
         // Γ_k = P⁺ g_k for every level and the damping, in one pass.
-        space.torques(model, data, &mut ws.forces, 1..damp + 1, &mut self.parts);
-        self.torque.fill(0.0);
-        for k in 0..self.parts.ncols() {
-            self.torque += self.parts.column(k);
+        space.torques(model, data, &mut ws.forces, 1..damp + 1, parts);
+    }
+
+    /// Split every level's Γ_k into what holds its task still against the bias forces (its
+    /// Γ_k with ẍ_ref = 0) and its motion (the rest): the holding parts join column 0 and
+    /// the columns 1.. keep the motion only, so that scaling a column slows a level down
+    /// without dropping the gravity it carries. Σ parts is unchanged. Once per cycle, on
+    /// demand (the contact step's second lever): one more pass of the level solves.
+    pub fn split_motion(&mut self, model: &Model, data: &Data) {
+        if self.split {
+            return;
         }
-        if !self.effort.is_empty() {
-            saturate(
-                &self.parts,
-                &self.effort,
-                self.torque.as_mut_slice(),
-                &mut self.saturation,
-            );
+        self.split = true;
+        self.ws.full.copy_from(&self.parts);
+        for t in &mut self.tasks {
+            t.xddot_ref.fill(0.0);
         }
-        self.contact_step(model, data);
-        &self.torque
+        self.forces(model, data, None);
+        let (full, parts) = (&self.ws.full, &mut self.parts);
+        let levels = self.levels.len();
+        for j in 0..parts.nrows() {
+            let mut hold = full[(j, 0)];
+            for k in 1..=levels {
+                hold += parts[(j, k)];
+                parts[(j, k)] = full[(j, k)] - parts[(j, k)];
+            }
+            parts[(j, 0)] = hold;
+            let d = levels + 1;
+            parts[(j, d)] = full[(j, d)];
+        }
     }
 
     /// The contact step on `self.torque` (internal forces, else the lowest parts scaled:
     /// [`Contact::apply`]); nothing without contact cones. Run by [`Hierarchy::control`],
     /// and again by a caller that changed the torque since (a blend).
     pub fn contact_step(&mut self, model: &Model, data: &Data) {
-        if let Some(c) = &mut self.contact {
-            c.apply(
+        let Some(mut c) = self.contact.take() else {
+            return;
+        };
+        let torque = self.torque.as_mut_slice();
+        if !c.begin(model, data, &self.saturation.scale, &self.effort, torque) {
+            // The levels give way by their motion, not by the gravity they hold; the
+            // torque limits are solved with the cones from the unsaturated torque.
+            self.split_motion(model, data);
+            self.torque.fill(0.0);
+            for k in 0..self.parts.ncols() {
+                self.torque += self.parts.column(k);
+            }
+            c.report.scale.fill(1.0);
+            c.give_way(
                 model,
                 data,
                 &self.parts,
-                &self.saturation.scale,
                 &self.effort,
                 self.torque.as_mut_slice(),
             );
         }
+        c.finish(model, data, self.torque.as_mut_slice());
+        self.contact = Some(c);
     }
 
     /// The eigenvalues and condition numbers [`Hierarchy::control`] left for later, from

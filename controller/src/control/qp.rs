@@ -47,6 +47,15 @@ impl Qp {
         }
     }
 
+    /// Use the first `n` unknowns only (at most the size it was made for).
+    pub fn set_unknowns(&mut self, n: usize) {
+        assert!(
+            n <= self.ntn.nrows(),
+            "more unknowns than the workspace holds"
+        );
+        self.n = n;
+    }
+
     /// min ½|y|² s.t. row_i(a) · y ≥ b_i for i < m; `a` holds one constraint per row (n
     /// used columns), rows of unit norm so that `tol` is a distance. On success `self.y`
     /// is the solution and every constraint holds to `tol`.
