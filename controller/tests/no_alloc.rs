@@ -229,8 +229,8 @@ fn talos_algorithms_do_not_allocate() {
     run("talos_full_v2", &model("talos_full_v2"));
 }
 
-/// A whole control cycle (model update + the paper's 4-level behavior on both feet, and a
-/// fixed-base arm hierarchy) allocates nothing after the first cycle.
+/// A whole control cycle (model update + the paper's 4-level behavior on both feet with its
+/// contact step, and a fixed-base arm hierarchy) allocates nothing after the first cycle.
 #[test]
 fn control_cycle_allocates_nothing() {
     use controller::control::behavior::{paper_sec5, PaperOrder};
@@ -248,13 +248,21 @@ fn control_cycle_allocates_nothing() {
             .collect();
         dynamics::compute_all_terms(&model, &mut data, &states[0].0, &states[0].1);
         h.update(&model, &data, &states[0].0, &states[0].1);
+        let mut levers = [0usize; 3];
         let n = count(|| {
             for (q, v) in &states {
                 dynamics::compute_all_terms(&model, &mut data, q, v);
                 black_box(h.update(&model, &data, q, v));
+                let r = &h.contact.as_ref().expect("contact cones on").report;
+                levers[0] += r.internal as usize;
+                levers[1] += r.scaled as usize;
+                levers[2] += r.infeasible as usize;
             }
         });
         assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
+        // Random states: the contact step's second lever (the motion split and the staged
+        // QP) and its least-violation fallback ran too.
+        assert!(levers[1] > 0 && levers[2] > 0, "{order:?}: levers {levers:?}");
         // Random states put joints inside their activation zones: the JLC rows were exercised.
         assert!(h.reports[0].rows > 0);
     }
