@@ -262,7 +262,10 @@ fn control_cycle_allocates_nothing() {
         assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
         // Random states: the contact step's second lever (the motion split and the staged
         // QP) and its least-violation fallback ran too.
-        assert!(levers[1] > 0 && levers[2] > 0, "{order:?}: levers {levers:?}");
+        assert!(
+            levers[1] > 0 && levers[2] > 0,
+            "{order:?}: levers {levers:?}"
+        );
         // Random states put joints inside their activation zones: the JLC rows were exercised.
         assert!(h.reports[0].rows > 0);
     }

@@ -110,6 +110,7 @@ fn reach(a: ReachArgs) -> Result<()> {
                 target: Some(*t),
                 dt: a.dt,
                 ground: a.ground.clone(),
+                cones: true,
             };
             let (summary, trace, target) = run_one(&model, &format!("{h}_{name}"), order, &run)?;
             if h == "eq31" {
@@ -207,6 +208,10 @@ struct PaperArgs {
     dt: f64,
     #[command(flatten)]
     ground: GroundArgs,
+    /// Keep every contact wrench in its cone (the law's contact step); `false` runs the
+    /// paper's law as published, which treats the soles as bolted.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    cones: bool,
 }
 
 /// "x,y,z" → three finite numbers.
@@ -395,6 +400,9 @@ fn run_one(
 ) -> Result<(RunSummary, Trace, Vector3<f64>)> {
     let mut behavior = paper_sec5(model, order)?;
     let h = &mut behavior.hierarchy;
+    if !a.cones {
+        h.contact = None;
+    }
     let hand_i = h
         .find("hand")
         .context("the paper behavior has a 'hand' primitive")?;

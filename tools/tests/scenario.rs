@@ -1,5 +1,5 @@
 //! `wbc scenario`: paper-sec5 runs both hierarchies, writes every output, and on bolted soles
-//! (the law's own model) has the paper's shape: COG first holds the COG within 2 mm while
+//! with the published law (no contact cones: the law's own model) has the paper's shape: COG first holds the COG within 2 mm while
 //! the hand stops short of a target beyond reach, the shared level lets the COG drift more,
 //! no hard limit touched. `passive` proves the floor is real: with zero torque the humanoid
 //! collapses on it, and on bolted soles it does not count as fallen.
@@ -57,6 +57,8 @@ fn paper_sec5_reproduces_the_shape_of_the_paper() {
             "4",
             "--supports",
             "anchored",
+            "--cones",
+            "false",
         ])
         .arg("--out")
         .arg(&out)
@@ -153,4 +155,56 @@ fn bad_arguments_are_one_error_line() {
         assert!(err.contains("error"), "{args:?}: {err}");
     }
     assert!(!Path::new("/proc/forbidden").exists());
+}
+
+/// Eq. 31 on the real floor (the default): stands, COG within 5 mm, no foot slips 1 mm.
+#[test]
+fn paper_sec5_stands_on_the_floor() {
+    let (out, runs) = scenario("paper-floor", &["paper-sec5"]);
+    for r in &runs {
+        assert_eq!(r["contact_model"].as_str(), Some("floor"));
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert!(r["min_normal_force_n"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    let eq31 = runs.iter().find(|r| r["hierarchy"] == "eq31").unwrap();
+    for k in ["cog_error_max_x_m", "cog_error_max_y_m"] {
+        assert!(eq31[k].as_f64().unwrap() <= 5e-3, "{k}: {eq31}");
+    }
+    assert!(eq31["max_slip_m"].as_f64().unwrap() <= 1e-3, "{eq31}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// Reaches far outside the workspace (high, behind, across the body, to the floor, far to
+/// the side) with both hierarchies: nobody falls, and every run reports its contact.
+#[test]
+fn far_reaches_do_not_tip_the_robot() {
+    let targets = [
+        "0.3,-0.3,2.3",
+        "-1.0,-0.3,0.8",
+        "0.2,0.9,0.6",
+        "0.3,-0.2,0.0",
+        "0.0,-1.3,0.9",
+    ];
+    let mut args = vec!["reach"];
+    for t in &targets {
+        args.extend(["--target", t]);
+    }
+    let (out, runs) = scenario("reach", &args);
+    assert_eq!(runs.len(), 2 * targets.len());
+    for r in &runs {
+        assert_eq!(r["contact_model"].as_str(), Some("floor"));
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        for k in [
+            "hand_distance_final_m",
+            "cog_error_max_x_m",
+            "min_normal_force_n",
+            "min_cop_margin_m",
+            "max_slip_m",
+        ] {
+            assert!(r[k].as_f64().is_some_and(f64::is_finite), "{k}: {r}");
+        }
+        assert!(r["max_slip_m"].as_f64().unwrap() < 0.01, "{r}");
+    }
+    assert!(out.join("eq31_final_poses.png").exists());
+    let _ = std::fs::remove_dir_all(out);
 }
