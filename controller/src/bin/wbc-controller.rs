@@ -7,6 +7,7 @@ use clap::Parser;
 use controller::control::WholeBody;
 use controller::rt::behavior_server::{load_behavior, Served};
 use controller::rt::controller::{run, ControllerConfig, ControllerError};
+use controller::rt::default_behavior::default_behavior;
 use controller::rt::gravity_pd::GravityPd;
 use controller::rt::law::Law;
 use controller::rt::options::CommonArgs;
@@ -28,7 +29,9 @@ struct Args {
     /// The behavior to run: a built-in one (paper-eq31: joint limits | COG | right hand |
     /// posture, and paper-eq29: COG and hand share a level, both for the humanoid on its
     /// feet; hold: joint limits | posture held where it started, for a fixed base only) or
-    /// a TOML behavior file. Default: paper-eq31 on a floating base, hold on a fixed base.
+    /// a TOML behavior file. Default, to fit the model: paper-eq31 when it has the paper's
+    /// frames, hold on a fixed base, else joint limits | posture hold standing on its sole
+    /// frames (links named *sole*) as supports; printed at start.
     /// `wbc ctl` changes it while it runs.
     #[arg(long, value_name = "NAME|FILE")]
     behavior: Option<String>,
@@ -91,11 +94,14 @@ fn real_main() -> anyhow::Result<()> {
     let mut law: Box<dyn Law> = if args.gravity_pd {
         Box::new(GravityPd::new(&model, args.kp, args.kd))
     } else {
-        let name = args
-            .behavior
-            .as_deref()
-            .unwrap_or(controller::control::behavior::default_name(&model));
-        let behavior = load_behavior(&model, name)?;
+        let behavior = match args.behavior.as_deref() {
+            Some(name) => load_behavior(&model, name)?,
+            None => {
+                let (behavior, why) = default_behavior(&model)?;
+                eprintln!("wbc-controller: no --behavior given: running {why}");
+                behavior
+            }
+        };
         eprintln!(
             "wbc-controller: behavior '{}' ({} levels), live changes on the behavior service",
             behavior.name,

@@ -278,6 +278,26 @@ impl Model {
         self.frames.iter().position(|f| f.name == name)
     }
 
+    /// The frames a robot stands on, as a user's URDF names them: every frame whose name
+    /// contains `sole` (any case; `l_sole`, `left_sole_link`), in frame order, less the
+    /// corner frames `<sole>_fl/_fr/_bl/_br` of another of them. Empty: no soles.
+    pub fn sole_frames(&self) -> Vec<FrameId> {
+        let soles: Vec<FrameId> = (0..self.frames.len())
+            .filter(|&f| self.frames[f].name.to_ascii_lowercase().contains("sole"))
+            .collect();
+        let is_corner = |f: FrameId| {
+            let name = &self.frames[f].name;
+            soles.iter().any(|&s| {
+                let sole = &self.frames[s].name;
+                s != f
+                    && name
+                        .strip_prefix(sole.as_str())
+                        .is_some_and(|rest| ["_fl", "_fr", "_bl", "_br"].contains(&rest))
+            })
+        };
+        soles.iter().copied().filter(|&f| !is_corner(f)).collect()
+    }
+
     /// The velocity indices above `d` in the tree, nearest first (the tail of this list from
     /// any position is that ancestor's own list).
     #[inline]

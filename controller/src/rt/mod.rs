@@ -5,6 +5,7 @@ pub mod alloc_count;
 pub mod behavior_server;
 pub mod clock;
 pub mod controller;
+pub mod default_behavior;
 pub mod gravity_pd;
 pub mod input;
 pub mod ipc;

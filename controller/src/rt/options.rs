@@ -191,8 +191,14 @@ pub struct CommonArgs {
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<std::path::PathBuf>,
     /// With --urdf or the humanoid: weld the base to the world instead of a floating base.
-    #[arg(long)]
+    /// With --urdf and neither this nor --floating-base, the URDF decides: a floating base
+    /// when it has sole frames (links named `*sole*`) to stand on, else a fixed one (an arm,
+    /// bolted down); the choice is printed.
+    #[arg(long, conflicts_with = "floating_base")]
     pub fixed_base: bool,
+    /// With --urdf: a floating base even when the URDF has no sole frames.
+    #[arg(long)]
+    pub floating_base: bool,
     #[command(flatten)]
     pub rt: RtArgs,
 }
@@ -217,7 +223,14 @@ impl CommonArgs {
                         source: std::io::Error::other(e),
                     },
                 )?;
-                Model::from_urdf_str(&xml, base)
+                let model = Model::from_urdf_str(&xml, base)?;
+                if self.fixed_base || self.floating_base {
+                    Ok(model)
+                } else {
+                    let (model, note) = base_from_soles(model, &xml)?;
+                    eprintln!("note: {}: {note}", path.display());
+                    Ok(model)
+                }
             }
             (None, Robot::Humanoid) => Model::from_urdf_str(builtin::HUMANOID24_URDF, base),
             (None, Robot::Arm7) => Model::from_urdf_str(builtin::ARM7_URDF, BaseKind::Fixed),
@@ -230,5 +243,36 @@ impl CommonArgs {
         }
         model.check_invertible()?;
         Ok(model)
+    }
+}
+
+/// The base a URDF gets when no flag names one: floating when it has sole frames
+/// ([`Model::sole_frames`](crate::model::Model::sole_frames)) to stand on, else fixed.
+/// `model` is the URDF (`xml`) loaded with a floating base; returns the model to use and
+/// a line saying what was chosen and why.
+pub fn base_from_soles(
+    model: crate::model::Model,
+    xml: &str,
+) -> Result<(crate::model::Model, String), crate::model::ModelError> {
+    use crate::model::{BaseKind, Model};
+    let soles: Vec<&str> = model
+        .sole_frames()
+        .into_iter()
+        .map(|f| model.frames[f].name.as_str())
+        .collect();
+    if soles.is_empty() {
+        let fixed = Model::from_urdf_str(xml, BaseKind::Fixed)?;
+        Ok((
+            fixed,
+            "no sole frame (a link named *sole*) to stand on, so the base is welded to \
+             the world (--floating-base floats it)"
+                .to_string(),
+        ))
+    } else {
+        let note = format!(
+            "a floating base, standing on its sole frames {} (--fixed-base welds it)",
+            soles.join(", ")
+        );
+        Ok((model, note))
     }
 }
