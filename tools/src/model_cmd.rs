@@ -3,7 +3,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use controller::model::{
-    builtin, cholesky, com, configuration, dynamics, kinematics, BaseKind, Data, JointKind, Model,
+    builtin, cholesky, com, configuration, dynamics, kinematics, BaseKind, ComConvention, Data,
+    JointKind, Model,
 };
 use serde_json::{json, Value};
 use std::hint::black_box;
@@ -25,6 +26,18 @@ pub struct RobotArgs {
     /// Give the robot a floating base (Pinocchio's free-flyer: q = [p, quat xyzw, joints]).
     #[arg(long)]
     floating: bool,
+    /// Which links the centre of mass counts on a fixed base (a floating base counts all):
+    /// whole-robot, the links welded to the world too (the controller's COG); or
+    /// moving-bodies, only the links that move, as Pinocchio's centerOfMass.
+    #[arg(long, value_enum, default_value_t = Com::WholeRobot, value_name = "WHICH")]
+    com: Com,
+}
+
+/// [`ComConvention`] on the command line.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Com {
+    WholeRobot,
+    MovingBodies,
 }
 
 impl RobotArgs {
@@ -34,12 +47,27 @@ impl RobotArgs {
         } else {
             BaseKind::Fixed
         };
-        match &self.urdf {
-            Some(p) => {
-                Model::from_urdf_file(p, base).with_context(|| format!("loading {}", p.display()))
-            }
-            None => Ok(builtin::humanoid(base)),
+        let mut model = match &self.urdf {
+            Some(p) => Model::from_urdf_file(p, base)
+                .with_context(|| format!("loading {}", p.display()))?,
+            None => builtin::humanoid(base),
+        };
+        for w in &model.warnings {
+            eprintln!("warning: {w}");
         }
+        model.com_convention = match self.com {
+            Com::WholeRobot => ComConvention::WholeRobot,
+            Com::MovingBodies => ComConvention::MovingBodies,
+        };
+        Ok(model)
+    }
+}
+
+/// The `--com` value that names the model's COM convention.
+fn com_name(model: &Model) -> &'static str {
+    match model.com_convention {
+        ComConvention::WholeRobot => "whole-robot",
+        ComConvention::MovingBodies => "moving-bodies",
     }
 }
 
@@ -152,8 +180,11 @@ fn info(model: &Model) -> Result<()> {
     );
     let c = com::center_of_mass(model, &mut data, &q);
     println!(
-        "com        [{:.4}, {:.4}, {:.4}] m at q = neutral",
-        c.x, c.y, c.z
+        "com        [{:.4}, {:.4}, {:.4}] m at q = neutral ({})",
+        c.x,
+        c.y,
+        c.z,
+        com_name(model)
     );
     println!("\njoints (coordinate order; limits in rad or m, rad/s or m/s, N·m or N)");
     println!(
@@ -251,6 +282,7 @@ fn dynamics_json(
         "nonlinear_effects": data.nle.as_slice(),
         "gravity": data.gravity.as_slice(),
         "total_mass": model.total_mass,
+        "com_convention": com_name(model),
         "com": data.com.as_slice(),
         "com_velocity": data.com_velocity.as_slice(),
         "com_drift": data.com_drift.as_slice(),

@@ -160,3 +160,102 @@ fn control_bench_prints_every_part_of_the_cycle() {
         );
     }
 }
+
+/// The humanoid's mutations as a user meets them in `wbc model info`: an implausible
+/// inertia prints one warning and loads; what is wrong is one error line naming it.
+#[test]
+fn model_info_warns_once_or_refuses_naming_the_element() {
+    use controller::model::builtin::HUMANOID24_URDF as H;
+    let dir = std::env::temp_dir().join(format!("wbc-cli-mut-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, from: &str, to: &str| {
+        assert!(H.contains(from), "{from}");
+        let path = dir.join(name);
+        std::fs::write(&path, H.replacen(from, to, 1)).unwrap();
+        path.display().to_string()
+    };
+    let triangle = write(
+        "triangle.urdf",
+        r#"iyy="1.920000e-04" iyz="0" izz="1.920000e-04"/>"#,
+        r#"iyy="1.920000e-04" iyz="0" izz="9.0e-04"/>"#,
+    );
+    let out = wbc(&["model", "info", "--urdf", &triangle]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    assert!(
+        err.starts_with("warning:")
+            && err.contains("'l_hip_roll_link'")
+            && err.contains("triangle"),
+        "{err}"
+    );
+    let refused = [
+        (
+            write(
+                "dup.urdf",
+                r#"<joint name="l_hip_roll" type="revolute">"#,
+                r#"<joint name="l_hip_yaw" type="revolute">"#,
+            ),
+            "two joints are named 'l_hip_yaw'",
+        ),
+        (
+            write(
+                "effort.urdf",
+                r#"<limit lower="-0.4" upper="0.6" effort="150""#,
+                r#"<limit lower="-0.4" upper="0.6" effort="-150""#,
+            ),
+            "joint 'l_hip_roll' has a negative effort limit",
+        ),
+        (
+            write(
+                "far.urdf",
+                r#"<origin xyz="0 0.09 0" rpy="0 0 0"/>"#,
+                r#"<origin xyz="0 1e308 0" rpy="0 0 0"/>"#,
+            ),
+            "origin of 'l_hip_yaw' is 1e308",
+        ),
+    ];
+    for (path, needle) in &refused {
+        let out = wbc(&["model", "info", "--urdf", path]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{path}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        assert!(err.contains(needle), "{path}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Both fixed-base COM conventions, named: the whole robot's (the default) and Pinocchio's
+/// moving bodies, which leaves out the links welded to the world.
+#[test]
+fn dynamics_offers_both_fixed_base_com_conventions() {
+    let com = |which: &str| {
+        let out = wbc(&["model", "dynamics", "--com", which]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["com_convention"], which);
+        let c: Vec<f64> = v["com"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        c
+    };
+    let whole = com("whole-robot");
+    let moving = com("moving-bodies");
+    // The welded pelvis counts in one and not the other.
+    let gap: f64 = whole
+        .iter()
+        .zip(&moving)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum();
+    assert!(gap.sqrt() > 1e-3, "{moving:?} vs {whole:?}");
+    let out = wbc(&["model", "dynamics"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["com_convention"], "whole-robot", "the default");
+}
