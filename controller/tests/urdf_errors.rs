@@ -738,7 +738,15 @@ fn mutations_of_the_builtin_humanoid() {
         assert!(H.contains(from), "{from}");
         H.replacen(from, to, 1)
     };
-    let refused: [(&str, String, &[&str]); 4] = [
+    let refused: [(&str, String, &[&str]); 5] = [
+        (
+            "duplicate fixed joint",
+            once(
+                r#"<joint name="l_sole_fl_fixed" type="fixed">"#,
+                r#"<joint name="l_sole_fixed" type="fixed">"#,
+            ),
+            &["two joints", "'l_sole_fixed'"],
+        ),
         (
             "duplicate actuated joint",
             once(
