@@ -93,7 +93,18 @@ fn panda_takes_the_posture_of_a_posture_only_behavior() -> Result<()> {
     let last = rows.last().context("no rows")?;
     // Every joint at the middle of its range: joint 4 [-3.0718, -0.0698], joint 6
     // [-0.0175, 3.7525], the fingers [0, 0.04]; the others symmetric about 0.
-    let want = [0.0, 0.0, 0.0, -1.5708, 0.0, 1.8675, 0.0, 0.02, 0.02];
+    let mid = |lo: f64, hi: f64| (lo + hi) / 2.0;
+    let want = [
+        0.0,
+        0.0,
+        0.0,
+        mid(-3.0718, -0.0698),
+        0.0,
+        mid(-0.0175, 3.7525),
+        0.0,
+        mid(0.0, 0.04),
+        mid(0.0, 0.04),
+    ];
     for (i, w) in want.iter().enumerate() {
         let q = last[col(&format!("q{i}"))];
         ensure!((q - w).abs() < 2e-3, "q{i} = {q}, want {w}");
