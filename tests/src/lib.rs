@@ -226,6 +226,11 @@ impl Proc {
         }
     }
 
+    /// Whether the process has not exited yet.
+    pub fn running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
     /// SIGKILL and reap.
     pub fn kill9(&mut self) -> Result<ExitStatus> {
         self.signal(libc::SIGKILL)?;
