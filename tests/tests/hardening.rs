@@ -36,20 +36,20 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         (CONTROLLER, &["--handshake-timeout-s", "inf"]),
         (CONTROLLER, &["--handshake-timeout-s", "1e300"]),
         (CONTROLLER, &["--handshake-timeout-s", "nan"]),
-        (CONTROLLER, &["--handshake-timeout-s", "-1"]),
+        (CONTROLLER, &["--handshake-timeout-s=-1"]),
         (CONTROLLER, &["--period-us", max]),
         (CONTROLLER, &["--period-us", "5"]),
         (CONTROLLER, &["--stale-us", max]),
         (CONTROLLER, &["--missing-ms", max]),
         (CONTROLLER, &["--kp", "nan"]),
-        (CONTROLLER, &["--kd", "-inf"]),
+        (CONTROLLER, &["--kd=-inf"]),
         (CONTROLLER, &["--hybrid-us", max]),
         (CONTROLLER, &["--fifo", "1000"]),
         (PLANT, &["--period-us", "0"]),
         (PLANT, &["--period-us", max]),
         (PLANT, &["--budget-us", max]),
         (PLANT, &["--damping", "nan"]),
-        (PLANT, &["--damping", "-1"]),
+        (PLANT, &["--damping=-1"]),
         (PLANT, &["--log-max-cycles", max]),
         (PLANT, &["--substeps", "0"]),
         (PLANT, &["--substeps", max]),
@@ -57,11 +57,11 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         (PLANT, &["--mass-scale", "inf"]),
         (PLANT, &["--mass-scale", "0"]),
         (PLANT, &["--friction-viscous", "nan"]),
-        (PLANT, &["--friction-coulomb", "-1"]),
+        (PLANT, &["--friction-coulomb=-1"]),
         (PLANT, &["--noise-q", "1e300"]),
         (PLANT, &["--noise-v", "nan"]),
         (PLANT, &["--hold-cycles", max]),
-        (PLANT, &["--cycles", "-1"]),
+        (PLANT, &["--cycles=-1"]),
         ("wbc", &["ctl", "--timeout", "1e300s", "show"]),
         ("wbc", &["ctl", "--timeout", "infs", "show"]),
         ("wbc", &["record", "--buffer", max]),
@@ -73,7 +73,13 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
     let mut wrong = Vec::new();
     for (bin, args) in cases {
         let (code, err) = run_to_end(bin, args)?;
-        let flag = args.iter().rev().find(|a| a.starts_with("--")).copied();
+        // The last flag, without an `=value` (negative values are passed so, or clap
+        // takes them for flags).
+        let flag = args
+            .iter()
+            .rev()
+            .find(|a| a.starts_with("--"))
+            .map(|a| a.split('=').next().unwrap_or(a));
         let named = flag.is_none_or(|f| err.contains(f));
         if code != Some(2) || err.contains("panicked") || !err.contains("error:") || !named {
             wrong.push(format!("{bin} {}: exit {code:?}\n{err}", args.join(" ")));
