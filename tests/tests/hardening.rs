@@ -202,13 +202,24 @@ enum Fault {
     Term,
 }
 
-/// A seeded fault campaign: `WBC_CAMPAIGN_TRIALS` (default 12) faults, each kill -9,
+/// Lines that show the loop is back after a fault: the controller's end of a safe episode,
+/// and the plant's end of a run of missed commands.
+const CONTROLLER_BACK: &str = "resumed normal control";
+const PLANT_BACK: &str = "commands back at state seq";
+
+/// How many printed lines of `p` contain `needle`.
+fn count(p: &Proc, needle: &str) -> usize {
+    p.output().lines().filter(|l| l.contains(needle)).count()
+}
+
+/// A seeded fault campaign: `WBC_CAMPAIGN_TRIALS` (default 30) faults, each kill -9,
 /// SIGSTOP for 20-300 ms then SIGCONT, or SIGTERM, of the plant or the controller at a
 /// random time, with a restart of what ended. After every fault the other side is still
-/// running and a restarted side is accepted; at the end a fresh plant is answered by the
-/// surviving controller, everything stops cleanly, no NaN was printed and the counts add
-/// up.
-/// `WBC_CAMPAIGN_SEED` replays a campaign.
+/// running, a restarted side is accepted, and the loop comes back: the side that was not
+/// hit prints that normal operation resumed (the controller after a plant fault, the plant
+/// after a controller fault). At the end a fresh plant is answered by the surviving
+/// controller, everything stops cleanly, no process of the campaign panicked or printed a
+/// NaN, and the controller's counts add up. `WBC_CAMPAIGN_SEED` replays a campaign.
 #[test]
 fn seeded_fault_campaign_on_either_side() -> Result<()> {
     let seed = std::env::var("WBC_CAMPAIGN_SEED")
@@ -218,7 +229,7 @@ fn seeded_fault_campaign_on_either_side() -> Result<()> {
     let trials: usize = std::env::var("WBC_CAMPAIGN_TRIALS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(12);
+        .unwrap_or(30);
     println!("fault campaign: seed {seed}, {trials} trials");
     let mut r = Mix(seed);
     let d = TestDomain::new("campaign");
@@ -226,15 +237,24 @@ fn seeded_fault_campaign_on_either_side() -> Result<()> {
     let mut p = Proc::start(PLANT, &d, &plant_args)?;
     let mut c = Proc::start(CONTROLLER, &d, &[])?;
     p.wait_for("accepted controller", PATIENCE)?;
+    c.wait_for("accepted driver", PATIENCE)?;
     let start = Instant::now();
     let mut log = Vec::new();
+    // Output of every process the campaign ended, checked at the end.
+    let mut ended_outputs = Vec::new();
     for trial in 0..trials {
-        pause(100 + r.below(300));
+        pause(50 + r.below(250));
         let plant_side = r.below(2) == 0;
         let fault = match r.below(3) {
             0 => Fault::Kill,
             1 => Fault::Stop(20 + r.below(280)),
             _ => Fault::Term,
+        };
+        // The side not hit says when the loop is back; count its lines before the fault.
+        let back_before = if plant_side {
+            count(&c, CONTROLLER_BACK)
+        } else {
+            count(&p, PLANT_BACK)
         };
         let (victim, other) = if plant_side {
             (&mut p, &mut c)
@@ -243,6 +263,7 @@ fn seeded_fault_campaign_on_either_side() -> Result<()> {
         };
         let who = victim.name.clone();
         log.push(format!("trial {trial}: {fault:?} of {who}"));
+        let context = |log: &[String]| log.join("\n");
         let ended = match fault {
             Fault::Kill => {
                 victim.kill9()?;
@@ -259,33 +280,52 @@ fn seeded_fault_campaign_on_either_side() -> Result<()> {
                 if !status.success() {
                     bail!(
                         "{}: {who} exited {status} on SIGTERM:\n{}",
-                        log.join("\n"),
+                        context(&log),
                         victim.output()
                     );
                 }
                 true
             }
         };
+        if ended {
+            ended_outputs.push(victim.output());
+        } else if !victim.running() {
+            bail!(
+                "{}: {who} did not survive SIGCONT:\n{}",
+                context(&log),
+                victim.output()
+            );
+        }
         if !other.running() {
             bail!(
                 "{}: the {} ended:\n{}",
-                log.join("\n"),
+                context(&log),
                 other.name,
                 other.output()
             );
         }
-        if ended {
+        let restarted = if !ended {
+            Ok(String::new())
+        } else if plant_side {
+            p = Proc::start(PLANT, &d, &plant_args)?;
+            p.wait_for("accepted controller", PATIENCE)
+        } else {
+            c = Proc::start(CONTROLLER, &d, &[])?;
+            c.wait_for("accepted driver", PATIENCE)
+        };
+        let back = restarted.and_then(|_| {
             if plant_side {
-                p = Proc::start(PLANT, &d, &plant_args)?;
-                p.wait_for("accepted controller", PATIENCE)?;
+                c.wait_for_nth(CONTROLLER_BACK, back_before + 1, PATIENCE)
             } else {
-                c = Proc::start(CONTROLLER, &d, &[])?;
-                c.wait_for("accepted driver", PATIENCE)?;
+                p.wait_for_nth(PLANT_BACK, back_before + 1, PATIENCE)
             }
-        } else if !victim_running(&mut p, &mut c) {
+        });
+        if let Err(e) = back {
             bail!(
-                "{}: a stopped process did not survive SIGCONT",
-                log.join("\n")
+                "{}: the loop did not come back: {e}\nplant:\n{}\ncontroller:\n{}",
+                context(&log),
+                p.output(),
+                c.output()
             );
         }
     }
@@ -297,24 +337,21 @@ fn seeded_fault_campaign_on_either_side() -> Result<()> {
     // The loop is back: a fresh plant, after a clean stop of the campaign's last one, runs
     // against whatever controller survived it and gets answers.
     assert!(p.terminate()?.success(), "{}", p.output());
+    ended_outputs.push(p.output());
     c.wait_for("driver is shutting down", PATIENCE)?;
     let mut fresh = Proc::start(PLANT, &d, &["--mode", "realtime", "--cycles", "500"])?;
     let fs = fresh.wait_exit(PATIENCE)?;
     let cs = c.terminate()?;
     let (po, co) = (fresh.output(), c.output());
     assert!(fs.success() && cs.success(), "{po}\n{co}");
-    assert!(
-        !po.contains("panicked") && !co.contains("panicked"),
-        "{po}\n{co}"
-    );
-    assert!(!po.contains("NaN") && !co.contains("NaN"), "{po}\n{co}");
+    ended_outputs.push(po.clone());
+    ended_outputs.push(co.clone());
+    for out in &ended_outputs {
+        assert!(!out.contains("panicked") && !out.contains("NaN"), "{out}");
+    }
     assert_eq!(summary_value(&po, "cycles")?, 500, "{po}");
     assert!(summary_value(&po, "answered")? > 0, "{po}");
     assert!(summary_value(&co, "normal")? > 0, "{co}");
     assert_counts_add_up(&co)?;
     Ok(())
-}
-
-fn victim_running(p: &mut Proc, c: &mut Proc) -> bool {
-    p.running() && c.running()
 }
