@@ -493,3 +493,167 @@ fn translate(model: &Model, c: &BehaviorCommand) -> Result<Request, String> {
     };
     Ok(Request::Apply { seq, change })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{builtin, BaseKind};
+    use shm_types::{encode_name, BEHAVIOR_PATH_LEN, MAX_BEHAVIOR_VALUES, PRIMITIVE_NAME_LEN};
+
+    /// SplitMix64.
+    struct Mix(u64);
+    impl Mix {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n.max(1) as u64) as usize
+        }
+        fn value(&mut self) -> f64 {
+            const POOL: [f64; 12] = [
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                1e300,
+                -1e300,
+                f64::MAX,
+                5e-324,
+                0.0,
+                -0.0,
+                -1.0,
+                1e9,
+                1e6,
+            ];
+            match self.below(3) {
+                0 => POOL[self.below(POOL.len())],
+                1 => f64::from_bits(self.next()),
+                _ => self.next() as f64 / u64::MAX as f64 * 2.0 - 0.5,
+            }
+        }
+    }
+
+    /// A behavior command as a rogue or careless client might send it.
+    fn random_command(r: &mut Mix, seq: u64, names: &[String]) -> BehaviorCommand {
+        let mut c = BehaviorCommand::ZERO;
+        c.seq = seq;
+        c.kind = if r.below(8) == 0 {
+            r.next() as u32
+        } else {
+            r.below(9) as u32 + 1
+        };
+        c.level = [0, 1, 2, 3, 4, 5, r.next() as u32][r.below(7)];
+        c.n_values = if r.below(6) == 0 {
+            r.next() as u32
+        } else {
+            r.below(MAX_BEHAVIOR_VALUES + 1) as u32
+        };
+        for x in c.values.iter_mut() {
+            *x = if r.below(2) == 0 { r.value() } else { 0.1 };
+        }
+        let gain = |r: &mut Mix| if r.below(3) == 0 { f64::NAN } else { r.value() };
+        c.kp = gain(r);
+        c.kd = gain(r);
+        c.v_max = gain(r);
+        match r.below(4) {
+            0 => {
+                for b in c.primitive.iter_mut() {
+                    *b = r.next() as u8;
+                }
+            }
+            1 => c.primitive = encode_name::<PRIMITIVE_NAME_LEN>("nonesuch").unwrap(),
+            _ => {
+                let name = &names[r.below(names.len())];
+                c.primitive = encode_name(name).unwrap();
+            }
+        }
+        let paths = [
+            "paper-eq29",
+            "paper-eq31",
+            "hold",
+            "/dev/zero",
+            "/nonexistent",
+            "",
+        ];
+        if r.below(5) == 0 {
+            for b in c.path.iter_mut() {
+                *b = r.next() as u8;
+            }
+        } else {
+            c.path = encode_name::<BEHAVIOR_PATH_LEN>(paths[r.below(paths.len())]).unwrap();
+        }
+        c
+    }
+
+    /// Issue 20: random behavior commands, the wire's whole range. Each is refused with
+    /// a line or turned into a change; the law accepts or refuses that change with a
+    /// line; never a panic. After every accepted change the law's next cycles give
+    /// finite torques within the efforts, or an error (the loop's safe output), never
+    /// NaN.
+    #[test]
+    fn random_behavior_commands_are_refused_or_applied_cleanly() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let names = |law: &WholeBody| -> Vec<String> {
+            law.hierarchy()
+                .primitives
+                .iter()
+                .map(|p| p.name.clone())
+                .collect()
+        };
+        let fresh = || WholeBody::new(&model, load_behavior(&model, "paper-eq31").unwrap(), 1e-3);
+        let q = DVector::from_vec(builtin::humanoid_stance(&model));
+        let v = DVector::zeros(model.nv);
+        let mut data = Data::new(&model);
+        let mut tau = vec![0.0; model.joint_names.len()];
+        let effort: Vec<f64> = model.limits.iter().map(|l| l.effort).collect();
+        let mut r = Mix(20);
+        let mut law = fresh();
+        let (mut refused, mut applied, mut rejected, mut failed) = (0, 0, 0, 0);
+        for case in 0..3000u64 {
+            if case % 40 == 0 {
+                law = fresh();
+            }
+            let c = random_command(&mut r, case, &names(&law));
+            match translate(&model, &c) {
+                Err(line) => {
+                    refused += 1;
+                    assert!(line.starts_with("refused: ") && line.len() > 9, "{line}");
+                }
+                Ok(Request::Show { seq }) => {
+                    assert_eq!(seq, case);
+                    let mut text = Text::new();
+                    describe(&law, &model, &mut text).unwrap();
+                    assert!(text.len > 0);
+                }
+                Ok(Request::Apply { seq, mut change }) => {
+                    assert_eq!(seq, case);
+                    match law.apply(&model, &mut change) {
+                        Ok(()) => applied += 1,
+                        Err(e) => {
+                            rejected += 1;
+                            assert!(!e.to_string().is_empty());
+                        }
+                    }
+                }
+            }
+            for _ in 0..2 {
+                match law.update(&model, &mut data, &q, &v, &mut tau) {
+                    Ok(()) => {
+                        for (j, (t, e)) in tau.iter().zip(&effort).enumerate() {
+                            assert!(t.is_finite(), "case {case}: tau[{j}] = {t}: {c:?}");
+                            if law.behavior.torque_limits {
+                                assert!(t.abs() <= *e, "case {case}: tau[{j}] = {t}");
+                            }
+                        }
+                    }
+                    Err(_) => failed += 1,
+                }
+            }
+        }
+        println!("{refused} refused by the worker, {applied} applied, {rejected} refused by the law, {failed} cycles failed");
+        assert!(refused > 0 && applied > 0 && rejected > 0);
+    }
+}
