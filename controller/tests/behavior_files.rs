@@ -413,35 +413,63 @@ fn mutated_behavior_files_parse_or_fail_cleanly() {
     );
 }
 
-/// Mutations of the shipped humanoid URDF: a model or one error, never a panic; an
-/// accepted model has finite dynamics at its neutral configuration.
+/// Mutations of the shipped URDFs (the humanoid floating and fixed, the arm): a model or
+/// one error, never a panic, and never a wrong model: an accepted one has, at its neutral
+/// configuration, finite dynamics and a symmetric positive definite mass matrix, and
+/// ordered joint limits (infinite for a continuous joint, never NaN) with efforts >= 0.
 #[test]
 fn mutated_urdf_files_build_or_fail_cleanly() {
     use controller::model::Model;
     let mut r = Mix(2020);
     let (mut ok, mut err) = (0, 0);
-    for i in 0..300 {
-        let m = mutate(builtin::HUMANOID24_URDF, &mut r);
-        let built = std::panic::catch_unwind(|| Model::from_urdf_str(&m, BaseKind::Floating));
-        match built {
-            Err(_) => panic!("mutation {i} panicked:\n{m}"),
-            Ok(Ok(model)) => {
-                ok += 1;
-                let q = configuration::neutral(&model);
-                let v = vec![0.0; model.nv];
-                let mut data = Data::new(&model);
-                let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    dynamics::compute_all_terms(&model, &mut data, &q, &v);
-                    kinematics::forward_kinematics(&model, &mut data, &q);
-                }));
-                assert!(
-                    run.is_ok(),
-                    "mutation {i} built, then its dynamics panicked:\n{m}"
-                );
-            }
-            Ok(Err(e)) => {
-                err += 1;
-                assert!(!e.to_string().is_empty());
+    for (urdf, base) in [
+        (builtin::HUMANOID24_URDF, BaseKind::Floating),
+        (builtin::HUMANOID24_URDF, BaseKind::Fixed),
+        (builtin::ARM7_URDF, BaseKind::Fixed),
+    ] {
+        for i in 0..200 {
+            let m = mutate(urdf, &mut r);
+            let built = std::panic::catch_unwind(|| Model::from_urdf_str(&m, base));
+            match built {
+                Err(_) => panic!("mutation {i} panicked:\n{m}"),
+                Ok(Ok(model)) => {
+                    ok += 1;
+                    let q = configuration::neutral(&model);
+                    let v = vec![0.0; model.nv];
+                    let mut data = Data::new(&model);
+                    let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+                        kinematics::forward_kinematics(&model, &mut data, &q);
+                    }));
+                    assert!(
+                        run.is_ok(),
+                        "mutation {i} built, then its dynamics panicked:\n{m}"
+                    );
+                    let a = &data.mass_matrix;
+                    assert!(
+                        a.iter().all(|x| x.is_finite()) && data.nle.iter().all(|x| x.is_finite()),
+                        "mutation {i}: non-finite dynamics accepted:\n{m}"
+                    );
+                    assert!(
+                        (a - a.transpose()).amax() <= 1e-9 * a.amax().max(1.0),
+                        "mutation {i}: asymmetric mass matrix:\n{m}"
+                    );
+                    assert!(
+                        a.clone().cholesky().is_some(),
+                        "mutation {i}: mass matrix not positive definite:\n{m}"
+                    );
+                    for l in &model.limits {
+                        assert!(
+                            !(l.lower > l.upper) && !l.lower.is_nan() && !l.upper.is_nan(),
+                            "mutation {i}: limits {l:?}:\n{m}"
+                        );
+                        assert!(!(l.effort < 0.0) && !l.effort.is_nan(), "{l:?}:\n{m}");
+                    }
+                }
+                Ok(Err(e)) => {
+                    err += 1;
+                    assert!(!e.to_string().is_empty());
+                }
             }
         }
     }
