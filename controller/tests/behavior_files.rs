@@ -459,11 +459,8 @@ fn mutated_urdf_files_build_or_fail_cleanly() {
                         "mutation {i}: mass matrix not positive definite:\n{m}"
                     );
                     for l in &model.limits {
-                        assert!(
-                            !(l.lower > l.upper) && !l.lower.is_nan() && !l.upper.is_nan(),
-                            "mutation {i}: limits {l:?}:\n{m}"
-                        );
-                        assert!(!(l.effort < 0.0) && !l.effort.is_nan(), "{l:?}:\n{m}");
+                        assert!(l.lower <= l.upper, "mutation {i}: limits {l:?}:\n{m}");
+                        assert!(l.effort >= 0.0, "{l:?}:\n{m}");
                     }
                 }
                 Ok(Err(e)) => {
