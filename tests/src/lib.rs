@@ -33,7 +33,14 @@ fn build_binaries() {
         let profile: &[&str] = if release { &["--release"] } else { &[] };
         for extra in [
             &["-p", "plant", "-p", "controller", "-p", "tools", "--bins"][..],
-            &["-p", "shm-types", "--example", "mirror_driver"][..],
+            &[
+                "-p",
+                "shm-types",
+                "--example",
+                "mirror_driver",
+                "--example",
+                "rogue_peer",
+            ][..],
         ] {
             let status = Command::new(&cargo)
                 .arg("build")

@@ -180,6 +180,115 @@ fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
     Ok(())
 }
 
+/// The deliberately broken peer (shm-types/examples/rogue_peer.rs).
+fn rogue(d: &TestDomain, args: &[&str]) -> Result<Proc> {
+    let mut cmd = Command::new(binary("examples/rogue_peer")?);
+    cmd.args(args).args(["--domain", &d.name]);
+    Proc::spawn("rogue_peer", cmd)
+}
+
+/// Issue 20 item 2: a controller answering every state with finite torques of ±1e9 (right
+/// seq, session and stamps) does not end the plant: every command is applied saturated to
+/// the URDF efforts and counted, and the plant runs its cycles and exits cleanly.
+#[test]
+fn huge_finite_command_torques_are_saturated_and_the_plant_runs_on() -> Result<()> {
+    let d = TestDomain::new("huge_torque");
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "400"])?;
+    let mut r = rogue(&d, &["controller", "--torque", "1e9"])?;
+    let status = p.wait_exit(PATIENCE)?;
+    let out = p.output();
+    assert!(status.success(), "{out}\n{}", r.output());
+    assert!(
+        out.contains("exceeds the effort limits: applied saturated"),
+        "{out}"
+    );
+    assert_eq!(summary_value(&out, "cycles")?, 400, "{out}");
+    assert_eq!(summary_value(&out, "answered")?, 400, "{out}");
+    assert_eq!(summary_value(&out, "saturated_commands")?, 400, "{out}");
+    assert!(!out.contains("NaN") && !out.contains("panicked"), "{out}");
+    assert!(r.wait_exit(PATIENCE)?.success(), "{}", r.output());
+    Ok(())
+}
+
+/// Issue 20 item 5: states that are finite but cannot come from a robot (a stamp 10 s in
+/// the future, 1e300 in every q, a 1e300 base position and twist) are answered SAFE with
+/// one error line each episode, counted as invalid, and control resumes after them.
+#[test]
+fn implausible_states_are_answered_safe_with_an_error_line() -> Result<()> {
+    for (i, (fault, line)) in [
+        ("future-stamp", "error: invalid state: stamp_ns is "),
+        (
+            "huge-q",
+            "error: invalid state: q[0] = 1e300 is outside its plausible range",
+        ),
+        (
+            "huge-base",
+            "error: invalid state: base_pose[0] = 1e300 is outside",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = TestDomain::new(&format!("implausible{i}"));
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        c.wait_for("waiting for a driver", PATIENCE)?;
+        let args = [
+            "driver", "--fault", fault, "--cycles", "200", "--from", "50",
+        ];
+        let mut r = rogue(&d, &args)?;
+        assert!(r.wait_exit(PATIENCE)?.success(), "{}", r.output());
+        c.wait_for("driver is shutting down", PATIENCE)?;
+        assert!(c.terminate()?.success(), "{}", c.output());
+        let (ro, co) = (r.output(), c.output());
+        assert_eq!(
+            summary_value(&ro, "safe_faulty")?,
+            10,
+            "{fault}: {ro}\n{co}"
+        );
+        assert_eq!(summary_value(&ro, "safe_good")?, 0, "{fault}: {ro}\n{co}");
+        assert_eq!(summary_value(&ro, "normal")?, 190, "{fault}: {ro}\n{co}");
+        let safe_line = c.wait_for("SAFE at state seq 50", PATIENCE)?;
+        assert!(safe_line.contains(line), "{fault}: {safe_line}");
+        c.wait_for("resumed normal control at state seq 60", PATIENCE)?;
+        assert_eq!(summary_value(&co, "invalid")?, 10, "{fault}: {co}");
+        assert_counts_add_up(&co)?;
+    }
+    Ok(())
+}
+
+/// Issue 20 item 6: a driver announcing period 0 or 2^64 - 1 ns, or a robot name that is
+/// not UTF-8, is refused with a line that says which, and the controller exits with 2.
+#[test]
+fn absurd_handshakes_are_refused_with_a_clear_line() -> Result<()> {
+    for (i, (fault, line)) in [
+        (
+            "period-zero",
+            "period: peer announces 0 ns, a driver's must be",
+        ),
+        (
+            "period-max",
+            "period: peer announces 18446744073709551615 ns, a driver's must be",
+        ),
+        ("bad-name", "robot name: peer's is not NUL-padded UTF-8"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = TestDomain::new(&format!("handshake{i}"));
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        c.wait_for("waiting for a driver", PATIENCE)?;
+        let _r = rogue(&d, &["driver", "--fault", fault])?;
+        let status = c.wait_exit(PATIENCE)?;
+        let out = c.output();
+        assert_eq!(status.code(), Some(2), "{fault}: {out}");
+        assert!(
+            out.contains("error: refusing driver") && out.contains(line),
+            "{fault}: {out}"
+        );
+    }
+    Ok(())
+}
+
 /// SplitMix64: the campaign's faults from one seed.
 struct Mix(u64);
 impl Mix {
