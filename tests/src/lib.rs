@@ -33,7 +33,14 @@ fn build_binaries() {
         let profile: &[&str] = if release { &["--release"] } else { &[] };
         for extra in [
             &["-p", "plant", "-p", "controller", "-p", "tools", "--bins"][..],
-            &["-p", "shm-types", "--example", "mirror_driver"][..],
+            &[
+                "-p",
+                "shm-types",
+                "--example",
+                "mirror_driver",
+                "--example",
+                "rogue_peer",
+            ][..],
         ] {
             let status = Command::new(&cargo)
                 .arg("build")
@@ -224,6 +231,11 @@ impl Proc {
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+    }
+
+    /// Whether the process has not exited yet.
+    pub fn running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
     }
 
     /// SIGKILL and reap.

@@ -1,0 +1,466 @@
+//! End-to-end regressions of the adversarial campaign (issue 20): absurd flags, a device
+//! loaded as a behavior, the exit counts after a peer's death, and a seeded campaign of
+//! process faults on either side. Time bounds are liveness limits, not assertions on speed.
+
+use anyhow::{bail, Result};
+use e2e::{binary, summary_value, Proc, TestDomain, PATIENCE};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const PLANT: &str = "wbc-plant";
+const CONTROLLER: &str = "wbc-controller";
+
+fn pause(ms: u64) {
+    std::thread::sleep(Duration::from_millis(ms));
+}
+
+/// Runs `bin args` to its end (they all fail before touching iceoryx2) and returns its exit
+/// code and stderr.
+fn run_to_end(bin: &str, args: &[&str]) -> Result<(Option<i32>, String)> {
+    let out = Command::new(binary(bin)?)
+        .args(args)
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()?;
+    Ok((
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    ))
+}
+
+/// Issue 20 item 3: every numeric flag of every binary refuses what it cannot use with a
+/// usage error (exit code 2, one `error:` line naming the flag), never a panic (101).
+#[test]
+fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
+    let max = "18446744073709551615";
+    let cases: &[(&str, &[&str])] = &[
+        (CONTROLLER, &["--handshake-timeout-s", "inf"]),
+        (CONTROLLER, &["--handshake-timeout-s", "1e300"]),
+        (CONTROLLER, &["--handshake-timeout-s", "nan"]),
+        (CONTROLLER, &["--handshake-timeout-s=-1"]),
+        (CONTROLLER, &["--period-us", max]),
+        (CONTROLLER, &["--period-us", "5"]),
+        (CONTROLLER, &["--stale-us", max]),
+        (CONTROLLER, &["--missing-ms", max]),
+        (CONTROLLER, &["--kp", "nan"]),
+        (CONTROLLER, &["--kd=-inf"]),
+        (CONTROLLER, &["--hybrid-us", max]),
+        (CONTROLLER, &["--fifo", "1000"]),
+        (PLANT, &["--period-us", "0"]),
+        (PLANT, &["--period-us", max]),
+        (PLANT, &["--budget-us", max]),
+        (PLANT, &["--damping", "nan"]),
+        (PLANT, &["--damping=-1"]),
+        (PLANT, &["--log-max-cycles", max]),
+        (PLANT, &["--substeps", "0"]),
+        (PLANT, &["--substeps", max]),
+        (PLANT, &["--delay-cycles", max]),
+        (PLANT, &["--mass-scale", "inf"]),
+        (PLANT, &["--mass-scale", "0"]),
+        (PLANT, &["--friction-viscous", "nan"]),
+        (PLANT, &["--friction-coulomb=-1"]),
+        (PLANT, &["--noise-q", "1e300"]),
+        (PLANT, &["--noise-v", "nan"]),
+        (PLANT, &["--hold-cycles", max]),
+        (PLANT, &["--cycles=-1"]),
+        ("wbc", &["ctl", "--timeout", "1e300s", "show"]),
+        ("wbc", &["ctl", "--timeout", "infs", "show"]),
+        ("wbc", &["record", "--buffer", max]),
+        ("wbc", &["record", "--buffer", "0"]),
+        ("wbc", &["control", "bench", "--cycles", max]),
+        ("wbc", &["model", "bench", "--calls", max]),
+        ("wbc", &["model", "bench", "--reps", "0"]),
+    ];
+    let mut wrong = Vec::new();
+    for (bin, args) in cases {
+        let (code, err) = run_to_end(bin, args)?;
+        // The last flag, without an `=value` (negative values are passed so, or clap
+        // takes them for flags).
+        let flag = args
+            .iter()
+            .rev()
+            .find(|a| a.starts_with("--"))
+            .map(|a| a.split('=').next().unwrap_or(a));
+        let named = flag.is_none_or(|f| err.contains(f));
+        if code != Some(2) || err.contains("panicked") || !err.contains("error:") || !named {
+            wrong.push(format!("{bin} {}: exit {code:?}\n{err}", args.join(" ")));
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    // A payload mass is parsed at run time: an error line and exit 1.
+    let (code, err) = run_to_end(PLANT, &["--payload", "torso:nan", "--cycles", "1"])?;
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("--payload mass") && !err.contains("panicked"),
+        "{err}"
+    );
+    Ok(())
+}
+
+/// Issue 20 items 1 and 8: `wbc ctl load /dev/zero` is refused at once and the controller
+/// keeps answering and stops on SIGTERM; `load hold` on the floating humanoid is refused
+/// with what it is for; so is `--behavior hold` at start.
+#[test]
+fn loading_a_device_is_refused_and_the_controller_stays_responsive() -> Result<()> {
+    let d = TestDomain::new("load_dev_zero");
+    let mut p = Proc::start(PLANT, &d, &["--mode", "realtime"])?;
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    let ctl = |args: &[&str]| -> Result<(bool, String)> {
+        let out = Command::new(binary("wbc")?)
+            .args(["ctl", "--domain", &d.name, "--timeout", "10s"])
+            .args(args)
+            .env("IOX2_LOG_LEVEL", "Error")
+            .output()?;
+        let text = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        Ok((out.status.success(), text))
+    };
+    let t0 = Instant::now();
+    let (ok, text) = ctl(&["load", "/dev/zero"])?;
+    assert!(!ok, "{text}");
+    assert!(text.contains("/dev/zero: not a regular file"), "{text}");
+    let (ok, text) = ctl(&["load", "hold"])?;
+    assert!(!ok && text.contains("is for a fixed-base robot"), "{text}");
+    let (ok, text) = ctl(&["show"])?;
+    assert!(ok && text.contains("behavior 'paper-eq31"), "{text}");
+    assert!(t0.elapsed() < PATIENCE, "{:?}", t0.elapsed());
+    assert!(c.terminate()?.success(), "{}", c.output());
+    assert!(p.terminate()?.success(), "{}", p.output());
+
+    let (code, err) = run_to_end(CONTROLLER, &["--behavior", "hold", "--domain", &d.name])?;
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("hold: the built-in 'hold'"), "{err}");
+    Ok(())
+}
+
+/// The controller's exit counts add up: every command once, every new state once, every
+/// safe command by its cause.
+fn assert_counts_add_up(out: &str) -> Result<()> {
+    let v = |k| summary_value(out, k);
+    assert_eq!(
+        v("commands")?,
+        v("normal")? + v("safe")? + v("repeats")?,
+        "{out}"
+    );
+    assert_eq!(
+        v("cycles")?,
+        v("normal")? + v("invalid")? + v("stale")? + v("shutdown")?,
+        "{out}"
+    );
+    assert_eq!(
+        v("safe")?,
+        v("invalid")? + v("stale")? + v("shutdown")? + v("unprompted")?,
+        "{out}"
+    );
+    Ok(())
+}
+
+/// Issue 20 item 9: the SAFE command sent when the peer died is in `safe` (as `unprompted`,
+/// with the final one at stop), and the counts add up.
+#[test]
+fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
+    let d = TestDomain::new("safe_counts");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--mode", "realtime"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    pause(300);
+    p.kill9()?;
+    c.wait_for("SAFE", PATIENCE)?;
+    pause(100);
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_counts_add_up(&out)?;
+    assert!(summary_value(&out, "normal")? > 0, "{out}");
+    // The SAFE sent on the death (or the silence before it was noticed) and the final one.
+    assert!(summary_value(&out, "unprompted")? >= 2, "{out}");
+    assert!(
+        summary_value(&out, "safe")? >= summary_value(&out, "safe_episodes")?,
+        "{out}"
+    );
+    Ok(())
+}
+
+/// The deliberately broken peer (shm-types/examples/rogue_peer.rs).
+fn rogue(d: &TestDomain, args: &[&str]) -> Result<Proc> {
+    let mut cmd = Command::new(binary("examples/rogue_peer")?);
+    cmd.args(args).args(["--domain", &d.name]);
+    Proc::spawn("rogue_peer", cmd)
+}
+
+/// Issue 20 item 2: a controller answering every state with finite torques of ±1e9 (right
+/// seq, session and stamps) does not end the plant: every command is applied saturated to
+/// the URDF efforts and counted, and the plant runs its cycles and exits cleanly.
+#[test]
+fn huge_finite_command_torques_are_saturated_and_the_plant_runs_on() -> Result<()> {
+    let d = TestDomain::new("huge_torque");
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "400"])?;
+    let mut r = rogue(&d, &["controller", "--torque", "1e9"])?;
+    let status = p.wait_exit(PATIENCE)?;
+    let out = p.output();
+    assert!(status.success(), "{out}\n{}", r.output());
+    assert!(
+        out.contains("exceeds the effort limits: applied saturated"),
+        "{out}"
+    );
+    assert_eq!(summary_value(&out, "cycles")?, 400, "{out}");
+    assert_eq!(summary_value(&out, "answered")?, 400, "{out}");
+    assert_eq!(summary_value(&out, "saturated_commands")?, 400, "{out}");
+    assert!(!out.contains("NaN") && !out.contains("panicked"), "{out}");
+    assert!(r.wait_exit(PATIENCE)?.success(), "{}", r.output());
+    Ok(())
+}
+
+/// Issue 20 item 5: states that are finite but cannot come from a robot (a stamp 10 s in
+/// the future, 1e300 in every q, a 1e300 base position and twist) are answered SAFE with
+/// one error line each episode, counted as invalid, and control resumes after them.
+#[test]
+fn implausible_states_are_answered_safe_with_an_error_line() -> Result<()> {
+    for (i, (fault, line)) in [
+        ("future-stamp", "error: invalid state: stamp_ns is "),
+        (
+            "huge-q",
+            "error: invalid state: q[0] = 1e300 is outside its plausible range",
+        ),
+        (
+            "huge-base",
+            "error: invalid state: base_pose[0] = 1e300 is outside",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = TestDomain::new(&format!("implausible{i}"));
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        c.wait_for("waiting for a driver", PATIENCE)?;
+        let args = [
+            "driver", "--fault", fault, "--cycles", "200", "--from", "50",
+        ];
+        let mut r = rogue(&d, &args)?;
+        assert!(r.wait_exit(PATIENCE)?.success(), "{}", r.output());
+        c.wait_for("driver is shutting down", PATIENCE)?;
+        assert!(c.terminate()?.success(), "{}", c.output());
+        let (ro, co) = (r.output(), c.output());
+        assert_eq!(
+            summary_value(&ro, "safe_faulty")?,
+            10,
+            "{fault}: {ro}\n{co}"
+        );
+        assert_eq!(summary_value(&ro, "safe_good")?, 0, "{fault}: {ro}\n{co}");
+        assert_eq!(summary_value(&ro, "normal")?, 190, "{fault}: {ro}\n{co}");
+        let safe_line = c.wait_for("SAFE at state seq 50", PATIENCE)?;
+        assert!(safe_line.contains(line), "{fault}: {safe_line}");
+        c.wait_for("resumed normal control at state seq 60", PATIENCE)?;
+        assert_eq!(summary_value(&co, "invalid")?, 10, "{fault}: {co}");
+        assert_counts_add_up(&co)?;
+    }
+    Ok(())
+}
+
+/// Issue 20 item 6: a driver announcing period 0 or 2^64 - 1 ns, or a robot name that is
+/// not UTF-8, is refused with a line that says which, and the controller exits with 2.
+#[test]
+fn absurd_handshakes_are_refused_with_a_clear_line() -> Result<()> {
+    for (i, (fault, line)) in [
+        (
+            "period-zero",
+            "period: peer announces 0 ns, a driver's must be",
+        ),
+        (
+            "period-max",
+            "period: peer announces 18446744073709551615 ns, a driver's must be",
+        ),
+        ("bad-name", "robot name: peer's is not NUL-padded UTF-8"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = TestDomain::new(&format!("handshake{i}"));
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        c.wait_for("waiting for a driver", PATIENCE)?;
+        let _r = rogue(&d, &["driver", "--fault", fault])?;
+        let status = c.wait_exit(PATIENCE)?;
+        let out = c.output();
+        assert_eq!(status.code(), Some(2), "{fault}: {out}");
+        assert!(
+            out.contains("error: refusing driver") && out.contains(line),
+            "{fault}: {out}"
+        );
+    }
+    Ok(())
+}
+
+/// SplitMix64: the campaign's faults from one seed.
+struct Mix(u64);
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Fault {
+    Kill,
+    Stop(u64),
+    Term,
+}
+
+/// Lines that show the loop is back after a fault: the controller's end of a safe episode,
+/// and the plant's end of a run of missed commands.
+const CONTROLLER_BACK: &str = "resumed normal control";
+const PLANT_BACK: &str = "commands back at state seq";
+
+/// How many printed lines of `p` contain `needle`.
+fn count(p: &Proc, needle: &str) -> usize {
+    p.output().lines().filter(|l| l.contains(needle)).count()
+}
+
+/// A seeded fault campaign: `WBC_CAMPAIGN_TRIALS` (default 30) faults, each kill -9,
+/// SIGSTOP for 20-300 ms then SIGCONT, or SIGTERM, of the plant or the controller at a
+/// random time, with a restart of what ended. After every fault the other side is still
+/// running, a restarted side is accepted, and the loop comes back: the side that was not
+/// hit prints that normal operation resumed (the controller after a plant fault, the plant
+/// after a controller fault). At the end a fresh plant is answered by the surviving
+/// controller, everything stops cleanly, no process of the campaign panicked or printed a
+/// NaN, and the controller's counts add up. `WBC_CAMPAIGN_SEED` replays a campaign.
+#[test]
+fn seeded_fault_campaign_on_either_side() -> Result<()> {
+    let seed = std::env::var("WBC_CAMPAIGN_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20u64);
+    let trials: usize = std::env::var("WBC_CAMPAIGN_TRIALS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(30);
+    println!("fault campaign: seed {seed}, {trials} trials");
+    let mut r = Mix(seed);
+    let d = TestDomain::new("campaign");
+    let plant_args = ["--mode", "realtime"];
+    let mut p = Proc::start(PLANT, &d, &plant_args)?;
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    p.wait_for("accepted controller", PATIENCE)?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    let start = Instant::now();
+    let mut log = Vec::new();
+    // Output of every process the campaign ended, checked at the end.
+    let mut ended_outputs = Vec::new();
+    for trial in 0..trials {
+        pause(50 + r.below(250));
+        let plant_side = r.below(2) == 0;
+        let fault = match r.below(3) {
+            0 => Fault::Kill,
+            1 => Fault::Stop(20 + r.below(280)),
+            _ => Fault::Term,
+        };
+        // The side not hit says when the loop is back; count its lines before the fault.
+        let back_before = if plant_side {
+            count(&c, CONTROLLER_BACK)
+        } else {
+            count(&p, PLANT_BACK)
+        };
+        let (victim, other) = if plant_side {
+            (&mut p, &mut c)
+        } else {
+            (&mut c, &mut p)
+        };
+        let who = victim.name.clone();
+        log.push(format!("trial {trial}: {fault:?} of {who}"));
+        let context = |log: &[String]| log.join("\n");
+        let ended = match fault {
+            Fault::Kill => {
+                victim.kill9()?;
+                true
+            }
+            Fault::Stop(ms) => {
+                victim.signal(libc::SIGSTOP)?;
+                pause(ms);
+                victim.signal(libc::SIGCONT)?;
+                false
+            }
+            Fault::Term => {
+                let status = victim.terminate()?;
+                if !status.success() {
+                    bail!(
+                        "{}: {who} exited {status} on SIGTERM:\n{}",
+                        context(&log),
+                        victim.output()
+                    );
+                }
+                true
+            }
+        };
+        if ended {
+            ended_outputs.push(victim.output());
+        } else if !victim.running() {
+            bail!(
+                "{}: {who} did not survive SIGCONT:\n{}",
+                context(&log),
+                victim.output()
+            );
+        }
+        if !other.running() {
+            bail!(
+                "{}: the {} ended:\n{}",
+                context(&log),
+                other.name,
+                other.output()
+            );
+        }
+        let restarted = if !ended {
+            Ok(String::new())
+        } else if plant_side {
+            p = Proc::start(PLANT, &d, &plant_args)?;
+            p.wait_for("accepted controller", PATIENCE)
+        } else {
+            c = Proc::start(CONTROLLER, &d, &[])?;
+            c.wait_for("accepted driver", PATIENCE)
+        };
+        let back = restarted.and_then(|_| {
+            if plant_side {
+                c.wait_for_nth(CONTROLLER_BACK, back_before + 1, PATIENCE)
+            } else {
+                p.wait_for_nth(PLANT_BACK, back_before + 1, PATIENCE)
+            }
+        });
+        if let Err(e) = back {
+            bail!(
+                "{}: the loop did not come back: {e}\nplant:\n{}\ncontroller:\n{}",
+                context(&log),
+                p.output(),
+                c.output()
+            );
+        }
+    }
+    println!(
+        "{}\n{trials} faults in {:?}",
+        log.join("\n"),
+        start.elapsed()
+    );
+    // The loop is back: a fresh plant, after a clean stop of the campaign's last one, runs
+    // against whatever controller survived it and gets answers.
+    assert!(p.terminate()?.success(), "{}", p.output());
+    ended_outputs.push(p.output());
+    c.wait_for("driver is shutting down", PATIENCE)?;
+    let mut fresh = Proc::start(PLANT, &d, &["--mode", "realtime", "--cycles", "500"])?;
+    let fs = fresh.wait_exit(PATIENCE)?;
+    let cs = c.terminate()?;
+    let (po, co) = (fresh.output(), c.output());
+    assert!(fs.success() && cs.success(), "{po}\n{co}");
+    ended_outputs.push(po.clone());
+    ended_outputs.push(co.clone());
+    for out in &ended_outputs {
+        assert!(!out.contains("panicked") && !out.contains("NaN"), "{out}");
+    }
+    assert_eq!(summary_value(&po, "cycles")?, 500, "{po}");
+    assert!(summary_value(&po, "answered")? > 0, "{po}");
+    assert!(summary_value(&co, "normal")? > 0, "{co}");
+    assert_counts_add_up(&co)?;
+    Ok(())
+}
