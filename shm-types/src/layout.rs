@@ -102,7 +102,7 @@ pub fn messages() -> [Message; 7] {
             robot_name, "[u8; 64]", "UTF-8, NUL-padded";
             joint_names, "[[u8; 32]; 64]", "UTF-8, NUL-padded, message order";
         ]),
-        message!(Diagnostics, "wbc::Diagnostics/v1", [
+        message!(Diagnostics, "wbc::Diagnostics/v2", [
             seq, "u64", "seq of the state answered";
             stamp_ns, "u64", "CLOCK_MONOTONIC ns at publish";
             compute_ns, "u64", "state taken to torque ready, ns";
@@ -116,6 +116,13 @@ pub fn messages() -> [Message; 7] {
             level_dim, "[u32; 16]", "rows per level";
             level_condition, "[f64; 16]", "condition of Λ⁻¹ per level";
             level_min_eigenvalue, "[f64; 16]", "smallest eigenvalue of Λ⁻¹ per level";
+            contact, "u32", "bit 0 internal forces, 1 levels scaled, 2 infeasible, 3 support lost";
+            n_supports, "u32", "entries used in support_*";
+            level_scale, "[f64; 16]", "scale left on each level's motion (1 exact)";
+            support_wrench, "[[f64; 6]; 2]", "ground on foot, N and N·m about the sole, world";
+            support_normal, "[f64; 2]", "normal force along the sole z, N";
+            support_cop_margin, "[f64; 2]", "CoP inside the nearest sole edge, m";
+            support_friction_ratio, "[f64; 2]", "tangential / normal force";
         ]),
         message!(BehaviorCommand, "wbc::BehaviorCommand/v1", [
             seq, "u64", "+1 per command";

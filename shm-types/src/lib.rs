@@ -245,7 +245,7 @@ pub struct Handshake {
 /// Per-cycle diagnostics of the control law, controller → tools.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("wbc::Diagnostics/v1")]
+#[type_name("wbc::Diagnostics/v2")]
 pub struct Diagnostics {
     /// The `seq` of the state this cycle answered.
     pub seq: u64,
@@ -272,6 +272,35 @@ pub struct Diagnostics {
     pub level_condition: [f64; MAX_LEVELS],
     /// Smallest eigenvalue of each level's Λ⁻¹.
     pub level_min_eigenvalue: [f64; MAX_LEVELS],
+    /// [`contact`] bits of the law's contact step this cycle (0: no step or nothing done).
+    pub contact: u32,
+    /// Entries used in the `support_*` arrays (the behavior's supports, in its order).
+    pub n_supports: u32,
+    /// Scale the contact step (or the torque limits) left on each level's motion (1: exact).
+    pub level_scale: [f64; MAX_LEVELS],
+    /// The ground's wrench on each support as the law plans it (N, N·m about the sole frame,
+    /// world axes).
+    pub support_wrench: [[f64; 6]; MAX_FEET],
+    /// Its normal force along the sole's z, N.
+    pub support_normal: [f64; MAX_FEET],
+    /// Distance of its centre of pressure inside the nearest sole edge, m (negative outside;
+    /// −∞ without a positive normal force).
+    pub support_cop_margin: [f64; MAX_FEET],
+    /// Tangential over normal force (compare with the behavior's μ; ∞ without a positive
+    /// normal force).
+    pub support_friction_ratio: [f64; MAX_FEET],
+}
+
+/// [`Diagnostics::contact`] bits.
+pub mod contact {
+    /// Internal forces were added (the motion is unchanged).
+    pub const INTERNAL: u32 = 1 << 0;
+    /// Some level's motion was scaled down to keep the wrenches in their cones.
+    pub const SCALED: u32 = 1 << 1;
+    /// No scaling sufficed: the wrenches are as close to their cones as they could be.
+    pub const INFEASIBLE: u32 = 1 << 2;
+    /// A support the driver reports out of contact (its planned wrench is held at zero).
+    pub const SUPPORT_LOST: u32 = 1 << 3;
 }
 
 /// [`BehaviorCommand::kind`] values.
@@ -419,6 +448,13 @@ impl Diagnostics {
         level_dim: [0; MAX_LEVELS],
         level_condition: [0.0; MAX_LEVELS],
         level_min_eigenvalue: [0.0; MAX_LEVELS],
+        contact: 0,
+        n_supports: 0,
+        level_scale: [1.0; MAX_LEVELS],
+        support_wrench: [[0.0; 6]; MAX_FEET],
+        support_normal: [0.0; MAX_FEET],
+        support_cop_margin: [0.0; MAX_FEET],
+        support_friction_ratio: [0.0; MAX_FEET],
     };
 }
 

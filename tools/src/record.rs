@@ -362,6 +362,13 @@ impl Row for Diagnostics {
             h.push(format!("level{l}_dim"));
             h.push(format!("level{l}_condition"));
             h.push(format!("level{l}_min_eigenvalue"));
+            h.push(format!("level{l}_scale"));
+        }
+        h.push("contact".into());
+        for foot in col::FEET {
+            for q in ["planned_normal_n", "planned_cop_margin_m", "planned_friction_ratio"] {
+                h.push(format!("{foot}_{q}"));
+            }
         }
         h
     }
@@ -390,14 +397,29 @@ impl Row for Diagnostics {
             if l < levels {
                 write!(
                     w,
-                    ",{},{},{:?},{:?}",
+                    ",{},{},{:?},{:?},{:?}",
                     self.level_rank[l],
                     self.level_dim[l],
                     self.level_condition[l],
-                    self.level_min_eigenvalue[l]
+                    self.level_min_eigenvalue[l],
+                    self.level_scale[l]
                 )?;
             } else {
-                w.write_all(b",,,,")?;
+                w.write_all(b",,,,,")?;
+            }
+        }
+        write!(w, ",{}", self.contact)?;
+        for i in 0..MAX_FEET {
+            if i < self.n_supports as usize {
+                write!(
+                    w,
+                    ",{:?},{:?},{:?}",
+                    self.support_normal[i],
+                    self.support_cop_margin[i],
+                    self.support_friction_ratio[i]
+                )?;
+            } else {
+                w.write_all(b",,,")?;
             }
         }
         Ok(tasks <= c.tasks && levels <= c.levels)

@@ -119,6 +119,8 @@ pub struct ContactReport {
 
 /// Rows per sole: f_z ≥ f_min, 4 friction, 4 centre of pressure, 8 yaw.
 const ROWS: usize = 17;
+/// A lost support's wrench components stay within ± this (N, N·m).
+const LOST_BAND: f64 = 1.0;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
 const TOL: f64 = 1e-9;
 
@@ -150,6 +152,8 @@ pub struct Contact {
     /// Wrench change per unit of each torque part, m × parts.
     w_part: DMatrix<f64>,
     x: Vec<f64>,
+    /// Supports the driver reports out of contact: their wrench is held at zero.
+    lost: Vec<bool>,
     /// Relaxation of every cone row (N, N·m) while the least violation is searched.
     relax: f64,
     /// nv scratch, and the orthonormal range of J_b (m × base).
@@ -192,10 +196,25 @@ impl Contact {
             w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
             relax: 0.0,
+            lost: vec![false; m / 6],
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
             u: vec![0.0; m],
         }
+    }
+
+    /// Mark support `i` out of contact (the driver says the ground does not bear on it) or
+    /// back: a lost support's planned wrench is held at zero (|each component| ≤ 1 N or
+    /// N·m), so the law neither pulls it down nor leans on it. Out of range: ignored.
+    pub fn set_lost(&mut self, i: usize, lost: bool) {
+        if let Some(l) = self.lost.get_mut(i) {
+            *l = lost;
+        }
+    }
+
+    /// Which supports are marked out of contact, in order.
+    pub fn lost(&self) -> impl Iterator<Item = bool> + '_ {
+        self.lost.iter().copied()
     }
 
     /// For a hierarchy rebuilt with `parts` torque parts (allocates: not in a cycle).
@@ -435,6 +454,20 @@ impl Contact {
         }
         // Cone rows in world axes: a_f' = R (a_f + c × a_m), a_m' = R a_m.
         for (s, sole) in self.soles.iter().enumerate() {
+            if self.lost[s] {
+                // ±w_i ≥ −1: the wrench held at zero; the remaining rows are empty.
+                for k in 0..ROWS {
+                    let i = ROWS * s + k;
+                    self.world.row_mut(i).fill(0.0);
+                    if k < 12 {
+                        self.world[(i, 6 * s + k / 2)] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                        self.bound[i] = -LOST_BAND;
+                    } else {
+                        self.bound[i] = 0.0;
+                    }
+                }
+                continue;
+            }
             let rot = kinematics::frame_placement(model, data, sole.frame).rot;
             let c = Vector3::new(sole.center[0], sole.center[1], 0.0);
             for (k, row) in self.local[s].iter().enumerate() {

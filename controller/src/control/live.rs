@@ -75,6 +75,9 @@ pub struct WholeBody {
     pub cycles: u64,
     /// Changes applied that changed something (a no-op change is accepted and not counted).
     pub changes: u64,
+    /// Supports the driver reports out of contact (behavior order), applied every cycle so
+    /// that a rebuilt hierarchy keeps them.
+    supports_lost: [bool; shm_types::MAX_FEET],
 }
 
 fn smoothstep(t: f64) -> f64 {
@@ -99,6 +102,7 @@ impl WholeBody {
             switched: false,
             cycles: 0,
             changes: 0,
+            supports_lost: [false; shm_types::MAX_FEET],
         }
     }
 
@@ -301,6 +305,11 @@ impl Law for WholeBody {
         tau: &mut [f64],
     ) -> Result<(), LawError> {
         dynamics::compute_all_terms(model, data, q.as_slice(), v.as_slice());
+        if let Some(c) = &mut self.behavior.hierarchy.contact {
+            for (i, &l) in self.supports_lost.iter().enumerate() {
+                c.set_lost(i, l);
+            }
+        }
         let new = self
             .behavior
             .hierarchy
@@ -347,6 +356,12 @@ impl Law for WholeBody {
         }
     }
 
+    fn set_supports_lost(&mut self, lost: &[bool]) {
+        for (s, &l) in self.supports_lost.iter_mut().zip(lost) {
+            *s = l;
+        }
+    }
+
     /// The levels' spectra are completed here, after the torque went out.
     fn diagnostics(&mut self, out: &mut shm_types::Diagnostics) {
         self.behavior.hierarchy.spectra();
@@ -361,6 +376,31 @@ impl Law for WholeBody {
             out.level_dim[l] = r.rows as u32;
             out.level_condition[l] = r.condition;
             out.level_min_eigenvalue[l] = if r.rows > 0 { r.eigenvalues[0] } else { 0.0 };
+        }
+        let scale = match &h.contact {
+            Some(c) => &c.report.scale,
+            None => &h.saturation.scale,
+        };
+        for (l, s) in out.level_scale.iter_mut().enumerate() {
+            *s = scale.get(l + 1).copied().filter(|_| l < levels).unwrap_or(1.0);
+        }
+        out.contact = 0;
+        out.n_supports = 0;
+        if let Some(c) = &h.contact {
+            use shm_types::contact as bits;
+            let r = &c.report;
+            out.contact = (r.internal as u32 * bits::INTERNAL)
+                | (r.scaled as u32 * bits::SCALED)
+                | (r.infeasible as u32 * bits::INFEASIBLE)
+                | (c.lost().any(|l| l) as u32 * bits::SUPPORT_LOST);
+            let n = r.soles.len().min(shm_types::MAX_FEET);
+            out.n_supports = n as u32;
+            for (i, s) in r.soles.iter().take(n).enumerate() {
+                out.support_wrench[i] = s.wrench;
+                out.support_normal[i] = s.normal;
+                out.support_cop_margin[i] = s.cop_margin;
+                out.support_friction_ratio[i] = s.friction_ratio;
+            }
         }
     }
 }

@@ -201,6 +201,10 @@ impl Law for Served {
     fn set_period(&mut self, period: f64) {
         self.law.set_period(period);
     }
+
+    fn set_supports_lost(&mut self, lost: &[bool]) {
+        self.law.set_supports_lost(lost);
+    }
 }
 
 fn describe_change(c: &Change) -> &'static str {
@@ -236,6 +240,44 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
         }
         writeln!(out)?;
     }
+    if let (Some(c), Some(s)) = (&h.contact, &h.support) {
+        let r = &c.report;
+        writeln!(
+            out,
+            "contact cones: mu {} min normal {} N CoP margin {} m; this cycle: {}",
+            c.spec.mu,
+            c.spec.min_normal,
+            c.spec.cop_margin,
+            if r.infeasible {
+                "INFEASIBLE (least violation)"
+            } else if r.scaled {
+                "levels scaled"
+            } else if r.internal {
+                "internal forces"
+            } else {
+                "inside"
+            }
+        )?;
+        for ((sole, &f), lost) in r.soles.iter().zip(&s.frames).zip(c.lost()) {
+            let w = &sole.wrench;
+            writeln!(
+                out,
+                "  {:<12} normal {:8.1} N  CoP {:+.1} mm inside the edge  friction {:.3}  \
+                 wrench [{:.1} {:.1} {:.1} | {:.1} {:.1} {:.1}]{}",
+                model.frames[f].name,
+                sole.normal,
+                1e3 * sole.cop_margin,
+                sole.friction_ratio,
+                w[0],
+                w[1],
+                w[2],
+                w[3],
+                w[4],
+                w[5],
+                if lost { "  OUT OF CONTACT (held at zero)" } else { "" }
+            )?;
+        }
+    }
     let sat = &h.saturation;
     if sat.joints_over > 0 {
         write!(
@@ -268,11 +310,19 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
         } else {
             "feasible"
         };
-        writeln!(
+        write!(
             out,
             "level {l}: rank {}/{} condition {:.3e} {state}",
             r.rank, r.rows, r.condition
         )?;
+        let scale = match &h.contact {
+            Some(c) => c.report.scale.get(l + 1),
+            None => h.saturation.scale.get(l + 1),
+        };
+        match scale {
+            Some(s) if *s < 1.0 => writeln!(out, ", motion scaled to {s:.3}")?,
+            _ => writeln!(out)?,
+        }
         for &p in level {
             let prim = &h.primitives[p];
             let g = prim.gains;

@@ -13,8 +13,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use nalgebra::DVector;
 use shm_types::{
-    decode_name, handshake_flags, mode, role, service, status, Command, Diagnostics, Handshake,
-    HandshakeMismatch, InvalidMessage, NameError, Plausibility, State,
+    decode_name, foot, handshake_flags, mode, role, service, status, Command, Diagnostics, Handshake,
+    HandshakeMismatch, InvalidMessage, NameError, Plausibility, State, MAX_FEET,
 };
 use std::time::Duration;
 
@@ -343,6 +343,43 @@ struct Cycle<'a> {
     diag: Diagnostics,
     safe: Option<SafeReason>,
     stats: ControllerStats,
+    feet: FeetWatch,
+}
+
+/// The driver's IN_CONTACT bits per foot, debounced: a foot is lost after
+/// [`FeetWatch::OFF_CYCLES`] cycles without contact, once the driver has reported contact
+/// for it in this session (a driver that never sets the bit has no foot sensing: nothing is
+/// ever lost).
+#[derive(Default)]
+struct FeetWatch {
+    session: u64,
+    seen: [bool; MAX_FEET],
+    off: [u32; MAX_FEET],
+    lost: [bool; MAX_FEET],
+}
+
+impl FeetWatch {
+    const OFF_CYCLES: u32 = 3;
+
+    /// Whether the lost set changed with this state.
+    fn observe(&mut self, s: &State) -> bool {
+        if s.session != self.session {
+            *self = FeetWatch {
+                session: s.session,
+                ..FeetWatch::default()
+            };
+        }
+        let mut changed = false;
+        for (i, f) in s.feet.iter().enumerate() {
+            let touch = f.flags & foot::IN_CONTACT != 0;
+            self.seen[i] |= touch;
+            self.off[i] = if touch { 0 } else { self.off[i].saturating_add(1) };
+            let lost = self.seen[i] && self.off[i] >= Self::OFF_CYCLES;
+            changed |= lost != self.lost[i];
+            self.lost[i] = lost;
+        }
+        changed
+    }
 }
 
 impl Cycle<'_> {
@@ -436,6 +473,7 @@ pub fn run(
         diag: Diagnostics::ZERO,
         safe: None,
         stats: ControllerStats::new(),
+        feet: FeetWatch::default(),
     };
     c.cmd.session = session;
     c.cmd.dof = na as u32;
@@ -590,6 +628,13 @@ pub fn run(
             Err(SafeReason::Stale(age))
         } else {
             c.load(&state);
+            if c.feet.observe(&state) {
+                law.set_supports_lost(&c.feet.lost);
+                eprintln!(
+                    "{WHO}: feet out of contact (left, right): {:?}; their planned wrench is held at zero",
+                    c.feet.lost
+                );
+            }
             let Cycle {
                 model,
                 data,

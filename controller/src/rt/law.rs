@@ -37,4 +37,8 @@ pub trait Law {
     /// accepts a driver, before that driver's first cycle. Laws that count time in cycles
     /// (blend windows) take it from here. Must not allocate.
     fn set_period(&mut self, _period: f64) {}
+
+    /// Which supports (in the behavior's order, = [`shm_types::State::feet`]) the driver
+    /// reports out of contact; the loop calls it when that changes. Must not allocate.
+    fn set_supports_lost(&mut self, _lost: &[bool]) {}
 }
