@@ -352,3 +352,43 @@ fn the_holding_part_accelerates_no_level() {
         ));
     }
 }
+
+/// A support marked out of contact: its planned wrench is held at zero (±1 N, N·m) in the
+/// plant's own solve whenever the step finds it feasible, and the case is reported
+/// otherwise; the other foot stays inside its cone.
+#[test]
+fn a_lost_support_carries_no_wrench() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    let soles: Vec<Sole> = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(31);
+    let (mut held, mut reported) = (0, 0);
+    for _ in 0..60 {
+        let (q, v) = standing_state(&model, &mut rng, &feet);
+        let seed = rng.next_u64();
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let mut h = hierarchy(&model, &data, &feet, seed, true);
+        h.contact.as_mut().unwrap().set_lost(1, true);
+        let tau = h.update(&model, &data, &q, &v).clone();
+        let report = h.contact.as_ref().unwrap().report.clone();
+        let (_, w) = plant(&model, &q, &v, tau.as_slice(), &feet);
+        if report.infeasible {
+            reported += 1;
+            continue;
+        }
+        held += 1;
+        assert!(
+            w[6..12].iter().all(|x| x.abs() <= 1.0 + 1e-6),
+            "lost foot wrench {:?}",
+            &w[6..12]
+        );
+        let left = cone_violation(&model, &data, &soles[0], &w[..6]);
+        assert!(left <= 1e-6, "left foot outside its cone by {left}");
+    }
+    println!("held {held}, reported infeasible {reported}");
+    assert!(held > 0, "no case where the lost foot could be unloaded");
+}

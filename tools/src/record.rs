@@ -366,7 +366,11 @@ impl Row for Diagnostics {
         }
         h.push("contact".into());
         for foot in col::FEET {
-            for q in ["planned_normal_n", "planned_cop_margin_m", "planned_friction_ratio"] {
+            for q in [
+                "planned_normal_n",
+                "planned_cop_margin_m",
+                "planned_friction_ratio",
+            ] {
                 h.push(format!("{foot}_{q}"));
             }
         }

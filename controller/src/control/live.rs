@@ -382,7 +382,11 @@ impl Law for WholeBody {
             None => &h.saturation.scale,
         };
         for (l, s) in out.level_scale.iter_mut().enumerate() {
-            *s = scale.get(l + 1).copied().filter(|_| l < levels).unwrap_or(1.0);
+            *s = scale
+                .get(l + 1)
+                .copied()
+                .filter(|_| l < levels)
+                .unwrap_or(1.0);
         }
         out.contact = 0;
         out.n_supports = 0;

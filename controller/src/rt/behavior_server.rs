@@ -274,7 +274,11 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
                 w[3],
                 w[4],
                 w[5],
-                if lost { "  OUT OF CONTACT (held at zero)" } else { "" }
+                if lost {
+                    "  OUT OF CONTACT (held at zero)"
+                } else {
+                    ""
+                }
             )?;
         }
     }

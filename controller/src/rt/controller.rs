@@ -13,8 +13,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use nalgebra::DVector;
 use shm_types::{
-    decode_name, foot, handshake_flags, mode, role, service, status, Command, Diagnostics, Handshake,
-    HandshakeMismatch, InvalidMessage, NameError, Plausibility, State, MAX_FEET,
+    decode_name, foot, handshake_flags, mode, role, service, status, Command, Diagnostics,
+    Handshake, HandshakeMismatch, InvalidMessage, NameError, Plausibility, State, MAX_FEET,
 };
 use std::time::Duration;
 
@@ -363,22 +363,24 @@ impl FeetWatch {
 
     /// Whether the lost set changed with this state.
     fn observe(&mut self, s: &State) -> bool {
+        let before = self.lost;
         if s.session != self.session {
             *self = FeetWatch {
                 session: s.session,
                 ..FeetWatch::default()
             };
         }
-        let mut changed = false;
         for (i, f) in s.feet.iter().enumerate() {
             let touch = f.flags & foot::IN_CONTACT != 0;
             self.seen[i] |= touch;
-            self.off[i] = if touch { 0 } else { self.off[i].saturating_add(1) };
-            let lost = self.seen[i] && self.off[i] >= Self::OFF_CYCLES;
-            changed |= lost != self.lost[i];
-            self.lost[i] = lost;
+            self.off[i] = if touch {
+                0
+            } else {
+                self.off[i].saturating_add(1)
+            };
+            self.lost[i] = self.seen[i] && self.off[i] >= Self::OFF_CYCLES;
         }
-        changed
+        self.lost != before
     }
 }
 
@@ -704,6 +706,39 @@ fn send_safe(link: &ControllerLink, c: &mut Cycle) -> Result<(), IpcError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A foot is lost after 3 states without contact, only once contact was reported in the
+    /// session; contact again restores it; a new session starts over.
+    #[test]
+    fn feet_watch_debounces_and_needs_sensing() {
+        let mut w = FeetWatch::default();
+        let mut s = State::ZERO;
+        s.session = 7;
+        // No foot sensing: never lost.
+        for _ in 0..10 {
+            assert!(!w.observe(&s));
+        }
+        s.feet[0].flags = foot::IN_CONTACT;
+        s.feet[1].flags = foot::IN_CONTACT;
+        assert!(!w.observe(&s));
+        s.feet[1].flags = 0;
+        assert!(!w.observe(&s));
+        assert!(!w.observe(&s));
+        assert!(w.observe(&s), "third state without contact");
+        assert_eq!(w.lost, [false, true]);
+        assert!(!w.observe(&s));
+        s.feet[1].flags = foot::IN_CONTACT;
+        assert!(w.observe(&s));
+        assert_eq!(w.lost, [false, false]);
+        s.feet[1].flags = 0;
+        for _ in 0..3 {
+            w.observe(&s);
+        }
+        assert_eq!(w.lost, [false, true]);
+        s.session = 8;
+        assert!(w.observe(&s), "a new session forgets the lost foot");
+        assert_eq!(w.lost, [false, false]);
+    }
 
     #[test]
     fn sequence_accounting() {
