@@ -22,7 +22,7 @@ use super::linalg::{
     transpose,
 };
 use super::primitive::{Primitive, TaskRows};
-use super::saturation::{saturate, Saturation};
+use super::saturation::{self, saturate, Saturation};
 use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::model::cholesky::{self, ger_kernel};
@@ -291,12 +291,17 @@ impl Hierarchy {
             self.torque += self.parts.column(k);
         }
         if !self.effort.is_empty() {
-            saturate(
-                &self.parts,
-                &self.effort,
-                self.torque.as_mut_slice(),
-                &mut self.saturation,
-            );
+            if self.contact.is_some() {
+                // The contact step solves the limits with the cones, from the whole torque.
+                saturation::mark(&self.effort, self.torque.as_slice(), &mut self.saturation);
+            } else {
+                saturate(
+                    &self.parts,
+                    &self.effort,
+                    self.torque.as_mut_slice(),
+                    &mut self.saturation,
+                );
+            }
         }
         self.contact_step(model, data);
         &self.torque
@@ -412,13 +417,10 @@ impl Hierarchy {
         };
         let torque = self.torque.as_mut_slice();
         if !c.begin(model, data, &self.saturation.scale, &self.effort, torque) {
-            // The levels give way by their motion, not by the gravity they hold; the
-            // torque limits are solved with the cones from the unsaturated torque.
+            // The levels give way by their motion, not by the gravity they hold (Σ parts,
+            // hence the torque, unchanged by the split); the torque limits are solved with
+            // the cones.
             self.split_motion(model, data);
-            self.torque.fill(0.0);
-            for k in 0..self.parts.ncols() {
-                self.torque += self.parts.column(k);
-            }
             c.report.scale.fill(1.0);
             c.give_way(
                 model,
@@ -512,6 +514,19 @@ fn level(
             se: &mut ws.se,
         },
     );
+    // Rows still engaging (activation u < 1) enter the fade band: row and S e scaled by
+    // √(lo + (hi − lo) u), an eigenvalue the fade weighs by smoothstep(u) (Eq. 23), so the
+    // level takes them in part and leaves the rest below; u = 1 leaves the row as it is.
+    for i in 0..m {
+        let u = task.activation[i];
+        if u < 1.0 {
+            let a = (fade.lo + (fade.hi - fade.lo) * u.max(0.0)).sqrt();
+            for x in col_mut(&mut ws.at, i, rc) {
+                *x *= a;
+            }
+            ws.se[i] *= a;
+        }
+    }
     // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
     // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last
     // level through Aᵀ A applies V to two vectors only: V stays implicit there.
