@@ -1,4 +1,4 @@
-//! The contact step (DESIGN.md section 3, "Contact feasibility") on random standing states
+//! The contact step (docs/architecture.md, "Contact feasibility") on random standing states
 //! and references of the humanoid, in the model's own constrained dynamics:
 //! - no cone violated by today's torque: the torque is today's, bit for bit;
 //! - internal forces used: every wrench the plant's constraint solve finds is inside its

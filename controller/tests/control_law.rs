@@ -1,4 +1,5 @@
-//! The properties that certify the control law (DESIGN.md section 3), on random states and
+//! The properties that certify the control law (docs/architecture.md, "Properties that
+//! certify the law"), on random states and
 //! references, in the model's own (constrained) forward dynamics: decoupling, strict
 //! priority, supports held, and feasibility reported without blow-up near singularity.
 

@@ -1,5 +1,5 @@
-//! The plant: a rigid-body simulator that stands in for a robot's hardware (DESIGN.md
-//! section 4), on the controller library's model and dynamics.
+//! The plant: a rigid-body simulator that stands in for a robot's hardware
+//! (docs/architecture.md, "The plant"), on the controller library's model and dynamics.
 //!
 //! Each [`Plant::step`] applies the actuated joint torques for one control period `dt`,
 //! in `substeps` substeps of semi-implicit (symplectic) Euler: q̈ from the dynamics, then

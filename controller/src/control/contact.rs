@@ -1,4 +1,4 @@
-//! Contact feasibility (DESIGN.md section 3): the supports are unilateral soles on a floor,
+//! Contact feasibility (docs/architecture.md): the supports are unilateral soles on a floor,
 //! not bolts. With rigid supports the contact wrenches are affine in the torque,
 //!
 //! ```text

@@ -1,5 +1,5 @@
 //! The prioritized multi-level hierarchy (Sec. 4, Eq. 11–23), fixed base exactly as the
-//! paper, floating base in its support-consistent form (DESIGN.md section 3).
+//! paper, floating base in its support-consistent form (docs/architecture.md, "Supports").
 //!
 //! Both run one recursion in the coordinates of [`space`](super::space), where a level
 //! accelerates as ẍ_k = B_k g + c_k and the inverse inertia is the identity. The projected
@@ -324,7 +324,8 @@ impl Hierarchy {
         let damp = parts.ncols() - 1;
         ws.fresh = true;
         ws.g_acc.fill(0.0);
-        // N_pᵀ v after the last level, in g: N_p P v_a (DESIGN.md section 3), into ws.damp.
+        // N_pᵀ v after the last level, in g: N_p P v_a (docs/architecture.md, "Residual
+        // damping"), into ws.damp.
         // The last level projects v_a itself, and only when something is left to damp.
         let last = tasks.iter().rposition(|t| t.rows > 0);
         if let (Some(v_a), None) = (damping, last) {

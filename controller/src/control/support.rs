@@ -1,6 +1,6 @@
 //! The support-consistent reduction of a floating base standing on rigid supports
-//! (Sentis, Park & Khatib, IEEE T-RO 2010; DESIGN.md section 3), in the coordinates of
-//! [`space`](super::space).
+//! (Sentis, Park & Khatib, IEEE T-RO 2010; docs/architecture.md, "Supports"), in the
+//! coordinates of [`space`](super::space).
 //!
 //! The supports, J_s q̈ + J̇_s v = 0, leave r = nv − m_s velocities u free (actuated joints);
 //! every other velocity follows from them, v = K u. A Gaussian elimination of J_s picks
@@ -797,7 +797,7 @@ mod tests {
     use crate::control::space::Reduced;
     use crate::model::{builtin, configuration, dynamics, BaseKind};
 
-    /// Dense references for one state: Φ_s, b (DESIGN.md section 3) and J_s.
+    /// Dense references for one state: Φ_s, b (docs/architecture.md, "Supports") and J_s.
     struct Reference {
         phi_s: DMatrix<f64>,
         b: DVector<f64>,

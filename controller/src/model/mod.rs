@@ -1,8 +1,9 @@
 //! The robot model: an immutable kinematic tree built once from a URDF ([`Model`]) and the
 //! workspace its algorithms write into ([`Data`]), after Pinocchio's Model/Data split.
 //!
-//! Conventions (DESIGN.md section 2): fixed joints are merged into their parent body; bodies
-//! and generalised coordinates are numbered depth-first in URDF order; a floating base uses
+//! Conventions (docs/architecture.md, "Model conventions"): fixed joints are merged into
+//! their parent body; bodies and generalised coordinates are numbered depth-first in URDF
+//! order; a floating base uses
 //! Pinocchio's free-flyer layout `q = [p, quat xyzw, q_joints]`, `v = [v_lin, ω, q̇_joints]`
 //! with the base twist in the base frame. Every algorithm is a function
 //! `f(&Model, &mut Data, q, v, ...)` that allocates nothing.

@@ -1,8 +1,9 @@
 //! URDF → [`Model`]: validation with errors that name the element, fixed-joint merging,
 //! depth-first numbering.
 //!
-//! The policy (DESIGN.md section 2): accept what Pinocchio accepts whenever the model is
-//! physically usable. Raw links may be massless, have no `<inertial>` or a singular inertia
+//! The policy (docs/architecture.md, "Model conventions"): accept what Pinocchio accepts
+//! whenever the model is physically usable. Raw links may be massless, have no `<inertial>`
+//! or a singular inertia
 //! (dummy roots, virtual links between the joints of a spherical hip); what is checked is
 //! that every number is finite and of a plausible size, that no mass or principal moment
 //! is negative, and that the *merged* model has a positive-definite mass matrix (every
