@@ -75,20 +75,22 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
     let pin_update = pin.map(pinocchio_update).transpose()?;
     let model = builtin::humanoid(BaseKind::Floating);
     let mut data = Data::new(&model);
-    // States near a stance: neutral, knees bent, small velocities, varying per cycle.
+    // Two workloads, cycled. Recorded: the states each hierarchy saw in the paper scenario
+    // on the floor (4 s, `wbc scenario paper-sec5`: standing, reaching, joint limits
+    // engaging). Stress: 64 states, neutral with the knees bent and 0.3 rad/s in every joint, soles moving —
+    // contact wrenches far outside their cones in most cycles, the contact step's worst
+    // path (scaling, least violation) nearly every cycle.
+    let stance = builtin::humanoid_stance(&model);
+    let recorded = [PaperOrder::CogFirst, PaperOrder::Shared]
+        .map(|o| crate::scenario::recorded_states(&model, o, 4.0));
+    let [rec31, rec29] = recorded;
+    let (rec31, rec29) = (rec31?, rec29?);
     let mut q0 = configuration::neutral(&model);
     for name in ["l_knee", "r_knee"] {
         let j = model.joint_index(name).expect("built-in joint");
         q0[7 + j] = 0.3;
     }
-    kinematics::forward_kinematics(&model, &mut data, &q0);
-    let hand = kinematics::frame_placement(
-        &model,
-        &data,
-        model.frame_id("r_palm").expect("built-in frame"),
-    )
-    .trans;
-    let states: Vec<(Vec<f64>, Vec<f64>)> = (0..64)
+    let stress: Vec<(Vec<f64>, Vec<f64>)> = (0..64)
         .map(|k| {
             let mut q = q0.clone();
             let mut v = vec![0.0; model.nv];
@@ -99,87 +101,130 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
             (q, v)
         })
         .collect();
+    kinematics::forward_kinematics(&model, &mut data, &stance);
+    let hand = kinematics::frame_placement(
+        &model,
+        &data,
+        model.frame_id("r_palm").expect("built-in frame"),
+    )
+    .trans;
     println!(
-        "one control cycle, built-in humanoid (nv = {}), floating base on both feet, {} cycles",
+        "one control cycle (contact step included), built-in humanoid (nv = {}), floating \
+         base on both feet, {} cycles per row set",
         model.nv, cycles
     );
     println!(
         "  {:<44} {:>8} {:>8} {:>8} {:>8}   (µs)",
         "", "median", "p99", "p99.9", "max"
     );
-    for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
-        let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
-        let mut h = paper_sec5(&model, order)?.hierarchy;
-        if let Some(hand) = h.primitive_mut("hand") {
-            hand.goal.copy_from_slice(&target);
-        }
-        // The support reduction the hierarchy starts with, timed apart on a twin of its own.
-        let mut support = h
-            .support
-            .as_ref()
-            .map(|s| SupportSpace::new(&model, s.frames.clone()));
-        let mut update = Vec::with_capacity(cycles);
-        let mut torque = Vec::with_capacity(cycles);
-        let mut spectra = Vec::with_capacity(cycles);
-        let mut reduction = Vec::with_capacity(cycles);
-        for i in 0..cycles + 1000 {
-            let (q, v) = &states[i % states.len()];
-            let t0 = Instant::now();
-            dynamics::compute_all_terms(&model, &mut data, q, v);
-            let t1 = Instant::now();
-            black_box(h.control(&model, &data, q, v));
-            let t2 = Instant::now();
-            h.spectra();
-            let t3 = Instant::now();
-            if let Some(s) = support.as_mut() {
-                s.update(&model, &data, v);
-            }
-            let t4 = Instant::now();
-            if i >= 1000 {
-                update.push((t1 - t0).as_secs_f64() * 1e6);
-                torque.push((t2 - t1).as_secs_f64() * 1e6);
-                spectra.push((t3 - t2).as_secs_f64() * 1e6);
-                reduction.push((t4 - t3).as_secs_f64() * 1e6);
-            }
-        }
-        let law: Vec<f64> = torque.iter().zip(&spectra).map(|(a, b)| a + b).collect();
-        let to_torque: Vec<f64> = update.iter().zip(&torque).map(|(a, b)| a + b).collect();
-        let total: Vec<f64> = update.iter().zip(&law).map(|(a, b)| a + b).collect();
-        let mut medians = [0.0; 3];
-        for (k, (name, mut x)) in [
-            ("model update", update),
-            ("hierarchy", law),
-            ("  of which: to the torque", torque),
-            ("  of which: level spectra", spectra),
-            ("  of which: supports (timed apart)", reduction),
-            ("whole cycle", total),
-            ("state → torque (update + torque)", to_torque),
-        ]
-        .into_iter()
-        .enumerate()
+    for (set, order, states) in [
+        ("recorded", PaperOrder::CogFirst, &rec31),
+        ("recorded", PaperOrder::Shared, &rec29),
+        ("stress", PaperOrder::CogFirst, &stress),
+        ("stress", PaperOrder::Shared, &stress),
+    ] {
         {
-            if x.is_empty() {
-                continue; // no supports: no reduction to time
+            let order_name = format!("{set}, {order:?}");
+            let target = [hand.x + 0.3, hand.y, hand.z - 0.4];
+            let mut h = paper_sec5(&model, order)?.hierarchy;
+            // As the law runs it: with the torque limits; the recorded states keep the
+            // behavior's own target (the one they were recorded with).
+            h.limit_to_efforts(&model);
+            if set == "stress" {
+                if let Some(hand) = h.primitive_mut("hand") {
+                    hand.goal.copy_from_slice(&target);
+                }
             }
-            x.sort_by(f64::total_cmp);
+            // The support reduction the hierarchy starts with, timed apart on a twin of its own.
+            let mut support = h
+                .support
+                .as_ref()
+                .map(|s| SupportSpace::new(&model, s.frames.clone()));
+            let mut update = Vec::with_capacity(cycles);
+            let mut torque = Vec::with_capacity(cycles);
+            let mut spectra = Vec::with_capacity(cycles);
+            let mut reduction = Vec::with_capacity(cycles);
+            let mut mix = [0usize; 4];
+            for i in 0..cycles + 1000 {
+                let (q, v) = &states[i % states.len()];
+                let t0 = Instant::now();
+                dynamics::compute_all_terms(&model, &mut data, q, v);
+                let t1 = Instant::now();
+                black_box(h.control(&model, &data, q, v));
+                let t2 = Instant::now();
+                if let (Some(c), true) = (&h.contact, i >= 1000) {
+                    let r = &c.report;
+                    mix[if r.infeasible {
+                        3
+                    } else if r.scaled {
+                        2
+                    } else if r.internal {
+                        1
+                    } else {
+                        0
+                    }] += 1;
+                }
+                h.spectra();
+                let t3 = Instant::now();
+                if let Some(s) = support.as_mut() {
+                    s.update(&model, &data, v);
+                }
+                let t4 = Instant::now();
+                if i >= 1000 {
+                    update.push((t1 - t0).as_secs_f64() * 1e6);
+                    torque.push((t2 - t1).as_secs_f64() * 1e6);
+                    spectra.push((t3 - t2).as_secs_f64() * 1e6);
+                    reduction.push((t4 - t3).as_secs_f64() * 1e6);
+                }
+            }
+            let law: Vec<f64> = torque.iter().zip(&spectra).map(|(a, b)| a + b).collect();
+            let to_torque: Vec<f64> = update.iter().zip(&torque).map(|(a, b)| a + b).collect();
+            let total: Vec<f64> = update.iter().zip(&law).map(|(a, b)| a + b).collect();
+            let mut medians = [0.0; 3];
+            for (k, (name, mut x)) in [
+                ("model update", update),
+                ("hierarchy", law),
+                ("  of which: to the torque", torque),
+                ("  of which: level spectra", spectra),
+                ("  of which: supports (timed apart)", reduction),
+                ("whole cycle", total),
+                ("state → torque (update + torque)", to_torque),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                if x.is_empty() {
+                    continue; // no supports: no reduction to time
+                }
+                x.sort_by(f64::total_cmp);
+                println!(
+                    "  {:<44} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
+                    format!("{order_name}: {name}"),
+                    percentile(&x, 0.5),
+                    percentile(&x, 0.99),
+                    percentile(&x, 0.999),
+                    x[x.len() - 1]
+                );
+                if k < 3 {
+                    medians[k] = percentile(&x, 0.5);
+                }
+            }
             println!(
-                "  {:<44} {:>8.1} {:>8.1} {:>8.1} {:>8.1}",
-                format!("{order:?}: {name}"),
-                percentile(&x, 0.5),
-                percentile(&x, 0.99),
-                percentile(&x, 0.999),
-                x[x.len() - 1]
+                "  {:<44} {:>8.1}× (to the torque: {:.1}×)",
+                format!("{order_name}: hierarchy / model update"),
+                medians[1] / medians[0],
+                medians[2] / medians[0]
             );
-            if k < 3 {
-                medians[k] = percentile(&x, 0.5);
-            }
+            let pc = |k: usize| 100.0 * mix[k] as f64 / cycles as f64;
+            println!(
+                "  {order_name}: contact step: inside {:.1} %, internal forces {:.1} %, levels \
+             scaled {:.1} %, infeasible {:.1} % of cycles",
+                pc(0),
+                pc(1),
+                pc(2),
+                pc(3)
+            );
         }
-        println!(
-            "  {:<44} {:>8.1}× (to the torque: {:.1}×)",
-            format!("{order:?}: hierarchy / model update"),
-            medians[1] / medians[0],
-            medians[2] / medians[0]
-        );
     }
     if let Some(p) = pin_update {
         println!(

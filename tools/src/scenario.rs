@@ -639,6 +639,29 @@ fn run_one(
 }
 
 /// The plant of `ground` at step `dt`, the humanoid at rest in its stance on the floor.
+/// The (q, v) the law saw, cycle by cycle, running `order` on the built-in humanoid on the
+/// floor at 1 kHz for `seconds` (the paper's target): a workload for benchmarks.
+pub fn recorded_states(
+    model: &Model,
+    order: PaperOrder,
+    seconds: f64,
+) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+    let dt = 1e-3;
+    let mut law = WholeBody::new(model, paper_sec5(model, order)?, dt);
+    let mut plant = standing_plant(model, dt, &GroundArgs::default())?;
+    let mut data = Data::new(model);
+    let mut tau = vec![0.0; model.joint_names.len()];
+    let mut states = Vec::new();
+    for _ in 0..(seconds / dt).round() as usize {
+        let q = DVector::from_column_slice(plant.measured_q());
+        let v = DVector::from_column_slice(plant.measured_v());
+        law.update(model, &mut data, &q, &v, &mut tau)?;
+        states.push((q.as_slice().to_vec(), v.as_slice().to_vec()));
+        plant.step(&tau)?;
+    }
+    Ok(states)
+}
+
 fn standing_plant(model: &Model, dt: f64, ground: &GroundArgs) -> Result<Plant> {
     let config = ground.apply(PlantConfig {
         dt,

@@ -119,6 +119,9 @@ pub struct ContactReport {
 
 /// Rows per sole: f_z ≥ f_min, 4 friction, 4 centre of pressure, 8 yaw.
 const ROWS: usize = 17;
+/// How much more a newton of cone violation costs than a newton of internal force, in the
+/// least-violation fallback.
+const RELAX_WEIGHT: f64 = 1e5;
 /// A lost support's wrench components stay within ± this (N, N·m).
 const LOST_BAND: f64 = 1.0;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
@@ -154,8 +157,8 @@ pub struct Contact {
     x: Vec<f64>,
     /// Supports the driver reports out of contact: their wrench is held at zero.
     lost: Vec<bool>,
-    /// Relaxation of every cone row (N, N·m) while the least violation is searched.
-    relax: f64,
+    /// The cone rows get one more unknown, their common relaxation (the least violation).
+    relax_var: bool,
     /// nv scratch, and the orthonormal range of J_b (m × base).
     scratch: Vec<f64>,
     range: DMatrix<f64>,
@@ -168,7 +171,7 @@ impl Contact {
         let (nv, na) = (model.nv, model.nv - model.base_nv());
         let m = 6 * soles.len();
         let ni = m.saturating_sub(model.base_nv());
-        let rows = ROWS * soles.len() + 2 * na + 2 * parts;
+        let rows = ROWS * soles.len() + 2 * na + 2 * parts + 1;
         let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
         Self {
             report: ContactReport {
@@ -189,13 +192,13 @@ impl Contact {
             local,
             world: DMatrix::zeros(ROWS * m / 6, m),
             bound: vec![0.0; ROWS * m / 6],
-            a: DMatrix::zeros(rows, ni + parts),
+            a: DMatrix::zeros(rows, ni + parts + 1),
             b: vec![0.0; rows],
-            qp: Qp::new(ni + parts),
+            qp: Qp::new(ni + parts + 1),
             w: vec![0.0; m],
             w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
-            relax: 0.0,
+            relax_var: false,
             lost: vec![false; m / 6],
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
@@ -307,27 +310,12 @@ impl Contact {
                 return;
             }
         }
-        // No stage has a solution: the least violation, every scale free (the cone rows
-        // relaxed by the smallest δ ≥ 0 that is feasible, by bisection).
+        // No stage has a solution: the least violation, every scale free and the cone rows
+        // relaxed by one more unknown δ ≥ 0, weighed heavily (RELAX_WEIGHT) — one QP.
         self.report.infeasible = true;
-        let (mut lo, mut hi) = (0.0, 1.0);
-        self.relax = hi;
-        while !self.feasible_with(torque, effort, parts, 1) && hi < 1e7 {
-            lo = hi;
-            hi *= 10.0;
-            self.relax = hi;
-        }
-        for _ in 0..30 {
-            self.relax = 0.5 * (lo + hi);
-            if self.feasible_with(torque, effort, parts, 1) {
-                hi = self.relax;
-            } else {
-                lo = self.relax;
-            }
-        }
-        self.relax = hi;
+        self.relax_var = true;
         let found = self.feasible_with(torque, effort, parts, 1);
-        self.relax = 0.0;
+        self.relax_var = false;
         if found {
             for j in 1..np {
                 let d = self.y_sigma(j, 1);
@@ -546,7 +534,8 @@ impl Contact {
         let (ni, m) = (self.ni, self.m);
         let np = self.w_part.ncols();
         let free = if parts.is_some() { np - k } else { 0 };
-        let n = ni + free;
+        let n = ni + free + self.relax_var as usize;
+        let relax = self.relax_var.then_some(n - 1);
         let mut rows = 0;
         // One row coef · y ≥ rhs, normalised; false when it has no unknown and fails.
         let mut push =
@@ -569,12 +558,21 @@ impl Contact {
                 rows += 1;
                 true
             };
+        // A part already at scale 0 cannot move: its unknown is left out (column of zeros,
+        // no bounds), which keeps the active normals independent.
+        let scale = &self.report.scale;
+        let fixed = |c: usize| c < ni + free && scale[k + c - ni] == 0.0;
         let ok = 'rows: {
             let (world, basis, wp, t) = (&self.world, &self.basis, &self.w_part, &self.t_int);
             for i in 0..world.nrows() {
-                let slack: f64 =
-                    (0..m).map(|c| world[(i, c)] * self.w[c]).sum::<f64>() + self.relax;
+                let slack: f64 = (0..m).map(|c| world[(i, c)] * self.w[c]).sum::<f64>();
                 let coef = |c: usize| {
+                    if Some(c) == relax {
+                        return 1.0 / RELAX_WEIGHT;
+                    }
+                    if c >= ni && fixed(c) {
+                        return 0.0;
+                    }
                     let (col, w) = if c < ni {
                         (basis.column(c), 1.0)
                     } else {
@@ -594,6 +592,8 @@ impl Contact {
                 let d = |c: usize| {
                     if c < ni {
                         t[(j, c)]
+                    } else if Some(c) == relax || fixed(c) {
+                        0.0
                     } else {
                         let p = parts.map_or(0.0, |p| p[(j, k + c - ni)]);
                         p / weight(k + c - ni, k)
@@ -608,11 +608,21 @@ impl Contact {
             // Each free scale in [0, its current value]: −S s ≤ ỹ ≤ 0.
             for v in 0..free {
                 let j = k + v;
+                if fixed(ni + v) {
+                    continue;
+                }
                 let unit = |c: usize| if c == ni + v { 1.0 } else { 0.0 };
-                let lo = -weight(j, k) * self.report.scale[j];
+                let lo = -weight(j, k) * scale[j];
                 if !push(&mut self.a, &mut self.b, &|c| -unit(c), 0.0)
                     || !push(&mut self.a, &mut self.b, &unit, lo)
                 {
+                    break 'rows false;
+                }
+            }
+            if let Some(r) = relax {
+                // δ ≥ 0.
+                let unit = |c: usize| if c == r { 1.0 } else { 0.0 };
+                if !push(&mut self.a, &mut self.b, &unit, 0.0) {
                     break 'rows false;
                 }
             }

@@ -22,7 +22,7 @@ use super::linalg::{
     transpose,
 };
 use super::primitive::{Primitive, TaskRows};
-use super::saturation::{self, saturate, Saturation};
+use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::model::cholesky::{self, ger_kernel};
@@ -291,17 +291,12 @@ impl Hierarchy {
             self.torque += self.parts.column(k);
         }
         if !self.effort.is_empty() {
-            if self.contact.is_some() {
-                // The contact step solves the limits with the cones, from the whole torque.
-                saturation::mark(&self.effort, self.torque.as_slice(), &mut self.saturation);
-            } else {
-                saturate(
-                    &self.parts,
-                    &self.effort,
-                    self.torque.as_mut_slice(),
-                    &mut self.saturation,
-                );
-            }
+            saturate(
+                &self.parts,
+                &self.effort,
+                self.torque.as_mut_slice(),
+                &mut self.saturation,
+            );
         }
         self.contact_step(model, data);
         &self.torque
@@ -418,9 +413,9 @@ impl Hierarchy {
         };
         let torque = self.torque.as_mut_slice();
         if !c.begin(model, data, &self.saturation.scale, &self.effort, torque) {
-            // The levels give way by their motion, not by the gravity they hold (Σ parts,
-            // hence the torque, unchanged by the split); the torque limits are solved with
-            // the cones.
+            // The levels give way by their motion, not by the gravity they hold: from the
+            // torque as the limits left it, each level's motion part is lowered (scale 1:
+            // as it stands), the limits kept in the same QP as the cones.
             self.split_motion(model, data);
             c.report.scale.fill(1.0);
             c.give_way(
@@ -515,19 +510,6 @@ fn level(
             se: &mut ws.se,
         },
     );
-    // Rows still engaging (activation u < 1) enter the fade band: row and S e scaled by
-    // √(lo + (hi − lo) u), an eigenvalue the fade weighs by smoothstep(u) (Eq. 23), so the
-    // level takes them in part and leaves the rest below; u = 1 leaves the row as it is.
-    for i in 0..m {
-        let u = task.activation[i];
-        if u < 1.0 {
-            let a = (fade.lo + (fade.hi - fade.lo) * u.max(0.0)).sqrt();
-            for x in col_mut(&mut ws.at, i, rc) {
-                *x *= a;
-            }
-            ws.se[i] *= a;
-        }
-    }
     // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
     // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last
     // level through Aᵀ A applies V to two vectors only: V stays implicit there.

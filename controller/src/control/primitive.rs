@@ -17,10 +17,8 @@ pub struct Gains {
 /// What a primitive controls.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PrimitiveKind {
-    /// Joint-limit constraint (JLC): one row per joint inside its activation zone (within
-    /// `activation` of a limit), pushed back towards `hysteresis` outside the zone. The row
-    /// engages smoothly: its activation rises from 0 at the zone's edge to 1 half-way in
-    /// ([`TaskRows::activation`]), so the torque is continuous as joints enter and leave.
+    /// Joint-limit constraint (JLC): one row per joint inside its activation zone, pushed back
+    /// to the zone's edge; a joint leaves once `hysteresis` beyond it.
     JointLimits { activation: f64, hysteresis: f64 },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
@@ -54,7 +52,7 @@ pub struct Primitive {
     pub goal: Vec<f64>,
     /// Until latched, a goal from the state rather than [`Primitive::goal`].
     pub goal_source: GoalSource,
-    /// JLC: which joints are inside their zone this cycle.
+    /// JLC: which joints are inside their zone (kept between cycles for the hysteresis).
     pub active: Vec<bool>,
 }
 
@@ -69,10 +67,6 @@ pub struct TaskRows {
     pub xddot_ref: DVector<f64>,
     /// Goal minus x (the potential's gradient direction).
     pub error: DVector<f64>,
-    /// How far each row is engaged, in [0, 1] (1: a full task row; below 1 only for a joint
-    /// entering its limit zone). The hierarchy takes a row of activation u < 1 through the
-    /// fade of Eq. 23 with weight smoothstep(u), the remainder left to the levels below.
-    pub activation: DVector<f64>,
     /// `Some(j)` for a row that is the unit row of actuated joint j (posture, joint limits):
     /// the reductions then skip the product with J.
     pub unit: Vec<Option<usize>>,
@@ -102,7 +96,6 @@ impl TaskRows {
             drift: DVector::zeros(capacity),
             xddot_ref: DVector::zeros(capacity),
             error: DVector::zeros(capacity),
-            activation: DVector::from_element(capacity, 1.0),
             unit: vec![None; capacity],
             scratch: DMatrix::zeros(6, nv),
         }
@@ -230,9 +223,13 @@ impl Primitive {
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
                     let (lo, hi) = (l.lower + activation, l.upper - activation);
-                    // Depth into the zone, m or rad (≤ 0 outside).
-                    let depth = (lo - x).max(x - hi);
-                    self.active[j] = depth > 0.0 && l.lower.is_finite() && l.upper.is_finite();
+                    let was = self.active[j];
+                    let now = if was {
+                        x < lo + hysteresis || x > hi - hysteresis
+                    } else {
+                        x < lo || x > hi
+                    };
+                    self.active[j] = now && l.lower.is_finite() && l.upper.is_finite();
                     if !self.active[j] {
                         continue;
                     }
@@ -246,7 +243,6 @@ impl Primitive {
                     out.drift[r] = 0.0;
                     out.error[r] = goal - x;
                     out.xddot_ref[r] = v[base_v + j];
-                    out.activation[r] = (2.0 * depth / activation).min(1.0);
                     out.rows += 1;
                 }
             }
@@ -311,16 +307,12 @@ impl Primitive {
                 }
             }
         }
-        if !matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
-            out.activation.rows_mut(r0, out.rows - r0).fill(1.0);
-        }
-        // Until here xddot_ref held ẋ; now Eq. 27–28 on the primitive's rows as one vector
-        // (each row's share of the velocity bound weighted by its activation, continuous).
+        // Until here xddot_ref held ẋ; now Eq. 27–28 on the primitive's rows as one vector.
         let g = self.gains;
         let n = out.rows - r0;
         let ratio = g.kp / g.kv;
         let norm = (0..n)
-            .map(|k| (out.activation[r0 + k] * ratio * out.error[r0 + k]).powi(2))
+            .map(|k| (ratio * out.error[r0 + k]).powi(2))
             .sum::<f64>()
             .sqrt();
         let nu = if norm > g.v_max { g.v_max / norm } else { 1.0 };

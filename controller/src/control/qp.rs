@@ -71,13 +71,16 @@ impl Qp {
         self.active.clear();
         self.u.clear();
         let slack = |y: &[f64], i: usize| (0..n).map(|c| a[(i, c)] * y[c]).sum::<f64>() - b[i];
-        for _ in 0..(4 * m + 8 * n + 16) {
+        for _ in 0..(6 * n + 16) {
             // The most violated constraint.
+            // (A violation counts beyond tol relative to the row's scale and the point's,
+            // so that round-off never re-enters a constraint just added.)
+            let ymax = self.y[..n].iter().fold(1.0f64, |a, y| a.max(y.abs()));
             let mut p = usize::MAX;
-            let mut worst = -tol;
+            let mut worst = 0.0;
             for i in 0..m {
                 let s = slack(&self.y, i);
-                if s < worst {
+                if s < -tol * (ymax + b[i].abs()) && s < worst {
                     worst = s;
                     p = i;
                 }
@@ -119,11 +122,11 @@ impl Qp {
                     }
                 }
                 let zz: f64 = self.z.iter().map(|z| z * z).sum();
-                // Unit rows: z below 1e-6 in length means a_p lies in the active span.
-                let t1 = if q < n && zz > 1e-12 {
-                    -slack(&self.y, p) / zz
-                } else {
-                    f64::INFINITY
+                // Unit rows: z below 1e-6 in length means a_p lies in the active span, and so
+                // does a step beyond 1e10 (a nearly dependent row: taken, it cycles).
+                let t1 = match -slack(&self.y, p) / zz {
+                    t if q < n && zz > 1e-12 && t < 1e10 => t,
+                    _ => f64::INFINITY,
                 };
                 let t = t1.min(t2);
                 if !t.is_finite() {

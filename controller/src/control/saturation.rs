@@ -34,18 +34,6 @@ fn within(x: &[f64], effort: &[f64]) -> bool {
     x.iter().zip(effort).all(|(t, e)| t.abs() <= *e)
 }
 
-/// Only note which joints of `total` exceed their effort (scales 1, nothing clipped): for a
-/// law whose contact step solves the limits together with the contact cones.
-pub fn mark(effort: &[f64], total: &[f64], out: &mut Saturation) {
-    out.scale.fill(1.0);
-    out.clipped = false;
-    out.joints_over = 0;
-    for ((over, t), e) in out.joint.iter_mut().zip(total).zip(effort) {
-        *over = t.abs() > *e;
-        out.joints_over += *over as usize;
-    }
-}
-
 /// Limit `total` (= Σ of the columns of `parts`, top first) to |τ_j| ≤ `effort[j]` by scaling
 /// the lowest columns first; column 0 (the base torque: h for a fixed base) is never scaled.
 pub fn saturate(parts: &DMatrix<f64>, effort: &[f64], total: &mut [f64], out: &mut Saturation) {
