@@ -74,7 +74,7 @@ fn hierarchy(
     h.damping = 0.5;
     h.limit_to_efforts(model);
     if with_contact {
-        let soles = feet.iter().map(|&f| Sole::of(model, f).unwrap()).collect();
+        let soles = soles(model, feet);
         h.contact = Some(Contact::new(model, soles, SPEC, h.parts.ncols()));
     }
     h
@@ -150,16 +150,18 @@ fn cone_violation(model: &Model, data: &Data, sole: &Sole, w: &[f64]) -> f64 {
     .fold(f64::NEG_INFINITY, f64::max)
 }
 
-fn level_acc(h: &Hierarchy, level: usize, ddq: &[f64]) -> Vec<f64> {
-    let t = &h.tasks[level];
-    (0..t.rows)
-        .map(|r| {
-            t.drift[r]
-                + (0..ddq.len())
-                    .map(|c| t.jacobian[(r, c)] * ddq[c])
-                    .sum::<f64>()
-        })
-        .collect()
+/// The floating humanoid and its two soles' frames.
+fn humanoid() -> (Model, [usize; 2]) {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let feet = [
+        model.frame_id("l_sole").unwrap(),
+        model.frame_id("r_sole").unwrap(),
+    ];
+    (model, feet)
+}
+
+fn soles(model: &Model, feet: &[usize]) -> Vec<Sole> {
+    feet.iter().map(|&f| Sole::of(model, f).unwrap()).collect()
 }
 
 fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
@@ -169,12 +171,8 @@ fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
 
 #[test]
 fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
-    let soles: Vec<Sole> = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let (model, feet) = humanoid();
+    let soles = soles(&model, &feet);
     let mut data = Data::new(&model);
     let mut rng = Rng::new(2026);
     let (mut untouched, mut internal, mut scaled, mut hopeless) = (0, 0, 0, 0);
@@ -235,8 +233,8 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
             );
             for l in 0..h.tasks.len() {
                 assert!(close(
-                    &level_acc(&h, l, &ddq),
-                    &level_acc(&today, l, &ddq0),
+                    &common::level_acc(&h, l, &ddq),
+                    &common::level_acc(&today, l, &ddq0),
                     1e-9
                 ));
             }
@@ -253,7 +251,10 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
             );
             // Levels above part k (levels are parts 1..) keep today's acceleration.
             for l in 0..k - 1 {
-                let (a, b) = (level_acc(&h, l, &ddq), level_acc(&today, l, &ddq0));
+                let (a, b) = (
+                    common::level_acc(&h, l, &ddq),
+                    common::level_acc(&today, l, &ddq0),
+                );
                 assert!(
                     close(&a, &b, 1e-8),
                     "trial {trial}: level {l} above the scaled part {k} moved"
@@ -275,11 +276,7 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
 /// (the least violation of the binding rows, f_z ≥ f_min).
 #[test]
 fn impossible_cones_are_reported_and_violated_least() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
+    let (model, feet) = humanoid();
     let mut data = Data::new(&model);
     let mut rng = Rng::new(5);
     let (q, v) = standing_state(&model, &mut rng, &feet);
@@ -315,11 +312,7 @@ fn impossible_cones_are_reported_and_violated_least() {
 /// reference on top of what the levels above leave, and Σ parts is the torque.
 #[test]
 fn the_holding_part_accelerates_no_level() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
+    let (model, feet) = humanoid();
     let mut data = Data::new(&model);
     let mut rng = Rng::new(77);
     for _ in 0..50 {
@@ -337,7 +330,7 @@ fn the_holding_part_accelerates_no_level() {
         let (ddq, _) = plant(&model, &q, &v, hold.as_slice(), &feet);
         for l in 0..2 {
             if h.reports[l].rank == h.tasks[l].rows {
-                let acc = level_acc(&h, l, &ddq);
+                let acc = common::level_acc(&h, l, &ddq);
                 assert!(common::max_abs(&acc) < 1e-8, "level {l}: {acc:?}");
             }
         }
@@ -346,8 +339,8 @@ fn the_holding_part_accelerates_no_level() {
         let top: DVector<f64> = &hold + h.parts.column(1);
         let (ddq_top, _) = plant(&model, &q, &v, top.as_slice(), &feet);
         assert!(close(
-            &level_acc(&h, 0, &ddq_top),
-            &level_acc(&h, 0, &ddq_all),
+            &common::level_acc(&h, 0, &ddq_top),
+            &common::level_acc(&h, 0, &ddq_all),
             1e-8
         ));
     }
@@ -358,12 +351,8 @@ fn the_holding_part_accelerates_no_level() {
 /// otherwise; the other foot stays inside its cone.
 #[test]
 fn a_lost_support_carries_no_wrench() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let feet = [
-        model.frame_id("l_sole").unwrap(),
-        model.frame_id("r_sole").unwrap(),
-    ];
-    let soles: Vec<Sole> = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let (model, feet) = humanoid();
+    let soles = soles(&model, &feet);
     let mut data = Data::new(&model);
     let mut rng = Rng::new(31);
     let (mut held, mut reported) = (0, 0);

@@ -25,19 +25,6 @@ fn gains(rng: &mut Rng) -> Gains {
     }
 }
 
-/// ẍ of a level's rows for the joint acceleration `ddq`: J q̈ + J̇ v.
-fn level_acc(h: &Hierarchy, level: usize, ddq: &[f64]) -> Vec<f64> {
-    let t = &h.tasks[level];
-    (0..t.rows)
-        .map(|r| {
-            t.drift[r]
-                + (0..ddq.len())
-                    .map(|c| t.jacobian[(r, c)] * ddq[c])
-                    .sum::<f64>()
-        })
-        .collect()
-}
-
 fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
     let scale = common::max_abs(want).max(1.0);
     let err = common::max_diff(got, want);
@@ -117,7 +104,7 @@ fn fixed_base_arm_decoupling_and_strict_priority() {
             let want: Vec<f64> = h.tasks[l].xddot_ref.as_slice()[..3].to_vec();
             assert_close(
                 &format!("trial {trial} level {l} decoupling"),
-                &level_acc(&h, l, &ddq),
+                &common::level_acc(&h, l, &ddq),
                 &want,
                 DECOUPLING_TOL,
             );
@@ -129,7 +116,7 @@ fn fixed_base_arm_decoupling_and_strict_priority() {
             "trial {trial}: {:?}",
             h.reports[2]
         );
-        let top = level_acc(&h, 0, &ddq);
+        let top = common::level_acc(&h, 0, &ddq);
 
         // Strict priority: another posture goal, or no orientation level, leaves level 0 alone.
         for (with_orientation, shift) in [(true, 0.3), (false, 0.0), (false, -0.5)] {
@@ -141,7 +128,7 @@ fn fixed_base_arm_decoupling_and_strict_priority() {
             if h.reports[0].rank == 3 {
                 assert_close(
                     &format!("trial {trial} priority"),
-                    &level_acc(&h2, 0, &ddq2),
+                    &common::level_acc(&h2, 0, &ddq2),
                     &top,
                     PRIORITY_TOL,
                 );
@@ -149,10 +136,10 @@ fn fixed_base_arm_decoupling_and_strict_priority() {
             // A level inside the fade band is partly free by design, and its partial null
             // space no longer separates the levels below it: check under full-rank ones.
             if with_orientation && h.reports[0].rank == 3 && h.reports[1].rank == 3 {
-                let second = level_acc(&h, 1, &ddq);
+                let second = common::level_acc(&h, 1, &ddq);
                 assert_close(
                     &format!("trial {trial} priority level 1"),
-                    &level_acc(&h2, 1, &ddq2),
+                    &common::level_acc(&h2, 1, &ddq2),
                     &second,
                     PRIORITY_TOL,
                 );
@@ -299,13 +286,13 @@ fn floating_humanoid_in_double_support() {
             let want = h.tasks[l].xddot_ref.as_slice()[..rows].to_vec();
             assert_close(
                 &format!("trial {trial} level {l} decoupling"),
-                &level_acc(&h, l, &ddq),
+                &common::level_acc(&h, l, &ddq),
                 &want,
                 DECOUPLING_TOL,
             );
         }
-        let top = level_acc(&h, 0, &ddq);
-        let hand = level_acc(&h, 1, &ddq);
+        let top = common::level_acc(&h, 0, &ddq);
+        let hand = common::level_acc(&h, 1, &ddq);
         for (with_hand, shift) in [(true, 0.2), (false, 0.0)] {
             let mut h2 =
                 humanoid_hierarchy(&model, &mut Rng::new(seed), &feet, false, with_hand, shift);
@@ -313,14 +300,14 @@ fn floating_humanoid_in_double_support() {
             let ddq2 = plant_ddq(&model, &q, &v, &tau2, &feet);
             assert_close(
                 &format!("trial {trial} COG priority"),
-                &level_acc(&h2, 0, &ddq2),
+                &common::level_acc(&h2, 0, &ddq2),
                 &top,
                 PRIORITY_TOL,
             );
             if with_hand {
                 assert_close(
                     &format!("trial {trial} hand priority"),
-                    &level_acc(&h2, 1, &ddq2),
+                    &common::level_acc(&h2, 1, &ddq2),
                     &hand,
                     PRIORITY_TOL,
                 );
@@ -334,7 +321,7 @@ fn floating_humanoid_in_double_support() {
         let want = hs.tasks[0].xddot_ref.as_slice()[..6].to_vec();
         assert_close(
             &format!("trial {trial} shared level"),
-            &level_acc(&hs, 0, &ddqs),
+            &common::level_acc(&hs, 0, &ddqs),
             &want,
             DECOUPLING_TOL,
         );
@@ -378,8 +365,8 @@ fn residual_damping_moves_no_level_and_dissipates() {
         for l in 0..2 {
             assert_close(
                 &format!("trial {trial}: damping moves level {l}"),
-                &level_acc(&h, l, &ddq),
-                &level_acc(&h, l, &ddq_without),
+                &common::level_acc(&h, l, &ddq),
+                &common::level_acc(&h, l, &ddq_without),
                 PRIORITY_TOL,
             );
         }
@@ -450,7 +437,7 @@ fn singular_levels_are_reported_and_faded() {
     let want = twice.tasks[0].xddot_ref.as_slice()[..3].to_vec();
     assert_close(
         "duplicated rows, controllable directions",
-        &level_acc(&twice, 0, &ddq)[..3],
+        &common::level_acc(&twice, 0, &ddq)[..3],
         &want,
         DECOUPLING_TOL,
     );

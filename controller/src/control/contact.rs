@@ -276,12 +276,12 @@ impl Contact {
     }
 
     /// Lever 2, after [`Contact::begin`] failed: `torque` (= Σ report.scale_k · parts
-    /// column k) loses its lowest parts first. Stage k frees the scales of parts k.. (each
-    /// in [0, its scale]) as unknowns of the QP beside the internal forces, weighted so
-    /// that a higher part moves 10× less willingly than the one below; the first stage
-    /// (from the lowest part up) with a solution is taken, and the parts above k stay
-    /// exact. When no stage has one, every part but the first is zero and the internal
-    /// forces bring the wrenches as close to their cones as they can, reported infeasible.
+    /// column k) loses its lowest parts first. The lowest part's scale is tried alone as an
+    /// unknown of the QP beside the internal forces; failing that, every part's scale (in
+    /// [0, its scale]) is free, weighted so that a higher part moves 10× less willingly
+    /// than the one below; failing that too, the cone rows are relaxed by a heavily
+    /// weighted δ ≥ 0 (the least violation, reported infeasible): at most three QPs,
+    /// whatever the state.
     pub fn give_way(
         &mut self,
         model: &Model,
@@ -293,29 +293,27 @@ impl Contact {
         self.wrench(model, data, torque);
         self.report.scaled = true;
         let np = parts.ncols();
-        for k in (1..np).rev() {
+        for k in 1..np {
             self.part_wrench(model, data, parts, k);
-            if self.report.scale[k] == 0.0 {
-                continue;
-            }
-            if self.feasible_with(torque, effort, parts, k) {
-                // Take the scales found (x stays for finish).
-                for j in k..np {
-                    let d = self.y_sigma(j, k);
-                    if d != 0.0 {
-                        self.report.scale[j] += d;
-                        self.shift(torque, parts.column(j).as_slice(), j, d);
-                    }
-                }
-                return;
-            }
         }
-        // No stage has a solution: the least violation, every scale free and the cone rows
-        // relaxed by one more unknown δ ≥ 0, weighed heavily (RELAX_WEIGHT) — one QP.
-        self.report.infeasible = true;
-        self.relax_var = true;
-        let found = self.feasible_with(torque, effort, parts, 1);
-        self.relax_var = false;
+        // The lowest part alone first (the common case, one small QP).
+        let k = np - 1;
+        if self.report.scale[k] > 0.0 && self.feasible_with(torque, effort, parts, k) {
+            let d = self.y_sigma(k, k);
+            self.report.scale[k] += d;
+            self.shift(torque, parts.column(k).as_slice(), k, d);
+            return;
+        }
+        // Then every scale free; failing that, the cone rows relaxed by one more unknown
+        // δ ≥ 0 weighed far above them (RELAX_WEIGHT): the least violation, reported
+        // infeasible.
+        let mut found = self.feasible_with(torque, effort, parts, 1);
+        if !found {
+            self.report.infeasible = true;
+            self.relax_var = true;
+            found = self.feasible_with(torque, effort, parts, 1);
+            self.relax_var = false;
+        }
         if found {
             for j in 1..np {
                 let d = self.y_sigma(j, 1);

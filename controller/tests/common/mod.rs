@@ -61,3 +61,16 @@ pub fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 pub fn max_abs(a: &[f64]) -> f64 {
     a.iter().map(|x| x.abs()).fold(0.0, f64::max)
 }
+
+/// ẍ of a level's rows for the joint acceleration `ddq`: J q̈ + J̇ v.
+pub fn level_acc(h: &controller::control::Hierarchy, level: usize, ddq: &[f64]) -> Vec<f64> {
+    let t = &h.tasks[level];
+    (0..t.rows)
+        .map(|r| {
+            t.drift[r]
+                + (0..ddq.len())
+                    .map(|c| t.jacobian[(r, c)] * ddq[c])
+                    .sum::<f64>()
+        })
+        .collect()
+}
