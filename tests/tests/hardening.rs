@@ -289,6 +289,30 @@ fn absurd_handshakes_are_refused_with_a_clear_line() -> Result<()> {
     Ok(())
 }
 
+/// Issue 20 item 7: the law blends over the driver's period from the handshake, not the
+/// controller's default: a 2 ms plant and a controller started without `--period-us`.
+#[test]
+fn the_law_takes_the_period_from_the_handshake() -> Result<()> {
+    let d = TestDomain::new("law_period");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--mode", "realtime", "--period-us", "2000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    let out = Command::new(binary("wbc")?)
+        .args(["ctl", "--domain", &d.name, "--timeout", "10s", "show"])
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    // paper-eq31 blends over 0.05 s: 25 cycles of 2 ms.
+    assert!(
+        text.contains("blend 0.05 s (25 cycles at the period 2000 us)"),
+        "{text}"
+    );
+    assert!(c.terminate()?.success(), "{}", c.output());
+    assert!(p.terminate()?.success(), "{}", p.output());
+    Ok(())
+}
+
 /// SplitMix64: the campaign's faults from one seed.
 struct Mix(u64);
 impl Mix {

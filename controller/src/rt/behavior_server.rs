@@ -223,12 +223,15 @@ fn describe_change(c: &Change) -> &'static str {
 fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result {
     let b = &law.behavior;
     let h = &b.hierarchy;
+    // The period is the driver's, from its handshake (Law::set_period).
     writeln!(
         out,
-        "behavior '{}': {} levels, blend {} s, torque limits {}, {} cycles, {} changes",
+        "behavior '{}': {} levels, blend {} s ({} cycles at the period {} us), torque limits {}, {} cycles, {} changes",
         b.name,
         h.levels.len(),
         b.blend,
+        (b.blend / law.period).round(),
+        (law.period * 1e6).round(),
         if h.effort.is_empty() { "off" } else { "on" },
         law.cycles,
         law.changes
