@@ -313,6 +313,61 @@ fn the_law_takes_the_period_from_the_handshake() -> Result<()> {
     Ok(())
 }
 
+/// `wbc ctl --domain D ARGS`: whether it succeeded, and its stdout and stderr.
+fn wbc_ctl(d: &TestDomain, args: &[&str]) -> Result<(bool, String)> {
+    let out = Command::new(binary("wbc")?)
+        .args(["ctl", "--domain", &d.name, "--timeout", "10s"])
+        .args(args)
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()?;
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    Ok((out.status.success(), text))
+}
+
+/// Issue 20 item 4: `wbc ctl set-gains hand --kp nan` (NaN keeps a gain: every gain kept)
+/// sent while a lockstep run goes on is answered "applied", is not counted as a change, and
+/// the run's log is bit-identical to the undisturbed run's. An applied change is applied at
+/// a cycle boundary right before the law runs, so at least that cycle's torque went out with
+/// it.
+#[test]
+fn a_noop_live_change_leaves_the_lockstep_run_bit_identical() -> Result<()> {
+    let run = |test: &str, noop: bool| -> Result<Vec<u8>> {
+        let d = TestDomain::new(test);
+        let log = std::env::temp_dir().join(format!("{}.csv", d.name));
+        let log_arg = log.to_str().unwrap_or_default();
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        let mut p = Proc::start(PLANT, &d, &["--cycles", "5000", "--log", log_arg])?;
+        if noop {
+            p.wait_for("accepted controller", PATIENCE)?;
+            let (ok, text) = wbc_ctl(&d, &["set-gains", "hand", "--kp", "nan"])?;
+            assert!(ok && text.contains("applied: set gains"), "{text}");
+            let (ok, text) = wbc_ctl(&d, &["show"])?;
+            assert!(ok && text.contains(", 0 changes"), "{text}");
+        }
+        assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
+        c.wait_for("driver is shutting down", PATIENCE)?;
+        assert!(c.terminate()?.success(), "{}", c.output());
+        assert_eq!(
+            summary_value(&c.output(), "normal")?,
+            5000,
+            "{}",
+            c.output()
+        );
+        let bytes = std::fs::read(&log)?;
+        let _ = std::fs::remove_file(&log);
+        Ok(bytes)
+    };
+    let calm = run("noop_calm", false)?;
+    let touched = run("noop_touched", true)?;
+    assert_eq!(calm.iter().filter(|&&b| b == b'\n').count(), 5001);
+    assert!(
+        calm == touched,
+        "a no-op live change altered the lockstep run"
+    );
+    Ok(())
+}
+
 /// SplitMix64: the campaign's faults from one seed.
 struct Mix(u64);
 impl Mix {
