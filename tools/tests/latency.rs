@@ -143,10 +143,20 @@ fn check_ours(s: &Value) {
     // The plant sent states 0..states − 1, then its shutdown notice as seq `states`.
     assert!(last <= states);
     assert!(answered <= cycles);
+    // The controller's counts add up (shm-types/README.md, "Counts at exit"): every new
+    // state answered once, every safe command by its cause (`unprompted`: sent without a
+    // new state, as the final one at stop), every command once (`duplicated` = repeats).
+    let c = |name| counter(s, "controller", name);
     assert_eq!(
-        counter(s, "controller", "normal") + counter(s, "controller", "safe"),
+        c("normal") + c("invalid") + c("stale") + c("shutdown"),
         cycles
     );
+    assert_eq!(
+        c("safe"),
+        c("invalid") + c("stale") + c("shutdown") + c("unprompted")
+    );
+    assert!(c("unprompted") >= 1, "the final safe command at stop");
+    assert_eq!(c("commands"), c("normal") + c("safe") + c("duplicated"));
 
     let accounting = s["accounting"].as_object().expect("accounting");
     let ours = accounting
