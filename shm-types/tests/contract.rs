@@ -341,3 +341,128 @@ fn implausible_states_are_invalid() {
     s.q[3] = 1e300;
     assert_eq!(s.check_plausible(&bounds, now, true), Ok(()));
 }
+
+/// The contract page, read as a driver's author reads it.
+const README: &str = include_str!("../README.md");
+
+/// The page with every run of whitespace (line breaks too) as one space.
+fn page() -> String {
+    README.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The page states the value of `PROTOCOL_VERSION`, and it is the code's.
+#[test]
+fn readme_states_the_protocol_version() {
+    let (_, after) = README
+        .split_once("`PROTOCOL_VERSION` is **")
+        .expect("the page states PROTOCOL_VERSION");
+    let value: u32 = after
+        .split("**")
+        .next()
+        .and_then(|v| v.trim().parse().ok())
+        .expect("a number in bold");
+    assert_eq!(value, PROTOCOL_VERSION);
+}
+
+/// A handshake built by hand from the page alone: the joint name fields filled, and the
+/// hash computed as the page says (64-bit FNV-1a, its offset basis and prime, over the
+/// first `dof` fields, all 32 bytes of each with the NUL padding, in message order). The
+/// controller's side accepts it, and refuses it with one changed hash bit or with the hash
+/// of the names without their padding.
+#[test]
+fn the_joint_name_hash_is_computable_from_the_readme() {
+    for needle in [
+        "offset basis `0xcbf29ce484222325`",
+        "prime `0x100000001b3`",
+        "`dof × 32` bytes",
+        "the fields past `dof` (zero) are not hashed",
+    ] {
+        assert!(
+            page().contains(needle),
+            "the page no longer says {needle:?}"
+        );
+    }
+    let fnv = |bytes: &mut dyn Iterator<Item = u8>| {
+        bytes.fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+        })
+    };
+    let long = "x".repeat(JOINT_NAME_LEN);
+    let joints = ["l_hip_yaw", "genou_droit_é", "j", long.as_str()];
+    for dof in [0, 1, joints.len()] {
+        let names = &joints[..dof];
+        let controller = handshake(role::CONTROLLER, names, 0);
+        let mut driver = Handshake::ZERO;
+        driver.protocol_version = PROTOCOL_VERSION;
+        driver.role = role::DRIVER;
+        driver.dof = dof as u32;
+        driver.flags = handshake_flags::FLOATING_BASE;
+        driver.period_ns = 1_000_000;
+        driver.session = 7;
+        driver.robot_name[..5].copy_from_slice(b"robot");
+        for (field, name) in driver.joint_names.iter_mut().zip(names) {
+            field[..name.len()].copy_from_slice(name.as_bytes());
+        }
+        driver.joint_names_hash = fnv(&mut driver.joint_names[..dof].iter().flatten().copied());
+        assert_eq!(controller.check_peer(&driver), Ok(()), "dof {dof}");
+
+        let mut flipped = driver;
+        flipped.joint_names_hash ^= 1;
+        let err = controller.check_peer(&flipped).unwrap_err().to_string();
+        assert!(err.contains("joint name hash"), "{err}");
+        if dof > 0 {
+            let mut unpadded = driver;
+            unpadded.joint_names_hash = fnv(&mut names.iter().flat_map(|n| n.bytes()));
+            assert!(controller.check_peer(&unpadded).is_err(), "dof {dof}");
+        }
+    }
+}
+
+/// The page's sentence on iceoryx2's wake-up deadline: a `notify()` more than the 50 ms
+/// deadline after the previous one returns `Err(MissedDeadline)` and the notification is
+/// delivered all the same; one right after the previous is `Ok`.
+#[test]
+fn a_late_notify_reports_missed_deadline_and_is_still_delivered() {
+    use iceoryx2::port::notifier::NotifierNotifyError;
+    use iceoryx2::prelude::*;
+    use std::time::Duration;
+    assert!(page().contains(
+        "returns `Err(MissedDeadline)` whenever more than 50 ms passed since the previous \
+         notification"
+    ));
+    let mut config = Config::default();
+    let domain = format!("contract_deadline_{}", std::process::id());
+    config.global.prefix = FileName::new(domain_prefix(&domain).as_bytes()).unwrap();
+    let node = NodeBuilder::new()
+        .config(&config)
+        .create::<ipc::Service>()
+        .unwrap();
+    let deadline = Duration::from_millis(qos::WAKE_DEADLINE_MS);
+    assert_eq!(deadline, Duration::from_millis(50));
+    let wake = node
+        .service_builder(&service::STATE_WAKE.try_into().unwrap())
+        .event()
+        .max_notifiers(qos::MAX_EVENT_PORTS)
+        .max_listeners(qos::MAX_EVENT_PORTS)
+        .max_nodes(qos::MAX_NODES)
+        .deadline(deadline)
+        .open_or_create()
+        .unwrap();
+    let listener = wake.listener_builder().create().unwrap();
+    let notifier = wake.notifier_builder().create().unwrap();
+    let delivered = || {
+        let mut n = 0;
+        listener.try_wait(|_| n += 1).unwrap();
+        n
+    };
+    // The first notify may come late after the service's creation; the second is on time.
+    let _ = notifier.notify();
+    assert!(notifier.notify().is_ok());
+    assert!(delivered() >= 1);
+    std::thread::sleep(deadline + Duration::from_millis(30));
+    assert!(matches!(
+        notifier.notify(),
+        Err(NotifierNotifyError::MissedDeadline)
+    ));
+    assert_eq!(delivered(), 1, "the late notification is delivered");
+}
