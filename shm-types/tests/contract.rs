@@ -465,4 +465,14 @@ fn a_late_notify_reports_missed_deadline_and_is_still_delivered() {
         Err(NotifierNotifyError::MissedDeadline)
     ));
     assert_eq!(delivered(), 1, "the late notification is delivered");
+    drop((listener, notifier, wake, node));
+    // iceoryx2 leaves a domain's management file behind.
+    let prefix = domain_prefix(&domain);
+    for root in ["/dev/shm", "/tmp/iceoryx2"] {
+        for entry in std::fs::read_dir(root).into_iter().flatten().flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
 }
