@@ -61,14 +61,21 @@ fn lockstep_two_seconds_twice_bit_identical() -> Result<()> {
     Ok(())
 }
 
-/// A lockstep plant that stalls (here stopped for 80 ms, longer than the wake deadline)
-/// changes nothing: the controller does not take the silence for a failure, so no safe
-/// command can overtake its answer, and the log is the one of an undisturbed run.
+/// A lockstep plant that stalls (here stopped for 80 ms, longer than the wake deadline
+/// and the missing-state limit) changes nothing: the controller skips those checks for a
+/// lockstep driver (shm-types/README.md, timing contract), so no safe command can overtake
+/// its answer, and the log is the one of an undisturbed run. The only SAFE commands are the
+/// answer to the shutdown notice and the final one at stop.
 #[test]
 fn lockstep_with_a_stalling_plant_is_bit_identical() -> Result<()> {
     let (a, _) = lockstep_run("lockstep_calm", 4000, 0)?;
     let (b, co) = lockstep_run("lockstep_stalls", 4000, 3)?;
-    assert!(!co.contains("wake deadline"), "{co}");
+    assert!(
+        !co.contains("wake deadline") && !co.contains("SAFE: "),
+        "{co}"
+    );
+    assert_eq!(summary_value(&co, "unprompted")?, 1, "{co}");
+    assert_eq!(summary_value(&co, "safe_episodes")?, 1, "{co}");
     assert!(a == b, "a stalled lockstep run produced a different log");
     Ok(())
 }
