@@ -368,6 +368,146 @@ fn a_noop_live_change_leaves_the_lockstep_run_bit_identical() -> Result<()> {
     Ok(())
 }
 
+/// The contract page's sentences on the simulator (shm-types/README.md), read off the wire
+/// by `wbc record` as any peer sees the states: `wbc-plant` with the built-in humanoid
+/// starts at rest in the stance the page gives (knees 0.4 rad, elbows 0.3 rad, hip and
+/// ankle pitches 0.2 + δ and 0.2 − δ, every other joint 0; the base level at x = y = 0),
+/// and a foot's wrench is the ground's on the foot: standing still, both vertical forces
+/// are positive and add up to the robot's weight (`wbc model info`'s mass × 9.81).
+#[test]
+fn the_plant_starts_in_the_documented_stance_and_reports_the_grounds_force() -> Result<()> {
+    let d = TestDomain::new("stance");
+    let dir = std::env::temp_dir().join(format!("{}-rec", d.name));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)?;
+    // paper-eq31 with the hand held where it starts: the robot stands still.
+    let eq31 = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../controller/behaviors/paper_eq31.toml"),
+    )?;
+    let goal = "goal = [0.55, -0.25, 0.25]";
+    assert!(eq31.contains(goal));
+    let behavior = dir.join("stand.toml");
+    std::fs::write(&behavior, eq31.replace(goal, "goal = \"current\""))?;
+    let info = Command::new(binary("wbc")?)
+        .args(["model", "info"])
+        .output()?;
+    let info = String::from_utf8_lossy(&info.stdout).into_owned();
+    let mass: f64 = info
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("mass")?
+                .trim()
+                .strip_suffix("kg")?
+                .trim()
+                .parse()
+                .ok()
+        })
+        .ok_or_else(|| anyhow::anyhow!("no mass in wbc model info:\n{info}"))?;
+    let weight = mass * 9.81;
+
+    let mut rec = Command::new(binary("wbc")?);
+    rec.args(["record", "--domain", &d.name, "--timeout", "30", "--out"])
+        .arg(dir.join("rec"));
+    let mut rec = Proc::spawn("wbc record", rec)?;
+    rec.wait_for("waiting for a driver", PATIENCE)?;
+    let behavior = behavior.to_str().unwrap_or_default();
+    let mut c = Proc::start(CONTROLLER, &d, &["--behavior", behavior])?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "1000"])?;
+    assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
+    assert!(rec.wait_exit(PATIENCE)?.success(), "{}", rec.output());
+    assert!(c.terminate()?.success(), "{}", c.output());
+
+    let text = std::fs::read_to_string(dir.join("rec").join("state.csv"))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| anyhow::anyhow!("no column {name} in {header:?}"))
+    };
+    let first = rows
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no state recorded"))?;
+    assert_eq!(first[col("seq")?], 0.0, "the recorder missed state 0");
+    let at = |name: &str| -> Result<f64> { Ok(first[col(name)?]) };
+    for (name, x) in [
+        ("base_x_m", 0.0),
+        ("base_y_m", 0.0),
+        ("base_qx", 0.0),
+        ("base_qy", 0.0),
+        ("base_qz", 0.0),
+        ("base_qw", 1.0),
+    ] {
+        assert_eq!(at(name)?, x, "{name}");
+    }
+    assert!(at("base_z_m")? > 0.0);
+    let mut joints = 0;
+    for (i, h) in header.iter().enumerate() {
+        if h.starts_with("base_v") || h.starts_with("base_w") || h.starts_with("v_") {
+            assert_eq!(first[i], 0.0, "{h}: the plant starts at rest");
+        }
+        let Some(joint) = h.strip_prefix("q_").and_then(|j| j.strip_suffix("_rad")) else {
+            continue;
+        };
+        joints += 1;
+        let side = joint
+            .strip_prefix("l_")
+            .or_else(|| joint.strip_prefix("r_"));
+        let expected = match side {
+            Some("knee") => Some(0.4),
+            Some("elbow") => Some(0.3),
+            Some("hip_pitch" | "ankle_pitch") => None,
+            _ => Some(0.0),
+        };
+        match expected {
+            Some(x) => assert_eq!(first[i], x, "{joint}"),
+            None => assert!((first[i] - 0.2).abs() < 0.2, "{joint} = {}", first[i]),
+        }
+    }
+    assert_eq!(joints, 24);
+    for s in ["l_", "r_"] {
+        let (hip, ankle) = (
+            at(&format!("q_{s}hip_pitch_rad"))?,
+            at(&format!("q_{s}ankle_pitch_rad"))?,
+        );
+        assert!(
+            (hip + ankle - 0.4).abs() < 1e-12,
+            "{s}: hip {hip}, ankle {ankle}"
+        );
+    }
+    // Standing still: the last 100 states.
+    let (lz, rz) = (col("left_foot_fz_N")?, col("right_foot_fz_N")?);
+    let tail = &rows[rows.len().saturating_sub(100)..];
+    assert!(tail.len() == 100, "{} states recorded", rows.len());
+    for r in tail {
+        assert!(
+            r[lz] > 0.0 && r[rz] > 0.0,
+            "seq {}: {} {}",
+            r[0],
+            r[lz],
+            r[rz]
+        );
+        let sum = r[lz] + r[rz];
+        assert!(
+            (sum - weight).abs() < 0.01 * weight,
+            "seq {}: vertical forces {sum} N, weight {weight} N",
+            r[0]
+        );
+    }
+    Ok(())
+}
+
 /// SplitMix64: the campaign's faults from one seed.
 struct Mix(u64);
 impl Mix {
