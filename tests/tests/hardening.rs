@@ -180,6 +180,34 @@ fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
     Ok(())
 }
 
+/// Issue 20 item 9, the peer's death alone: a lockstep driver has no clock, so only the
+/// dead-node scan can see it die (kill -9). The SAFE command sent then and the final one
+/// at stop are the run's only safe commands, and both are in `safe`.
+#[test]
+fn the_safe_sent_when_a_lockstep_peer_died_is_counted() -> Result<()> {
+    let d = TestDomain::new("safe_on_death");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "100000000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    pause(300);
+    p.kill9()?;
+    c.wait_for("SAFE: a peer node died", PATIENCE)?;
+    pause(100);
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_counts_add_up(&out)?;
+    assert!(summary_value(&out, "normal")? > 0, "{out}");
+    for (k, n) in [
+        ("unprompted", 2),
+        ("safe", 2),
+        ("safe_episodes", 1),
+        ("shutdown", 0),
+    ] {
+        assert_eq!(summary_value(&out, k)?, n, "{k}: {out}");
+    }
+    Ok(())
+}
+
 /// The deliberately broken peer (shm-types/examples/rogue_peer.rs).
 fn rogue(d: &TestDomain, args: &[&str]) -> Result<Proc> {
     let mut cmd = Command::new(binary("examples/rogue_peer")?);
