@@ -177,6 +177,19 @@ fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
         summary_value(&out, "safe")? >= summary_value(&out, "safe_episodes")?,
         "{out}"
     );
+    // The counts' meaning is in --help too.
+    let help = Command::new(binary(CONTROLLER)?).arg("--help").output()?;
+    let help = String::from_utf8_lossy(&help.stdout)
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    for sum in [
+        "commands = normal + safe + repeats",
+        "cycles = normal + invalid + stale + shutdown",
+        "safe = invalid + stale + shutdown + unprompted",
+    ] {
+        assert!(help.contains(sum), "{sum}: {help}");
+    }
     Ok(())
 }
 

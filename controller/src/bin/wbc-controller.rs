@@ -21,7 +21,15 @@ use std::time::Duration;
 #[command(
     name = "wbc-controller",
     version,
-    about = "Whole-body controller process: State in, Command out, over iceoryx2"
+    about = "Whole-body controller process: State in, Command out, over iceoryx2",
+    after_help = "At exit (SIGINT/SIGTERM) the `summary` line counts every command sent once: \
+commands = normal + safe + repeats; every new state answered once: cycles = normal + \
+invalid + stale + shutdown; and every safe command by its cause: safe = invalid + stale + \
+shutdown + unprompted, where unprompted are the safe commands sent without a new state (the \
+driver went silent, missed the wake-up deadline or died, and the final one at stop). \
+safe_episodes counts entries into the safe output, repeats the lockstep re-sends answered \
+with the previous command (shm-types/README.md, \"Counts at exit\").\n\n\
+Exit codes: 0 stopped by SIGINT/SIGTERM, 2 driver refused, 1 other errors."
 )]
 struct Args {
     #[command(flatten)]
