@@ -97,7 +97,7 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
 }
 
 /// Issue 20 items 1 and 8: `wbc ctl load /dev/zero` is refused at once and the controller
-/// keeps answering and stops on SIGTERM; `load hold` on the floating humanoid is refused
+/// keeps answering and stops on SIGINT; `load hold` on the floating humanoid is refused
 /// with what it is for; so is `--behavior hold` at start.
 #[test]
 fn loading_a_device_is_refused_and_the_controller_stays_responsive() -> Result<()> {
@@ -124,7 +124,9 @@ fn loading_a_device_is_refused_and_the_controller_stays_responsive() -> Result<(
     let (ok, text) = ctl(&["show"])?;
     assert!(ok && text.contains("behavior 'paper-eq31"), "{text}");
     assert!(t0.elapsed() < PATIENCE, "{:?}", t0.elapsed());
-    assert!(c.terminate()?.success(), "{}", c.output());
+    // SIGINT stops it, as before the load.
+    c.signal(libc::SIGINT)?;
+    assert!(c.wait_exit(PATIENCE)?.success(), "{}", c.output());
     assert!(p.terminate()?.success(), "{}", p.output());
 
     let (code, err) = run_to_end(CONTROLLER, &["--behavior", "hold", "--domain", &d.name])?;
