@@ -61,6 +61,12 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         (PLANT, &["--noise-q", "1e300"]),
         (PLANT, &["--noise-v", "nan"]),
         (PLANT, &["--hold-cycles", max]),
+        (PLANT, &["--floor-height", "1e300"]),
+        (PLANT, &["--mu", "nan"]),
+        (PLANT, &["--fall-height", "inf"]),
+        (PLANT, &["--fall-tilt=-1"]),
+        (PLANT, &["--hybrid-us", max]),
+        (PLANT, &["--inject-nan-at", "18446744073709551616"]),
         (PLANT, &["--cycles=-1"]),
         ("wbc", &["ctl", "--timeout", "1e300s", "show"]),
         ("wbc", &["ctl", "--timeout", "infs", "show"]),
@@ -69,6 +75,11 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         ("wbc", &["control", "bench", "--cycles", max]),
         ("wbc", &["model", "bench", "--calls", max]),
         ("wbc", &["model", "bench", "--reps", "0"]),
+        ("wbc", &["latency", "--duration", "nan"]),
+        ("wbc", &["latency", "--period-us", "0"]),
+        ("wbc", &["scenario", "reach", "--duration", "1e300"]),
+        ("wbc", &["scenario", "passive", "--dt", "1"]),
+        ("wbc", &["plot", "x", "--frames", "18446744073709551616"]),
     ];
     let mut wrong = Vec::new();
     for (bin, args) in cases {
@@ -81,7 +92,14 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
             .find(|a| a.starts_with("--"))
             .map(|a| a.split('=').next().unwrap_or(a));
         let named = flag.is_none_or(|f| err.contains(f));
-        if code != Some(2) || err.contains("panicked") || !err.contains("error:") || !named {
+        // One readable line: a value is quoted as given, never 1e300 in 301 digits.
+        let short = err.lines().all(|l| l.len() < 200);
+        if code != Some(2)
+            || err.contains("panicked")
+            || !err.contains("error:")
+            || !named
+            || !short
+        {
             wrong.push(format!("{bin} {}: exit {code:?}\n{err}", args.join(" ")));
         }
     }

@@ -57,7 +57,8 @@ pub fn f64_in(lo: f64, hi: f64) -> impl Fn(&str) -> Result<f64, String> + Clone 
         if x.is_finite() && (lo..=hi).contains(&x) {
             Ok(x)
         } else {
-            Err(format!("{x} is outside {lo}..={hi}"))
+            // As given: 1e300 printed in full would be 301 digits.
+            Err(format!("{} is outside {lo}..={hi}", s.trim()))
         }
     }
 }
