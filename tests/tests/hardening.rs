@@ -569,6 +569,45 @@ fn the_plant_starts_in_the_documented_stance_and_reports_the_grounds_force() -> 
     Ok(())
 }
 
+/// `wbc ctl` is answered when no cycle of the law runs: before any driver, and while every
+/// state is answered SAFE (a driver sending implausible states); a change is applied then
+/// too, and the states stay answered SAFE.
+#[test]
+fn ctl_is_answered_while_the_loop_is_safe() -> Result<()> {
+    let d = TestDomain::new("ctl_safe");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    let (ok, text) = wbc_ctl(&d, &["show"])?;
+    assert!(
+        ok && text.contains("behavior 'paper-eq31"),
+        "no driver: {text}"
+    );
+    let args = [
+        "driver",
+        "--fault",
+        "huge-q",
+        "--cycles",
+        "100000000",
+        "--from",
+        "0",
+        "--count",
+        "100000000",
+    ];
+    let mut r = rogue(&d, &args)?;
+    c.wait_for("SAFE at state seq 0: error: invalid state", PATIENCE)?;
+    let (ok, text) = wbc_ctl(&d, &["set-gains", "hand", "--kp", "55"])?;
+    assert!(ok && text.contains("applied: set gains"), "safe: {text}");
+    let (ok, text) = wbc_ctl(&d, &["show"])?;
+    assert!(ok && text.contains(", 1 changes"), "safe: {text}");
+    assert!(r.running(), "{}", r.output());
+    r.kill9()?;
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_eq!(summary_value(&out, "normal")?, 0, "{out}");
+    assert_counts_add_up(&out)?;
+    Ok(())
+}
+
 /// SplitMix64: the campaign's faults from one seed.
 struct Mix(u64);
 impl Mix {

@@ -2,8 +2,9 @@
 //! the iceoryx2 ports of the behavior service: it turns each [`BehaviorCommand`] into a
 //! [`Change`] (reading and checking behavior files there, never in the loop), hands it to
 //! the loop through a bounded channel, and publishes the loop's verdict as a
-//! [`BehaviorReply`]. The loop applies changes at a cycle boundary ([`Served::update`]) and
-//! hands replaced behaviors back to the worker, which frees them.
+//! [`BehaviorReply`]. The loop applies changes at a cycle boundary ([`Served::update`], or
+//! `Law::idle` on its turns without a cycle: no driver, safe output) and hands replaced
+//! behaviors back to the worker, which frees them.
 //!
 //! Goal, gain and enable changes allocate nothing in the loop; a move rebuilds the
 //! hierarchy's workspace there (once, at the change).
@@ -204,6 +205,12 @@ impl Law for Served {
 
     fn set_supports_lost(&mut self, lost: &[bool]) {
         self.law.set_supports_lost(lost);
+    }
+
+    /// No cycle ran: serve what is waiting now rather than leave `wbc ctl` unanswered while
+    /// the loop is safe or has no driver.
+    fn idle(&mut self, model: &Model) {
+        self.apply_pending(model);
     }
 }
 

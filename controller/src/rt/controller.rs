@@ -491,8 +491,14 @@ pub fn run(
     let mut dead_seen = monitor.cleaned();
     let mut hs = Handshake::ZERO;
     let mut state = State::ZERO;
+    // Whether the last turn ran a cycle of the law; if not, the law is told (Law::idle).
+    let mut law_ran = true;
 
     while !stop_requested() {
+        if !law_ran {
+            law.idle(model);
+        }
+        law_ran = false;
         if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
             driver = Some(p);
             law.set_period(p.period_ns as f64 * 1e-9);
@@ -645,6 +651,7 @@ pub fn run(
                 tau,
                 ..
             } = &mut c;
+            law_ran = true;
             law.update(model, data, q, v, tau).map_err(SafeReason::Law)
         };
         match verdict {

@@ -41,4 +41,11 @@ pub trait Law {
     /// Which supports (in the behavior's order, = [`shm_types::State::feet`]) the driver
     /// reports out of contact; the loop calls it when that changes. Must not allocate.
     fn set_supports_lost(&mut self, _lost: &[bool]) {}
+
+    /// The loop calls it on a turn after one that ran no cycle of the law (no driver yet, a
+    /// silent driver, a state answered SAFE or re-sent), between cycles: a law that serves
+    /// requests at cycle boundaries (live behavior changes) serves them here too, so they
+    /// are answered while the output is safe. Allocates no more than such a change does at
+    /// a cycle boundary.
+    fn idle(&mut self, _model: &Model) {}
 }
