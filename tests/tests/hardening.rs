@@ -241,6 +241,37 @@ fn the_safe_sent_when_a_lockstep_peer_died_is_counted() -> Result<()> {
     Ok(())
 }
 
+/// A dead node that is not the driver (`wbc record` killed with -9) is cleaned up without
+/// a SAFE command: the loop goes on undisturbed.
+#[test]
+fn a_dead_recorder_is_not_taken_for_the_driver() -> Result<()> {
+    let d = TestDomain::new("dead_recorder");
+    let dir = std::env::temp_dir().join(format!("{}-rec", d.name));
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "100000000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    let mut rec = Command::new(binary("wbc")?);
+    rec.args(["record", "--domain", &d.name, "--out"]).arg(&dir);
+    let mut rec = Proc::spawn("wbc record", rec)?;
+    rec.wait_for("recording to", PATIENCE)?;
+    rec.kill9()?;
+    c.wait_for("peer node 'wbc-record'", PATIENCE)?;
+    pause(300);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        p.running() && !c.output().contains("SAFE"),
+        "{}",
+        c.output()
+    );
+    assert!(p.terminate()?.success(), "{}", p.output());
+    c.wait_for("driver is shutting down", PATIENCE)?;
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_counts_add_up(&out)?;
+    assert_eq!(summary_value(&out, "safe_episodes")?, 1, "{out}");
+    Ok(())
+}
+
 /// The deliberately broken peer (shm-types/examples/rogue_peer.rs).
 fn rogue(d: &TestDomain, args: &[&str]) -> Result<Proc> {
     let mut cmd = Command::new(binary("examples/rogue_peer")?);

@@ -576,7 +576,9 @@ pub fn run(
 
         if monitor.cleaned() != dead_seen {
             dead_seen = monitor.cleaned();
-            if c.safe.is_none() && driver.is_some() {
+            // Only the driver's death: a recorder or `wbc ctl` may die without a glitch.
+            // Its ports are gone once the monitor has cleaned it up.
+            if c.safe.is_none() && driver.is_some() && link.peer_publishers() == 0 {
                 c.go_safe(SafeReason::PeerDied, None);
                 send_safe(&link, &mut c)?;
             }

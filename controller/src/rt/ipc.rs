@@ -226,6 +226,8 @@ pub struct Link<
     listener: Listener<Ipc>,
     hs_tx: Publisher<Ipc, Handshake, ()>,
     hs_rx: Subscriber<Ipc, Handshake, ()>,
+    /// The service `rx` receives from, for how many peers publish on it.
+    rx_service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, Rx, ()>,
     missed_wake_deadlines: std::cell::Cell<u64>,
     // Dropped last: the ports above belong to it.
     node: Node<Ipc>,
@@ -340,7 +342,8 @@ impl<Tx: Debug + ZeroCopySend + Copy + 'static, Rx: Debug + ZeroCopySend + Copy 
             .publisher_builder()
             .create()
             .map_err(|e| setup_error(format!("publish on '{}'", r.tx), e))?;
-        let rx = open_pubsub::<Rx>(&node, r.rx, 0)?
+        let rx_service = open_pubsub::<Rx>(&node, r.rx, 0)?;
+        let rx = rx_service
             .subscriber_builder()
             .buffer_size(qos::BUFFER)
             .create()
@@ -369,9 +372,16 @@ impl<Tx: Debug + ZeroCopySend + Copy + 'static, Rx: Debug + ZeroCopySend + Copy 
             listener,
             hs_tx,
             hs_rx,
+            rx_service,
             missed_wake_deadlines: std::cell::Cell::new(0),
             node,
         })
+    }
+
+    /// Publishers connected now to the service this side receives (the controller's side:
+    /// the drivers publishing states). Read from the service's shared state; no allocation.
+    pub fn peer_publishers(&self) -> usize {
+        self.rx_service.dynamic_config().number_of_publishers()
     }
 
     /// Publishes `msg` (copied into a loaned sample) and wakes the peer.
