@@ -242,29 +242,34 @@ fn the_safe_sent_when_a_lockstep_peer_died_is_counted() -> Result<()> {
 }
 
 /// A dead node that is not the driver (`wbc record` killed with -9) is cleaned up without
-/// a SAFE command: the loop goes on undisturbed.
+/// a SAFE command, and the driver's own death still is one. The driver is the rogue peer's
+/// lockstep one, which does not scan for dead nodes (wbc-plant might clean the recorder up
+/// before the controller sees it).
 #[test]
 fn a_dead_recorder_is_not_taken_for_the_driver() -> Result<()> {
     let d = TestDomain::new("dead_recorder");
     let dir = std::env::temp_dir().join(format!("{}-rec", d.name));
     let mut c = Proc::start(CONTROLLER, &d, &[])?;
-    let mut p = Proc::start(PLANT, &d, &["--cycles", "100000000"])?;
-    c.wait_for("accepted driver", PATIENCE)?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    // Before the driver: the rogue one publishes its handshake once.
     let mut rec = Command::new(binary("wbc")?);
     rec.args(["record", "--domain", &d.name, "--out"]).arg(&dir);
     let mut rec = Proc::spawn("wbc record", rec)?;
+    rec.wait_for("waiting for a driver", PATIENCE)?;
+    let mut r = rogue(&d, &["driver", "--fault", "none", "--cycles", "100000000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
     rec.wait_for("recording to", PATIENCE)?;
     rec.kill9()?;
     c.wait_for("peer node 'wbc-record'", PATIENCE)?;
     pause(300);
     let _ = std::fs::remove_dir_all(&dir);
     assert!(
-        p.running() && !c.output().contains("SAFE"),
+        r.running() && !c.output().contains("SAFE"),
         "{}",
         c.output()
     );
-    assert!(p.terminate()?.success(), "{}", p.output());
-    c.wait_for("driver is shutting down", PATIENCE)?;
+    r.kill9()?;
+    c.wait_for("SAFE: a peer node died", PATIENCE)?;
     assert!(c.terminate()?.success(), "{}", c.output());
     let out = c.output();
     assert_counts_add_up(&out)?;
