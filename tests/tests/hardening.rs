@@ -185,14 +185,24 @@ fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
     c.wait_for("accepted driver", PATIENCE)?;
     pause(300);
     p.kill9()?;
-    c.wait_for("SAFE", PATIENCE)?;
+    // The death noticed (the controller is the only one left to clean it up).
+    c.wait_for("peer node 'wbc-plant'", PATIENCE)?;
     pause(100);
     assert!(c.terminate()?.success(), "{}", c.output());
     let out = c.output();
     assert_counts_add_up(&out)?;
     assert!(summary_value(&out, "normal")? > 0, "{out}");
-    // The SAFE sent on the death (or the silence before it was noticed) and the final one.
-    assert!(summary_value(&out, "unprompted")? >= 2, "{out}");
+    // Safe when it stopped: the silence or the death sent a SAFE, unless a stale or invalid
+    // last state had already made the output safe.
+    let lines: Vec<&str> = out.lines().collect();
+    let last = |needle: &str| lines.iter().rposition(|l| l.contains(needle));
+    assert!(
+        last("SAFE").is_some_and(|s| last("resumed normal control").is_none_or(|r| r < s)),
+        "{out}"
+    );
+    // Every unprompted SAFE sent (each one starts an episode: `SAFE: why`) and the final one.
+    let unprompted = lines.iter().filter(|l| l.contains(" SAFE: ")).count() as u64;
+    assert_eq!(summary_value(&out, "unprompted")?, unprompted + 1, "{out}");
     assert!(
         summary_value(&out, "safe")? >= summary_value(&out, "safe_episodes")?,
         "{out}"
