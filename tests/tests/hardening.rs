@@ -61,6 +61,12 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         (PLANT, &["--noise-q", "1e300"]),
         (PLANT, &["--noise-v", "nan"]),
         (PLANT, &["--hold-cycles", max]),
+        (PLANT, &["--floor-height", "1e300"]),
+        (PLANT, &["--mu", "nan"]),
+        (PLANT, &["--fall-height", "inf"]),
+        (PLANT, &["--fall-tilt=-1"]),
+        (PLANT, &["--hybrid-us", max]),
+        (PLANT, &["--inject-nan-at", "18446744073709551616"]),
         (PLANT, &["--cycles=-1"]),
         ("wbc", &["ctl", "--timeout", "1e300s", "show"]),
         ("wbc", &["ctl", "--timeout", "infs", "show"]),
@@ -69,6 +75,11 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
         ("wbc", &["control", "bench", "--cycles", max]),
         ("wbc", &["model", "bench", "--calls", max]),
         ("wbc", &["model", "bench", "--reps", "0"]),
+        ("wbc", &["latency", "--duration", "nan"]),
+        ("wbc", &["latency", "--period-us", "0"]),
+        ("wbc", &["scenario", "reach", "--duration", "1e300"]),
+        ("wbc", &["scenario", "passive", "--dt", "1"]),
+        ("wbc", &["plot", "x", "--frames", "18446744073709551616"]),
     ];
     let mut wrong = Vec::new();
     for (bin, args) in cases {
@@ -81,7 +92,14 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
             .find(|a| a.starts_with("--"))
             .map(|a| a.split('=').next().unwrap_or(a));
         let named = flag.is_none_or(|f| err.contains(f));
-        if code != Some(2) || err.contains("panicked") || !err.contains("error:") || !named {
+        // One readable line: a value is quoted as given, never 1e300 in 301 digits.
+        let short = err.lines().all(|l| l.len() < 200);
+        if code != Some(2)
+            || err.contains("panicked")
+            || !err.contains("error:")
+            || !named
+            || !short
+        {
             wrong.push(format!("{bin} {}: exit {code:?}\n{err}", args.join(" ")));
         }
     }
@@ -97,7 +115,7 @@ fn absurd_numeric_flags_are_usage_errors_not_panics() -> Result<()> {
 }
 
 /// Issue 20 items 1 and 8: `wbc ctl load /dev/zero` is refused at once and the controller
-/// keeps answering and stops on SIGTERM; `load hold` on the floating humanoid is refused
+/// keeps answering and stops on SIGINT; `load hold` on the floating humanoid is refused
 /// with what it is for; so is `--behavior hold` at start.
 #[test]
 fn loading_a_device_is_refused_and_the_controller_stays_responsive() -> Result<()> {
@@ -124,7 +142,9 @@ fn loading_a_device_is_refused_and_the_controller_stays_responsive() -> Result<(
     let (ok, text) = ctl(&["show"])?;
     assert!(ok && text.contains("behavior 'paper-eq31"), "{text}");
     assert!(t0.elapsed() < PATIENCE, "{:?}", t0.elapsed());
-    assert!(c.terminate()?.success(), "{}", c.output());
+    // SIGINT stops it, as before the load.
+    c.signal(libc::SIGINT)?;
+    assert!(c.wait_exit(PATIENCE)?.success(), "{}", c.output());
     assert!(p.terminate()?.success(), "{}", p.output());
 
     let (code, err) = run_to_end(CONTROLLER, &["--behavior", "hold", "--domain", &d.name])?;
@@ -165,18 +185,105 @@ fn safe_counts_include_the_command_sent_when_the_peer_died() -> Result<()> {
     c.wait_for("accepted driver", PATIENCE)?;
     pause(300);
     p.kill9()?;
-    c.wait_for("SAFE", PATIENCE)?;
+    // The death noticed (the controller is the only one left to clean it up).
+    c.wait_for("peer node 'wbc-plant'", PATIENCE)?;
     pause(100);
     assert!(c.terminate()?.success(), "{}", c.output());
     let out = c.output();
     assert_counts_add_up(&out)?;
     assert!(summary_value(&out, "normal")? > 0, "{out}");
-    // The SAFE sent on the death (or the silence before it was noticed) and the final one.
-    assert!(summary_value(&out, "unprompted")? >= 2, "{out}");
+    // Safe when it stopped: the silence or the death sent a SAFE, unless a stale or invalid
+    // last state had already made the output safe.
+    let lines: Vec<&str> = out.lines().collect();
+    let last = |needle: &str| lines.iter().rposition(|l| l.contains(needle));
+    assert!(
+        last("SAFE").is_some_and(|s| last("resumed normal control").is_none_or(|r| r < s)),
+        "{out}"
+    );
+    // Every unprompted SAFE sent (each one starts an episode: `SAFE: why`) and the final one.
+    let unprompted = lines.iter().filter(|l| l.contains(" SAFE: ")).count() as u64;
+    assert_eq!(summary_value(&out, "unprompted")?, unprompted + 1, "{out}");
     assert!(
         summary_value(&out, "safe")? >= summary_value(&out, "safe_episodes")?,
         "{out}"
     );
+    // The counts' meaning is in --help too.
+    let help = Command::new(binary(CONTROLLER)?).arg("--help").output()?;
+    let help = String::from_utf8_lossy(&help.stdout)
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    for sum in [
+        "commands = normal + safe + repeats",
+        "cycles = normal + invalid + stale + shutdown",
+        "safe = invalid + stale + shutdown + unprompted",
+    ] {
+        assert!(help.contains(sum), "{sum}: {help}");
+    }
+    Ok(())
+}
+
+/// Issue 20 item 9, the peer's death alone: a lockstep driver has no clock, so only the
+/// dead-node scan can see it die (kill -9). The SAFE command sent then and the final one
+/// at stop are the run's only safe commands, and both are in `safe`.
+#[test]
+fn the_safe_sent_when_a_lockstep_peer_died_is_counted() -> Result<()> {
+    let d = TestDomain::new("safe_on_death");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "100000000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    pause(300);
+    p.kill9()?;
+    c.wait_for("SAFE: a peer node died", PATIENCE)?;
+    pause(100);
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_counts_add_up(&out)?;
+    assert!(summary_value(&out, "normal")? > 0, "{out}");
+    for (k, n) in [
+        ("unprompted", 2),
+        ("safe", 2),
+        ("safe_episodes", 1),
+        ("shutdown", 0),
+    ] {
+        assert_eq!(summary_value(&out, k)?, n, "{k}: {out}");
+    }
+    Ok(())
+}
+
+/// A dead node that is not the driver (`wbc record` killed with -9) is cleaned up without
+/// a SAFE command, and the driver's own death still is one. The driver is the rogue peer's
+/// lockstep one, which does not scan for dead nodes (wbc-plant might clean the recorder up
+/// before the controller sees it).
+#[test]
+fn a_dead_recorder_is_not_taken_for_the_driver() -> Result<()> {
+    let d = TestDomain::new("dead_recorder");
+    let dir = std::env::temp_dir().join(format!("{}-rec", d.name));
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    // Before the driver: the rogue one publishes its handshake once.
+    let mut rec = Command::new(binary("wbc")?);
+    rec.args(["record", "--domain", &d.name, "--out"]).arg(&dir);
+    let mut rec = Proc::spawn("wbc record", rec)?;
+    rec.wait_for("waiting for a driver", PATIENCE)?;
+    let mut r = rogue(&d, &["driver", "--fault", "none", "--cycles", "100000000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    rec.wait_for("recording to", PATIENCE)?;
+    rec.kill9()?;
+    c.wait_for("peer node 'wbc-record'", PATIENCE)?;
+    pause(300);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        r.running() && !c.output().contains("SAFE"),
+        "{}",
+        c.output()
+    );
+    r.kill9()?;
+    c.wait_for("SAFE: a peer node died", PATIENCE)?;
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_counts_add_up(&out)?;
+    assert_eq!(summary_value(&out, "safe_episodes")?, 1, "{out}");
     Ok(())
 }
 
@@ -286,6 +393,264 @@ fn absurd_handshakes_are_refused_with_a_clear_line() -> Result<()> {
             "{fault}: {out}"
         );
     }
+    Ok(())
+}
+
+/// Issue 20 item 7: the law blends over the driver's period from the handshake, not the
+/// controller's default: a 2 ms plant and a controller started without `--period-us`.
+#[test]
+fn the_law_takes_the_period_from_the_handshake() -> Result<()> {
+    let d = TestDomain::new("law_period");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    let mut p = Proc::start(PLANT, &d, &["--mode", "realtime", "--period-us", "2000"])?;
+    c.wait_for("accepted driver", PATIENCE)?;
+    let out = Command::new(binary("wbc")?)
+        .args(["ctl", "--domain", &d.name, "--timeout", "10s", "show"])
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    // paper-eq31 blends over 0.05 s: 25 cycles of 2 ms.
+    assert!(
+        text.contains("blend 0.05 s (25 cycles at the period 2000 us)"),
+        "{text}"
+    );
+    assert!(c.terminate()?.success(), "{}", c.output());
+    assert!(p.terminate()?.success(), "{}", p.output());
+    Ok(())
+}
+
+/// `wbc ctl --domain D ARGS`: whether it succeeded, and its stdout and stderr.
+fn wbc_ctl(d: &TestDomain, args: &[&str]) -> Result<(bool, String)> {
+    let out = Command::new(binary("wbc")?)
+        .args(["ctl", "--domain", &d.name, "--timeout", "10s"])
+        .args(args)
+        .env("IOX2_LOG_LEVEL", "Error")
+        .output()?;
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    Ok((out.status.success(), text))
+}
+
+/// Issue 20 item 4: `wbc ctl set-gains hand --kp nan` (NaN keeps a gain: every gain kept)
+/// sent while a lockstep run goes on is answered "applied", is not counted as a change, and
+/// the run's log is bit-identical to the undisturbed run's. An applied change is applied at
+/// a cycle boundary right before the law runs, so at least that cycle's torque went out with
+/// it.
+#[test]
+fn a_noop_live_change_leaves_the_lockstep_run_bit_identical() -> Result<()> {
+    let run = |test: &str, noop: bool| -> Result<Vec<u8>> {
+        let d = TestDomain::new(test);
+        let log = std::env::temp_dir().join(format!("{}.csv", d.name));
+        let log_arg = log.to_str().unwrap_or_default();
+        let mut c = Proc::start(CONTROLLER, &d, &[])?;
+        let mut p = Proc::start(PLANT, &d, &["--cycles", "5000", "--log", log_arg])?;
+        if noop {
+            p.wait_for("accepted controller", PATIENCE)?;
+            let (ok, text) = wbc_ctl(&d, &["set-gains", "hand", "--kp", "nan"])?;
+            assert!(ok && text.contains("applied: set gains"), "{text}");
+            let (ok, text) = wbc_ctl(&d, &["show"])?;
+            assert!(ok && text.contains(", 0 changes"), "{text}");
+        }
+        assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
+        c.wait_for("driver is shutting down", PATIENCE)?;
+        assert!(c.terminate()?.success(), "{}", c.output());
+        assert_eq!(
+            summary_value(&c.output(), "normal")?,
+            5000,
+            "{}",
+            c.output()
+        );
+        let bytes = std::fs::read(&log)?;
+        let _ = std::fs::remove_file(&log);
+        Ok(bytes)
+    };
+    let calm = run("noop_calm", false)?;
+    let touched = run("noop_touched", true)?;
+    assert_eq!(calm.iter().filter(|&&b| b == b'\n').count(), 5001);
+    assert!(
+        calm == touched,
+        "a no-op live change altered the lockstep run"
+    );
+    Ok(())
+}
+
+/// The contract page's sentences on the simulator (shm-types/README.md), read off the wire
+/// by `wbc record` as any peer sees the states: `wbc-plant` with the built-in humanoid
+/// starts at rest in the stance the page gives (knees 0.4 rad, elbows 0.3 rad, hip and
+/// ankle pitches 0.2 + δ and 0.2 − δ, every other joint 0; the base level at x = y = 0),
+/// and a foot's wrench is the ground's on the foot: standing still, both vertical forces
+/// are positive and add up to the robot's weight (`wbc model info`'s mass × 9.81).
+#[test]
+fn the_plant_starts_in_the_documented_stance_and_reports_the_grounds_force() -> Result<()> {
+    let d = TestDomain::new("stance");
+    let dir = std::env::temp_dir().join(format!("{}-rec", d.name));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)?;
+    // paper-eq31 with the hand held where it starts: the robot stands still.
+    let eq31 = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../controller/behaviors/paper_eq31.toml"),
+    )?;
+    let goal = "goal = [0.55, -0.25, 0.25]";
+    assert!(eq31.contains(goal));
+    let behavior = dir.join("stand.toml");
+    std::fs::write(&behavior, eq31.replace(goal, "goal = \"current\""))?;
+    let info = Command::new(binary("wbc")?)
+        .args(["model", "info"])
+        .output()?;
+    let info = String::from_utf8_lossy(&info.stdout).into_owned();
+    let mass: f64 = info
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("mass")?
+                .trim()
+                .strip_suffix("kg")?
+                .trim()
+                .parse()
+                .ok()
+        })
+        .ok_or_else(|| anyhow::anyhow!("no mass in wbc model info:\n{info}"))?;
+    let weight = mass * 9.81;
+
+    let mut rec = Command::new(binary("wbc")?);
+    rec.args(["record", "--domain", &d.name, "--timeout", "30", "--out"])
+        .arg(dir.join("rec"));
+    let mut rec = Proc::spawn("wbc record", rec)?;
+    rec.wait_for("waiting for a driver", PATIENCE)?;
+    let behavior = behavior.to_str().unwrap_or_default();
+    let mut c = Proc::start(CONTROLLER, &d, &["--behavior", behavior])?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    let mut p = Proc::start(PLANT, &d, &["--cycles", "1000"])?;
+    assert!(p.wait_exit(PATIENCE)?.success(), "{}", p.output());
+    assert!(rec.wait_exit(PATIENCE)?.success(), "{}", rec.output());
+    assert!(c.terminate()?.success(), "{}", c.output());
+
+    let text = std::fs::read_to_string(dir.join("rec").join("state.csv"))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| anyhow::anyhow!("no column {name} in {header:?}"))
+    };
+    let first = rows
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no state recorded"))?;
+    assert_eq!(first[col("seq")?], 0.0, "the recorder missed state 0");
+    let at = |name: &str| -> Result<f64> { Ok(first[col(name)?]) };
+    for (name, x) in [
+        ("base_x_m", 0.0),
+        ("base_y_m", 0.0),
+        ("base_qx", 0.0),
+        ("base_qy", 0.0),
+        ("base_qz", 0.0),
+        ("base_qw", 1.0),
+    ] {
+        assert_eq!(at(name)?, x, "{name}");
+    }
+    assert!(at("base_z_m")? > 0.0);
+    let mut joints = 0;
+    for (i, h) in header.iter().enumerate() {
+        if h.starts_with("base_v") || h.starts_with("base_w") || h.starts_with("v_") {
+            assert_eq!(first[i], 0.0, "{h}: the plant starts at rest");
+        }
+        let Some(joint) = h.strip_prefix("q_").and_then(|j| j.strip_suffix("_rad")) else {
+            continue;
+        };
+        joints += 1;
+        let side = joint
+            .strip_prefix("l_")
+            .or_else(|| joint.strip_prefix("r_"));
+        let expected = match side {
+            Some("knee") => Some(0.4),
+            Some("elbow") => Some(0.3),
+            Some("hip_pitch" | "ankle_pitch") => None,
+            _ => Some(0.0),
+        };
+        match expected {
+            Some(x) => assert_eq!(first[i], x, "{joint}"),
+            None => assert!((first[i] - 0.2).abs() < 0.2, "{joint} = {}", first[i]),
+        }
+    }
+    assert_eq!(joints, 24);
+    for s in ["l_", "r_"] {
+        let (hip, ankle) = (
+            at(&format!("q_{s}hip_pitch_rad"))?,
+            at(&format!("q_{s}ankle_pitch_rad"))?,
+        );
+        assert!(
+            (hip + ankle - 0.4).abs() < 1e-12,
+            "{s}: hip {hip}, ankle {ankle}"
+        );
+    }
+    // Standing still: the last 100 states.
+    let (lz, rz) = (col("left_foot_fz_N")?, col("right_foot_fz_N")?);
+    let tail = &rows[rows.len().saturating_sub(100)..];
+    assert!(tail.len() == 100, "{} states recorded", rows.len());
+    for r in tail {
+        assert!(
+            r[lz] > 0.0 && r[rz] > 0.0,
+            "seq {}: {} {}",
+            r[0],
+            r[lz],
+            r[rz]
+        );
+        let sum = r[lz] + r[rz];
+        assert!(
+            (sum - weight).abs() < 0.01 * weight,
+            "seq {}: vertical forces {sum} N, weight {weight} N",
+            r[0]
+        );
+    }
+    Ok(())
+}
+
+/// `wbc ctl` is answered when no cycle of the law runs: before any driver, and while every
+/// state is answered SAFE (a driver sending implausible states); a change is applied then
+/// too, and the states stay answered SAFE.
+#[test]
+fn ctl_is_answered_while_the_loop_is_safe() -> Result<()> {
+    let d = TestDomain::new("ctl_safe");
+    let mut c = Proc::start(CONTROLLER, &d, &[])?;
+    c.wait_for("waiting for a driver", PATIENCE)?;
+    let (ok, text) = wbc_ctl(&d, &["show"])?;
+    assert!(
+        ok && text.contains("behavior 'paper-eq31"),
+        "no driver: {text}"
+    );
+    let args = [
+        "driver",
+        "--fault",
+        "huge-q",
+        "--cycles",
+        "100000000",
+        "--from",
+        "0",
+        "--count",
+        "100000000",
+    ];
+    let mut r = rogue(&d, &args)?;
+    c.wait_for("SAFE at state seq 0: error: invalid state", PATIENCE)?;
+    let (ok, text) = wbc_ctl(&d, &["set-gains", "hand", "--kp", "55"])?;
+    assert!(ok && text.contains("applied: set gains"), "safe: {text}");
+    let (ok, text) = wbc_ctl(&d, &["show"])?;
+    assert!(ok && text.contains(", 1 changes"), "safe: {text}");
+    assert!(r.running(), "{}", r.output());
+    r.kill9()?;
+    assert!(c.terminate()?.success(), "{}", c.output());
+    let out = c.output();
+    assert_eq!(summary_value(&out, "normal")?, 0, "{out}");
+    assert_counts_add_up(&out)?;
     Ok(())
 }
 
