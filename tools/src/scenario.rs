@@ -197,14 +197,14 @@ struct PaperArgs {
     #[arg(long, default_value = "out/paper-sec5")]
     out: PathBuf,
     /// Simulated seconds per hierarchy.
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, default_value_t = 4.0, value_parser = controller::rt::input::f64_in(1e-3, 1e4))]
     duration: f64,
     /// Right-hand target in world coordinates, m (default: the behavior files' target,
     /// low in front of the robot and beyond its reach).
     #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
     target: Option<[f64; 3]>,
     /// Control period and plant step, s.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = controller::rt::input::f64_in(1e-5, 1e-2))]
     dt: f64,
     #[command(flatten)]
     ground: GroundArgs,

@@ -138,6 +138,8 @@ fn paper_sec5_reproduces_the_shape_of_the_paper() {
 fn bad_arguments_are_one_error_line() {
     for args in [
         &["scenario", "paper-sec5", "--duration", "-1"][..],
+        &["scenario", "paper-sec5", "--duration", "1e300"][..],
+        &["scenario", "reach", "--dt", "0"][..],
         &["scenario", "paper-sec5", "--target", "1,2"][..],
         &["scenario", "paper-sec5", "--target", "1,nan,2"][..],
         &["scenario", "paper-sec5", "--out", "/proc/forbidden/x"][..],
@@ -164,7 +166,7 @@ fn paper_sec5_stands_on_the_floor() {
     for r in &runs {
         assert_eq!(r["contact_model"].as_str(), Some("floor"));
         assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert!(r["min_normal_force_n"].as_f64().unwrap() > 0.0, "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
     }
     let eq31 = runs.iter().find(|r| r["hierarchy"] == "eq31").unwrap();
     for k in ["cog_error_max_x_m", "cog_error_max_y_m"] {

@@ -71,7 +71,7 @@ impl Qp {
         self.active.clear();
         self.u.clear();
         let slack = |y: &[f64], i: usize| (0..n).map(|c| a[(i, c)] * y[c]).sum::<f64>() - b[i];
-        for _ in 0..(6 * n + 16) {
+        for _ in 0..(4 * m + 8 * n + 16) {
             // The most violated constraint.
             // (A violation counts beyond tol relative to the row's scale and the point's,
             // so that round-off never re-enters a constraint just added.)
