@@ -247,6 +247,13 @@ struct RunSummary {
     cog_error_final_y_m: f64,
     hand_distance_start_m: f64,
     hand_distance_final_m: f64,
+    /// The largest change of one joint's torque between two cycles after the first 50 ms,
+    /// N·m, which joint and when (s).
+    max_torque_step_nm: f64,
+    max_torque_step_joint: String,
+    max_torque_step_at_s: f64,
+    /// Per joint, in the model's order.
+    max_torque_step_per_joint_nm: Vec<f64>,
     /// Joints that entered their activation zone: when first, and the closest approach to
     /// the hard limit (m or rad, negative = inside the limit).
     joint_limits_engaged: Vec<Engaged>,
@@ -480,6 +487,9 @@ fn run_one(
     let mut row = String::new();
     let mut min_cop = f64::INFINITY;
     let mut diverged = None;
+    let mut tau_prev = vec![0.0; na];
+    let mut step_max = vec![0.0f64; na];
+    let mut step_at = (0.0f64, 0usize, 0.0f64);
     let stride = ((0.01 / a.dt).round() as usize).max(1);
     let progress = (cycles / 10).max(1);
     for k in 0..cycles {
@@ -494,6 +504,16 @@ fn run_one(
             break;
         }
         let t = plant.time();
+        if t >= 0.05 {
+            for (j, (a, b)) in tau.iter().zip(&tau_prev).enumerate() {
+                let d = (a - b).abs();
+                step_max[j] = step_max[j].max(d);
+                if d > step_at.0 {
+                    step_at = (d, j, t);
+                }
+            }
+        }
+        tau_prev.copy_from_slice(&tau);
         let h = law.hierarchy();
         let cog_goal = &h.primitives[cog_i].goal;
         let cog_err = [cog_goal[0] - data.com[0], cog_goal[1] - data.com[1]];
@@ -622,6 +642,10 @@ fn run_one(
         cog_error_final_y_m: cog_final[1],
         hand_distance_start_m: hand_start,
         hand_distance_final_m: hand_final,
+        max_torque_step_nm: step_at.0,
+        max_torque_step_joint: model.joint_names[step_at.1].clone(),
+        max_torque_step_at_s: step_at.2,
+        max_torque_step_per_joint_nm: step_max,
         joint_limits_engaged: engaged,
         contact: ContactSummary::of(&plant, min_cop, diverged),
         hard_limit_contacts: counters.total_hard_stops(),
