@@ -272,6 +272,16 @@ impl Contact {
         }
         self.dynamics(model, data);
         self.wrench(model, data, torque);
+        self.x.fill(0.0);
+        // Every row holding as it is: nothing to add (the QP's answer would be x = 0).
+        let inside = (0..self.world.nrows()).all(|i| {
+            let w: f64 = (0..self.m).map(|c| self.world[(i, c)] * self.w[c]).sum();
+            w >= self.bound[i]
+        }) && torque.iter().zip(effort).all(|(t, e)| t.abs() <= *e);
+        if inside {
+            return true;
+        }
+        self.internal_basis(model);
         self.feasible(torque, effort)
     }
 
@@ -368,10 +378,9 @@ impl Contact {
         (s + d).clamp(0.0, s) - s
     }
 
-    /// J_s, J̇_s v, Λ_s⁻¹ (factored), the internal basis and its torques, the cone rows in
-    /// world axes.
+    /// J_s, J̇_s v, Λ_s⁻¹ (factored), the cone rows in world axes.
     fn dynamics(&mut self, model: &Model, data: &Data) {
-        let (nv, m, base) = (model.nv, self.m, model.base_nv());
+        let (nv, m) = (model.nv, self.m);
         for (s, sole) in self.soles.iter().enumerate() {
             kinematics::frame_jacobian(
                 model,
@@ -403,6 +412,43 @@ impl Contact {
             ok,
             "supports checked independent when the behavior was built"
         );
+        // Cone rows in world axes: a_f' = R (a_f + c × a_m), a_m' = R a_m.
+        for (s, sole) in self.soles.iter().enumerate() {
+            if self.lost[s] {
+                // ±w_i ≥ −1: the wrench held at zero; the remaining rows are empty.
+                for k in 0..ROWS {
+                    let i = ROWS * s + k;
+                    self.world.row_mut(i).fill(0.0);
+                    if k < 12 {
+                        self.world[(i, 6 * s + k / 2)] = if k % 2 == 0 { 1.0 } else { -1.0 };
+                        self.bound[i] = -LOST_BAND;
+                    } else {
+                        self.bound[i] = 0.0;
+                    }
+                }
+                continue;
+            }
+            let rot = kinematics::frame_placement(model, data, sole.frame).rot;
+            let c = Vector3::new(sole.center[0], sole.center[1], 0.0);
+            for (k, row) in self.local[s].iter().enumerate() {
+                let af = Vector3::new(row[0], row[1], row[2]);
+                let am = Vector3::new(row[3], row[4], row[5]);
+                let (wf, wm) = (rot * (af + c.cross(&am)), rot * am);
+                let i = ROWS * s + k;
+                self.world.row_mut(i).fill(0.0);
+                for d in 0..3 {
+                    self.world[(i, 6 * s + d)] = wf[d];
+                    self.world[(i, 6 * s + 3 + d)] = wm[d];
+                }
+                self.bound[i] = if k == 0 { self.spec.min_normal } else { 0.0 };
+            }
+        }
+    }
+
+    /// The internal-force directions (an orthonormal basis of null(J_bᵀ)) and their
+    /// torques, after [`Contact::dynamics`]; needed only when some row is violated.
+    fn internal_basis(&mut self, model: &Model) {
+        let (nv, m, base) = (model.nv, self.m, model.base_nv());
         // Internal directions: complete the base columns of J_s to an orthonormal basis of
         // R^m (Gram–Schmidt on them, then on the unit vectors); the completion spans
         // null(J_bᵀ).
@@ -436,37 +482,6 @@ impl Contact {
                 self.t_int[(j, c)] = -(0..m)
                     .map(|i| self.js[(i, base + j)] * self.basis[(i, c)])
                     .sum::<f64>();
-            }
-        }
-        // Cone rows in world axes: a_f' = R (a_f + c × a_m), a_m' = R a_m.
-        for (s, sole) in self.soles.iter().enumerate() {
-            if self.lost[s] {
-                // ±w_i ≥ −1: the wrench held at zero; the remaining rows are empty.
-                for k in 0..ROWS {
-                    let i = ROWS * s + k;
-                    self.world.row_mut(i).fill(0.0);
-                    if k < 12 {
-                        self.world[(i, 6 * s + k / 2)] = if k % 2 == 0 { 1.0 } else { -1.0 };
-                        self.bound[i] = -LOST_BAND;
-                    } else {
-                        self.bound[i] = 0.0;
-                    }
-                }
-                continue;
-            }
-            let rot = kinematics::frame_placement(model, data, sole.frame).rot;
-            let c = Vector3::new(sole.center[0], sole.center[1], 0.0);
-            for (k, row) in self.local[s].iter().enumerate() {
-                let af = Vector3::new(row[0], row[1], row[2]);
-                let am = Vector3::new(row[3], row[4], row[5]);
-                let (wf, wm) = (rot * (af + c.cross(&am)), rot * am);
-                let i = ROWS * s + k;
-                self.world.row_mut(i).fill(0.0);
-                for d in 0..3 {
-                    self.world[(i, 6 * s + d)] = wf[d];
-                    self.world[(i, 6 * s + 3 + d)] = wm[d];
-                }
-                self.bound[i] = if k == 0 { self.spec.min_normal } else { 0.0 };
             }
         }
     }
