@@ -6,6 +6,7 @@ mod demo;
 mod hgrm;
 mod latency;
 mod model_cmd;
+mod plant_cmd;
 mod plot;
 mod plot_cmd;
 mod record;
@@ -33,6 +34,8 @@ enum Command {
     Model(model_cmd::ModelArgs),
     /// Benchmark the control law.
     Control(control_cmd::ControlArgs),
+    /// Benchmark the plant (the simulator's step, floor and anchored).
+    Plant(plant_cmd::PlantArgs),
     /// Run a scripted experiment in lockstep with the plant (the paper's Section 5).
     Scenario(scenario::ScenarioArgs),
     /// Measure loop latency and jitter side by side with the iceoryx2 and OS floors.
@@ -52,6 +55,7 @@ fn main() {
         Command::Demo(args) => demo::run(args),
         Command::Model(args) => model_cmd::run(args),
         Command::Control(args) => control_cmd::run(args),
+        Command::Plant(args) => plant_cmd::run(args),
         Command::Latency(args) => latency::run(args),
         Command::Scenario(args) => scenario::run(args),
         Command::Ctl(args) => ctl::run(args),

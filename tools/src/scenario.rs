@@ -662,7 +662,7 @@ pub fn recorded_states(
     Ok(states)
 }
 
-fn standing_plant(model: &Model, dt: f64, ground: &GroundArgs) -> Result<Plant> {
+pub(crate) fn standing_plant(model: &Model, dt: f64, ground: &GroundArgs) -> Result<Plant> {
     let config = ground.apply(PlantConfig {
         dt,
         ..PlantConfig::default()
