@@ -535,12 +535,12 @@ impl Floor {
     }
 
     /// The exact finish of a solve: guess the active set from the current impulses (loaded
-    /// corners strictly inside their friction cone stick, u_n = b and u_t = 0; unloaded
-    /// ones and zero stops drop out), solve D_AA δ = b_A − u_A for those rows with a
+    /// corners touch, u_n = b; those strictly inside their friction cone stick, u_t = 0,
+    /// those on it keep their friction impulse; unloaded ones and zero stops drop out), solve D_AA δ = b_A − u_A for those rows with a
     /// diagonally pivoted Cholesky factor (D_AA is singular when a sole has more corners
     /// than it has freedoms: dependent rows keep their impulse), and keep the result only
-    /// if it satisfies every complementarity condition of the problem (λ_n ≥ 0, inside the
-    /// cone, sticking, no unloaded row below its bound) to `FINISH_RESIDUAL`, the accuracy
+    /// if it satisfies every complementarity condition of the problem (λ_n ≥ 0, in the
+    /// cone, every loaded corner sticking, no unloaded row below its bound) to `FINISH_RESIDUAL`, the accuracy
     /// the sweeps reach. Rejected (a sliding corner, a wrong guess, inconsistent bounds),
     /// nothing changes and the sweeps go on.
     fn finish(&mut self, mc: usize, m: usize) -> bool {
@@ -551,10 +551,13 @@ impl Floor {
             let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
             let ln = self.lambda[rn];
             if ln > 0.0 {
+                // A corner on its cone keeps its friction impulse (the sole's other
+                // corners fix its slip); one inside it sticks with a free one.
                 if self.lambda[r1].hypot(self.lambda[r2]) >= mu * ln * (1.0 - 1e-9) {
-                    return false;
+                    self.rows.push(rn);
+                } else {
+                    self.rows.extend([rn, r1, r2]);
                 }
-                self.rows.extend([rn, r1, r2]);
             }
         }
         for r in mc..m {
@@ -659,14 +662,14 @@ impl Floor {
     }
 
     /// The current impulses and velocities solve the problem to `FINISH_RESIDUAL` m/s
-    /// (rad/s for stops), with the loaded corners strictly inside their cones.
+    /// (rad/s for stops), every loaded corner sticking inside or on its cone.
     fn complementary(&self, mc: usize, m: usize) -> bool {
         let (l, u, b) = (&self.lambda, &self.u, &self.bound);
         let tol = FINISH_RESIDUAL;
         for a in 0..mc / 3 {
             let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
             if l[rn] > 0.0 {
-                let inside = l[r1].hypot(l[r2]) < self.mu * l[rn] * (1.0 - 1e-9);
+                let inside = l[r1].hypot(l[r2]) <= self.mu * l[rn];
                 if !inside || (u[rn] - b[rn]).abs() > tol || u[r1].hypot(u[r2]) > tol {
                     return false;
                 }
