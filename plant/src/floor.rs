@@ -20,13 +20,21 @@
 //! floor and a knee on its stop are solved together; solved one after the other they
 //! undo each other and the foot sinks.
 //!
-//! A Gauss–Seidel sweep visits the corners in a fixed order, then the stops: the normal impulse from its
-//! row, clamped at zero; then the tangential pair from its 2 × 2 block, projected onto the
-//! disc of radius μ λ_n (for a slide along one direction this is exactly Coulomb's
-//! law). Sweeps stop when no impulse changes by more than `tolerance` × the largest normal
-//! impulse, or after `iterations`. The impulses of the last substep warm-start the next, so
-//! a robot standing still is solved in a few sweeps and does not creep. Everything is
-//! preallocated; the sweep order is fixed, so runs are bit-identical.
+//! A Gauss–Seidel sweep visits the corners in a fixed order, then the stops: the normal
+//! impulse from its row, over-relaxed (projected SOR, ω = 1.5), clamped at zero; then the
+//! tangential pair from its 2 × 2 block, projected onto the disc of radius μ λ_n (for a
+//! slide along one direction this is exactly Coulomb's law). Sweeps stop when no impulse
+//! changes by more than `tolerance` × the largest normal impulse, or after `iterations`.
+//! The impulses of the last substep warm-start the next.
+//!
+//! An exact finish ends most solves in no or few sweeps: from the warm start, and after
+//! sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded corners
+//! touch; inside their cone they stick, on it they keep their friction impulse), the
+//! equality rows are solved directly on the Delassus matrix (diagonally pivoted Cholesky:
+//! a sole's 12 corner rows have only 6 freedoms), and the result is kept only if it meets
+//! every condition above to 1e-10 m/s, the accuracy the sweeps reach. So a robot standing
+//! still is solved without sweeping and does not creep. Everything is preallocated; the
+//! order of every operation is fixed, so runs are bit-identical.
 
 use controller::model::{cholesky, kinematics, Data, Model};
 use nalgebra::{DMatrix, Vector3};
@@ -175,6 +183,11 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
     let n = l[0].hypot(l[1]);
     [l[0] * r / n, l[1] * r / n]
 }
+
+/// Over-relaxation of the normal and stop rows in a sweep (projected SOR, convergent for
+/// 0 < ω < 2 on a positive semidefinite problem): the sole's corners are coupled through a
+/// rigid foot, and plain Gauss–Seidel (ω = 1) crawls along that coupling.
+const RELAXATION: f64 = 1.5;
 
 /// Corners closer than this to the floor (plus their approach over two substeps) join the
 /// problem; farther ones cannot reach it within the substep.
@@ -474,6 +487,7 @@ impl Floor {
     /// One projected Gauss–Seidel sweep; true when no impulse changed by more than
     /// `tolerance` × the largest normal impulse.
     fn sweep(&mut self, mc: usize, m: usize) -> bool {
+        let omega = RELAXATION;
         let Self {
             delassus: d,
             lambda,
@@ -494,8 +508,8 @@ impl Floor {
             let mut scale = 0.0f64;
             for a in 0..mc / 3 {
                 let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-                // Normal: the row's own solve, clamped at zero.
-                let ln = (lambda[rn] - (u[rn] - bound[rn]) / d[(rn, rn)]).max(0.0);
+                // Normal: the row's own solve, over-relaxed, clamped at zero.
+                let ln = (lambda[rn] - omega * (u[rn] - bound[rn]) / d[(rn, rn)]).max(0.0);
                 let dn = ln - lambda[rn];
                 if dn != 0.0 {
                     add(u, d, rn, dn);
@@ -521,7 +535,7 @@ impl Floor {
                 scale = scale.max(ln);
             }
             for r in mc..m {
-                let l = (lambda[r] - (u[r] - bound[r]) / d[(r, r)]).max(0.0);
+                let l = (lambda[r] - omega * (u[r] - bound[r]) / d[(r, r)]).max(0.0);
                 let dl = l - lambda[r];
                 if dl != 0.0 {
                     add(u, d, r, dl);
