@@ -21,11 +21,11 @@
 //! undo each other and the foot sinks.
 //!
 //! A Gauss–Seidel sweep visits the corners in a fixed order, then the stops: the normal
-//! impulse from its row, over-relaxed (projected SOR, ω = 1.5), clamped at zero; then the
-//! tangential pair from its 2 × 2 block, projected onto the disc of radius μ λ_n (for a
-//! slide along one direction this is exactly Coulomb's law). Sweeps stop when no impulse
-//! changes by more than `tolerance` × the largest normal impulse, or after `iterations`.
-//! The impulses of the last substep warm-start the next.
+//! impulse from its row, clamped at zero; then the tangential pair from its 2 × 2 block,
+//! projected onto the disc of radius μ λ_n (for a slide along one direction this is
+//! exactly Coulomb's law). Sweeps stop when no impulse changes by more than `tolerance` ×
+//! the largest normal impulse, or after `iterations`. The impulses of the last substep
+//! warm-start the next.
 //!
 //! An exact finish ends most solves in no or few sweeps: from the warm start, and after
 //! sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded corners
@@ -183,11 +183,6 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
     let n = l[0].hypot(l[1]);
     [l[0] * r / n, l[1] * r / n]
 }
-
-/// Over-relaxation of the normal and stop rows in a sweep (projected SOR, convergent for
-/// 0 < ω < 2 on a positive semidefinite problem): the sole's corners are coupled through a
-/// rigid foot, and plain Gauss–Seidel (ω = 1) crawls along that coupling.
-const RELAXATION: f64 = 1.5;
 
 /// Corners closer than this to the floor (plus their approach over two substeps) join the
 /// problem; farther ones cannot reach it within the substep.
@@ -487,7 +482,6 @@ impl Floor {
     /// One projected Gauss–Seidel sweep; true when no impulse changed by more than
     /// `tolerance` × the largest normal impulse.
     fn sweep(&mut self, mc: usize, m: usize) -> bool {
-        let omega = RELAXATION;
         let Self {
             delassus: d,
             lambda,
@@ -508,8 +502,8 @@ impl Floor {
             let mut scale = 0.0f64;
             for a in 0..mc / 3 {
                 let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-                // Normal: the row's own solve, over-relaxed, clamped at zero.
-                let ln = (lambda[rn] - omega * (u[rn] - bound[rn]) / d[(rn, rn)]).max(0.0);
+                // Normal: the row's own solve, clamped at zero.
+                let ln = (lambda[rn] - (u[rn] - bound[rn]) / d[(rn, rn)]).max(0.0);
                 let dn = ln - lambda[rn];
                 if dn != 0.0 {
                     add(u, d, rn, dn);
@@ -535,7 +529,7 @@ impl Floor {
                 scale = scale.max(ln);
             }
             for r in mc..m {
-                let l = (lambda[r] - omega * (u[r] - bound[r]) / d[(r, r)]).max(0.0);
+                let l = (lambda[r] - (u[r] - bound[r]) / d[(r, r)]).max(0.0);
                 let dl = l - lambda[r];
                 if dl != 0.0 {
                     add(u, d, r, dl);

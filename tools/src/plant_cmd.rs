@@ -107,7 +107,7 @@ fn bench(cycles: usize, seconds: f64, only: Option<Supports>) -> Result<()> {
     );
     println!(
         "  {:<9} {:>8} {:>8} {:>8} {:>8}  {:>8}  {:>16}  {:>9}",
-        "", "µs", "µs", "µs", "µs", "", "median / max", "× (mean)"
+        "", "µs", "µs", "µs", "µs", "", "med / mean / max", "× (mean)"
     );
     let grounds = match only {
         Some(s) => vec![s],
@@ -134,6 +134,7 @@ fn bench(cycles: usize, seconds: f64, only: Option<Supports>) -> Result<()> {
             k += 1;
         }
         let mean = times.iter().sum::<f64>() / times.len() as f64;
+        let mean_sweeps = sweeps.iter().sum::<usize>() as f64 / sweeps.len() as f64;
         times.sort_by(f64::total_cmp);
         sweeps.sort_unstable();
         println!(
@@ -145,8 +146,9 @@ fn bench(cycles: usize, seconds: f64, only: Option<Supports>) -> Result<()> {
             mean,
             plant.config().substeps,
             format!(
-                "{} / {}",
+                "{} / {:.1} / {}",
                 sweeps[sweeps.len() / 2],
+                mean_sweeps,
                 sweeps[sweeps.len() - 1]
             ),
             dt_us / mean
