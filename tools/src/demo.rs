@@ -88,6 +88,9 @@ struct Summary {
     plant_missed_commands: u64,
     hard_limit_events: u64,
     nan_seen: bool,
+    /// The plant reported the robot fallen (`status::FALLEN`), and first when (plant s).
+    fell: bool,
+    fell_at_s: Option<f64>,
     cog_error_max_m: f64,
     /// Distance of the right palm from the far end of its path (the behavior's target).
     hand_to_target_start_m: f64,
@@ -385,6 +388,10 @@ pub fn run(a: DemoArgs) -> Result<()> {
             s.last_plant_seq = st.seq;
             s.plant_missed_commands = st.missed_commands;
             s.hard_limit_events = st.hard_limit_events;
+            if st.status & shm_types::status::FALLEN != 0 && !s.fell {
+                s.fell = true;
+                s.fell_at_s = Some(st.time);
+            }
             plant_time = st.time;
             s.nan_seen |= st.q.iter().chain(&st.v).any(|v| !v.is_finite());
             if !s.nan_seen {
@@ -489,9 +496,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&s)?;
     std::fs::write(out.join("summary.json"), json + "\n")?;
     println!(
-        "{} cycles, {} missed commands; right hand {:.3} m from the far target at the start, {:.3} m at the closest, {:.3} m at the end; COG error ≤ {:.2} mm; up to {} joint limits active; state→command p50 {:.0} µs p99 {:.0} µs",
+        "{} cycles, {} missed commands; {}; right hand {:.3} m from the far target at the start, {:.3} m at the closest, {:.3} m at the end; COG error ≤ {:.2} mm; up to {} joint limits active; state→command p50 {:.0} µs p99 {:.0} µs",
         s.last_plant_seq,
         s.plant_missed_commands,
+        match s.fell_at_s {
+            Some(t) => format!("FELL at {t:.2} s"),
+            None => "stood throughout".into(),
+        },
         s.hand_to_target_start_m,
         s.hand_to_target_min_m,
         s.hand_to_target_final_m,

@@ -299,6 +299,14 @@ impl Model {
         soles.iter().copied().filter(|&f| !is_corner(f)).collect()
     }
 
+    /// The names of [`Model::sole_frames`].
+    pub fn sole_frame_names(&self) -> Vec<&str> {
+        self.sole_frames()
+            .into_iter()
+            .map(|f| self.frames[f].name.as_str())
+            .collect()
+    }
+
     /// The velocity indices above `d` in the tree, nearest first (the tail of this list from
     /// any position is that ancestor's own list).
     #[inline]

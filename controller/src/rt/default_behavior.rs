@@ -75,11 +75,7 @@ pub fn default_behavior(model: &Model) -> Result<(Behavior, String), SpecError> 
             "'hold' (joint limits | posture held where it started): the base is fixed".into(),
         ));
     }
-    let soles: Vec<&str> = model
-        .sole_frames()
-        .into_iter()
-        .map(|f| model.frames[f].name.as_str())
-        .collect();
+    let soles = model.sole_frame_names();
     if soles.is_empty() {
         return Err(SpecError {
             origin: "default behavior".into(),

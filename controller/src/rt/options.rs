@@ -255,11 +255,7 @@ pub fn base_from_soles(
     xml: &str,
 ) -> Result<(crate::model::Model, String), crate::model::ModelError> {
     use crate::model::{BaseKind, Model};
-    let soles: Vec<&str> = model
-        .sole_frames()
-        .into_iter()
-        .map(|f| model.frames[f].name.as_str())
-        .collect();
+    let soles = model.sole_frame_names();
     if soles.is_empty() {
         let fixed = Model::from_urdf_str(xml, BaseKind::Fixed)?;
         Ok((
