@@ -277,3 +277,24 @@ pub fn summary_value(output: &str, key: &str) -> Result<u64> {
 
 /// Generous liveness bound for a step of a test (not a timing assertion).
 pub const PATIENCE: Duration = Duration::from_secs(30);
+
+/// A numeric CSV file (a plant log, a recording): its header and its rows (a field that
+/// is not a number reads as NaN).
+pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .context("empty CSV file")?
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    Ok((header, rows))
+}

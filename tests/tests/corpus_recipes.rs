@@ -28,26 +28,6 @@ fn corpus() -> PathBuf {
     .clone()
 }
 
-/// The plant's CSV log: the header and the rows.
-fn read_log(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .context("empty log")?
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    Ok((header, rows))
-}
-
 /// Runs the recipe for `cycles` and returns the plant's log (header, rows).
 fn recipe(
     tag: &str,
@@ -80,7 +60,7 @@ fn recipe(
     let out = c.output();
     ensure!(summary_value(&out, "normal")? == cycles, "{out}");
     ensure!(summary_value(&p.output(), "misses")? == 0, "{}", p.output());
-    let rows = read_log(&log);
+    let rows = e2e::read_csv(&log);
     let _ = std::fs::remove_file(&log);
     rows
 }

@@ -78,21 +78,6 @@ fn ctl(domain: &TestDomain, args: &[&str]) -> (bool, String, String) {
     )
 }
 
-/// Columns of a CSV by header name.
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    (header, rows)
-}
-
 /// Live changes through `wbc ctl` with the torque blended over `blend` seconds: the largest
 /// per-cycle step of the commanded torque over the run.
 fn live_changes_step(blend: f64) -> f64 {
@@ -172,7 +157,7 @@ fn live_changes_step(blend: f64) -> f64 {
     drop(controller);
 
     // The diagnostics show the hierarchy going from 4 levels to 3.
-    let (h, rows) = csv(&out.join("diagnostics.csv"));
+    let (h, rows) = e2e::read_csv(&out.join("diagnostics.csv")).unwrap();
     let col = h.iter().position(|c| c == "n_levels").unwrap();
     let first3 = rows
         .iter()
@@ -196,7 +181,7 @@ fn live_changes_step(blend: f64) -> f64 {
         .map(|w| w[1][dseq] as u64)
         .collect();
     // The commanded torque's largest step per cycle through both changes.
-    let (h, rows) = csv(&out.join("command.csv"));
+    let (h, rows) = e2e::read_csv(&out.join("command.csv")).unwrap();
     let taus: Vec<usize> = (0..h.len()).filter(|&i| h[i].starts_with("tau_")).collect();
     let (seq, mode) = (
         h.iter().position(|c| c == "seq").unwrap(),
