@@ -145,6 +145,34 @@ fn mistakes_name_line_and_key() {
         act,
         &["activation"],
     );
+    let buffer = line_of("buffer = 0.06");
+    expect(
+        "buffer = 0.06",
+        "buffer = 0.0",
+        buffer,
+        &["buffer", "positive"],
+    );
+    expect(
+        "buffer = 0.06",
+        "hysteresis = 0.02",
+        buffer,
+        &["`hysteresis` is gone", "buffer"],
+    );
+    let twice = format!(
+        "{PAPER_EQ31}\n[[level]]\n[[level.primitive]]\nname = \"jlc2\"\n\
+         kind = \"joint_limits\"\nactivation = 0.1\nkp = 1.0\nkv = 1.0\n"
+    );
+    let e = error_of(&humanoid(), &twice);
+    let kind = twice
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.contains("joint_limits"))
+        .last()
+        .unwrap()
+        .0
+        + 1;
+    assert_eq!(e.line, kind, "{e}");
+    assert!(e.to_string().contains("at most one `joint_limits`"), "{e}");
     expect(
         "damping = 2.0",
         "damping = -2.0",

@@ -219,7 +219,8 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
         for (j, (t, e)) in tau.iter().zip(&h.effort).enumerate() {
             assert!(
                 t.abs() <= e * (1.0 + 1e-12),
-                "trial {trial}: joint {j} over its effort"
+                "trial {trial}: joint {j} over its effort: {t} vs {e}, scales {:?}",
+                report.scale
             );
         }
         if worst0 <= -1e-6 && !report.internal && !report.scaled {

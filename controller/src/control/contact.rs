@@ -124,6 +124,10 @@ const ROWS: usize = 17;
 const RELAX_WEIGHT: f64 = 1e5;
 /// A lost support's wrench components stay within ± this (N, N·m).
 const LOST_BAND: f64 = 1.0;
+/// How much more a change of a part's scale costs than a newton of internal force (lever 2:
+/// the least scaling first; where lever 2 takes over, its torque is off lever 1's by
+/// O(1/weight²)).
+const SCALE_WEIGHT: f64 = 1e4;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
 const TOL: f64 = 1e-9;
 
@@ -248,7 +252,7 @@ impl Contact {
         if !self.begin(model, data, scale, effort, torque) {
             self.give_way(model, data, parts, effort, torque);
         }
-        self.finish(model, data, torque);
+        self.finish(model, data, effort, torque);
     }
 
     /// Lever 1: the supports' dynamics this cycle and the wrenches of `torque`; whether
@@ -286,12 +290,14 @@ impl Contact {
     }
 
     /// Lever 2, after [`Contact::begin`] failed: `torque` (= Σ report.scale_k · parts
-    /// column k) loses its lowest parts first. The lowest part's scale is tried alone as an
-    /// unknown of the QP beside the internal forces; failing that, every part's scale (in
-    /// [0, its scale]) is free, weighted so that a higher part moves 10× less willingly
-    /// than the one below; failing that too, the cone rows are relaxed by a heavily
-    /// weighted δ ≥ 0 (the least violation, reported infeasible): at most three QPs,
-    /// whatever the state.
+    /// column k) loses its lowest parts first, lexicographically: the lowest part's scale is
+    /// an unknown of the QP beside the internal forces (a scale change far dearer than a
+    /// newton of internal force: the least scaling that works, then the least force); if
+    /// not even scale 0 works, the part is dropped and the one above tried, and so on up.
+    /// With every part dropped the cone rows are relaxed by a heavily weighted δ ≥ 0 (the
+    /// least violation, reported infeasible). Continuous: a part reaches scale 0 exactly
+    /// where the one above starts to give way, and lever 1's answer is the limit of a
+    /// scale change going to 0.
     pub fn give_way(
         &mut self,
         model: &Model,
@@ -306,31 +312,26 @@ impl Contact {
         for k in 1..np {
             self.part_wrench(model, data, parts, k);
         }
-        // The lowest part alone first (the common case, one small QP).
-        let k = np - 1;
-        if self.report.scale[k] > 0.0 && self.feasible_with(torque, effort, parts, k) {
-            let d = self.y_sigma(k, k);
-            self.report.scale[k] += d;
-            self.shift(torque, parts.column(k).as_slice(), k, d);
-            return;
-        }
-        // Then every scale free; failing that, the cone rows relaxed by one more unknown
-        // δ ≥ 0 weighed far above them (RELAX_WEIGHT): the least violation, reported
-        // infeasible.
-        let mut found = self.feasible_with(torque, effort, parts, 1);
-        if !found {
-            self.report.infeasible = true;
-            self.relax_var = true;
-            found = self.feasible_with(torque, effort, parts, 1);
-            self.relax_var = false;
-        }
-        if found {
-            for j in 1..np {
-                let d = self.y_sigma(j, 1);
-                self.report.scale[j] += d;
-                self.shift(torque, parts.column(j).as_slice(), j, d);
+        for k in (1..np).rev() {
+            let s = self.report.scale[k];
+            if s == 0.0 {
+                continue;
             }
-        } else {
+            if self.feasible_with(torque, effort, parts, k) {
+                let d = self.scale_change(k);
+                self.report.scale[k] += d;
+                self.shift(torque, parts.column(k).as_slice(), k, d);
+                return;
+            }
+            self.report.scale[k] = 0.0;
+            self.shift(torque, parts.column(k).as_slice(), k, -s);
+        }
+        // Every part dropped: the least violation.
+        self.report.infeasible = true;
+        self.relax_var = true;
+        let found = self.feasible_with(torque, effort, parts, np);
+        self.relax_var = false;
+        if !found {
             // Not even the torque limits can be met with the cones relaxed: clip to them.
             for (t, e) in torque.iter_mut().zip(effort) {
                 *t = t.clamp(-e, *e);
@@ -339,8 +340,10 @@ impl Contact {
         }
     }
 
-    /// Add the internal forces the last feasible test found; fill the report.
-    pub fn finish(&mut self, model: &Model, data: &Data, torque: &mut [f64]) {
+    /// Add the internal forces the last feasible test found, the torque kept inside
+    /// `effort` (the QP meets the limits to its round-off; the limits are hard); fill the
+    /// report.
+    pub fn finish(&mut self, model: &Model, data: &Data, effort: &[f64], torque: &mut [f64]) {
         if self.m == 0 {
             return;
         }
@@ -358,6 +361,9 @@ impl Contact {
                     .sum::<f64>();
             }
         }
+        for (t, e) in torque.iter_mut().zip(effort) {
+            *t = t.clamp(-e, *e);
+        }
         self.fill_report(model, data);
     }
 
@@ -371,10 +377,11 @@ impl Contact {
         }
     }
 
-    /// The scale change of part j found by [`Contact::feasible_with`] from stage k.
-    fn y_sigma(&self, j: usize, k: usize) -> f64 {
-        let s = self.report.scale[j];
-        let d = self.qp.y[self.ni + j - k] / weight(j, k);
+    /// The scale change of part k found by [`Contact::feasible_with`] from stage k (the
+    /// parts below at 0: part k's is the first unknown after the internal forces).
+    fn scale_change(&self, k: usize) -> f64 {
+        let s = self.report.scale[k];
+        let d = self.qp.y[self.ni] / SCALE_WEIGHT;
         (s + d).clamp(0.0, s) - s
     }
 
@@ -589,7 +596,7 @@ impl Contact {
                     let (col, w) = if c < ni {
                         (basis.column(c), 1.0)
                     } else {
-                        (wp.column(k + c - ni), weight(k + c - ni, k))
+                        (wp.column(k + c - ni), SCALE_WEIGHT)
                     };
                     (0..m).map(|r| world[(i, r)] * col[r]).sum::<f64>() / w
                 };
@@ -609,7 +616,7 @@ impl Contact {
                         0.0
                     } else {
                         let p = parts.map_or(0.0, |p| p[(j, k + c - ni)]);
-                        p / weight(k + c - ni, k)
+                        p / SCALE_WEIGHT
                     }
                 };
                 if !push(&mut self.a, &mut self.b, &|c| -d(c), torque[j] - e)
@@ -625,7 +632,7 @@ impl Contact {
                     continue;
                 }
                 let unit = |c: usize| if c == ni + v { 1.0 } else { 0.0 };
-                let lo = -weight(j, k) * scale[j];
+                let lo = -SCALE_WEIGHT * scale[j];
                 if !push(&mut self.a, &mut self.b, &|c| -unit(c), 0.0)
                     || !push(&mut self.a, &mut self.b, &unit, lo)
                 {
@@ -685,12 +692,6 @@ impl Contact {
             }
         }
     }
-}
-
-/// How much more a scale change of part j costs than a newton of internal force, at stage
-/// k: 10⁴ for part k, ten times less per part below.
-fn weight(j: usize, k: usize) -> f64 {
-    1e4 * 0.1f64.powi((j - k) as i32)
 }
 
 /// Remove from `u` its components along the orthonormal columns of `basis` (twice, for

@@ -15,6 +15,8 @@
 //! with (·)⁺_w the faded inverse of Eq. 23. The torque of level k is τ_k = P⁺ g_k; the fixed
 //! base adds h.
 
+mod fading;
+
 use super::contact::Contact;
 use super::eigen::SymmetricEigen;
 use super::linalg::{
@@ -87,6 +89,7 @@ pub struct Hierarchy {
     pub contact: Option<Contact>,
     /// `parts` holds the motion split of [`Hierarchy::split_motion`] this cycle.
     split: bool,
+    fading: fading::Fading,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -185,6 +188,7 @@ impl Hierarchy {
             support,
             contact: None,
             split: false,
+            fading: fading::Fading::new(m, n, model.nv, contributions),
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -315,6 +319,7 @@ impl Hierarchy {
             parts,
             fade,
             damping: gain,
+            fading,
             ..
         } = self;
         let space: &mut dyn Reduced = match support {
@@ -331,45 +336,39 @@ impl Hierarchy {
         if let (Some(v_a), None) = (damping, last) {
             space.project(model, data, v_a, &mut ws.damp.as_mut_slice()[..ws.r]);
         }
-        for (l, task) in tasks.iter().enumerate() {
-            let report = &mut reports[l];
-            report.rows = task.rows;
-            ws.pending[l] = None;
-            let g = col_mut(&mut ws.forces, l + 1, ws.r);
-            if task.rows == 0 {
-                g.fill(0.0);
-                report.rank = 0;
-                report.condition = 1.0;
-                report.infeasible = false;
-                continue;
-            }
-            let last = Some(l) == last;
-            if let Some(k) = level(
+        // A level with rows fading in or out (joint limits near their zone) blends the
+        // hierarchies below it ([`fading`]); every other level is solved once.
+        let split = tasks.iter().position(|t| t.fading());
+        let solo = split.unwrap_or(tasks.len());
+        levels(
+            ws,
+            space,
+            model,
+            data,
+            tasks,
+            reports,
+            *fade,
+            0..solo,
+            last,
+            damping,
+        );
+        match split {
+            Some(f) => fading.blend(
                 ws,
                 space,
                 model,
                 data,
-                task,
-                report,
-                *fade,
-                l + 1,
+                Stack {
+                    tasks,
+                    reports,
+                    fade: *fade,
+                    gain: *gain,
+                },
+                f,
                 last,
                 damping,
-            ) {
-                // The Gram changes places with the saved one (both n × n): no copy.
-                std::mem::swap(&mut ws.gram, &mut ws.saved[l]);
-                ws.pending[l] = Some(k);
-            }
-        }
-        // Residual null space: damping that no level above can see.
-        let r = ws.r;
-        let g = col_mut(&mut ws.forces, damp, r);
-        if damping.is_some() {
-            for (g, x) in g.iter_mut().zip(&ws.damp.as_slice()[..r]) {
-                *g = -*gain * x;
-            }
-        } else {
-            g.fill(0.0);
+            ),
+            None => damping_force(ws, damping, *gain),
         }
         // Γ_k = P⁺ g_k for every level and the damping, in one pass.
         space.torques(model, data, &mut ws.forces, 1..damp + 1, parts);
@@ -426,7 +425,7 @@ impl Hierarchy {
                 self.torque.as_mut_slice(),
             );
         }
-        c.finish(model, data, self.torque.as_mut_slice());
+        c.finish(model, data, &self.effort, self.torque.as_mut_slice());
         self.contact = Some(c);
     }
 
@@ -455,6 +454,74 @@ impl Hierarchy {
                 }
             })
             .collect();
+    }
+}
+
+/// The levels and what solves them, for [`fading`].
+struct Stack<'a> {
+    tasks: &'a [TaskRows],
+    reports: &'a mut [LevelReport],
+    fade: Fade,
+    gain: f64,
+}
+
+/// Levels `range` in turn (see [`level`]): forces into their columns of `ws.forces`, their
+/// reports, and the Grams whose eigenvalues are owed kept for [`Hierarchy::spectra`].
+#[allow(clippy::too_many_arguments)]
+fn levels(
+    ws: &mut Workspace,
+    space: &mut dyn Reduced,
+    model: &Model,
+    data: &Data,
+    tasks: &[TaskRows],
+    reports: &mut [LevelReport],
+    fade: Fade,
+    range: std::ops::Range<usize>,
+    last: Option<usize>,
+    damping: Option<&[f64]>,
+) {
+    for l in range {
+        let (task, report) = (&tasks[l], &mut reports[l]);
+        report.rows = task.rows;
+        ws.pending[l] = None;
+        if task.rows == 0 {
+            col_mut(&mut ws.forces, l + 1, ws.r).fill(0.0);
+            report.rank = 0;
+            report.condition = 1.0;
+            report.infeasible = false;
+            continue;
+        }
+        let last = Some(l) == last;
+        if let Some(k) = level(
+            ws,
+            space,
+            model,
+            data,
+            task,
+            report,
+            fade,
+            l + 1,
+            last,
+            damping,
+        ) {
+            // The Gram changes places with the saved one (both n × n): no copy.
+            std::mem::swap(&mut ws.gram, &mut ws.saved[l]);
+            ws.pending[l] = Some(k);
+        }
+    }
+}
+
+/// The residual null space's damping force −d·ws.damp (no level above sees it) into the
+/// last column of `ws.forces`.
+fn damping_force(ws: &mut Workspace, damping: Option<&[f64]>, gain: f64) {
+    let (r, d) = (ws.r, ws.forces.ncols() - 1);
+    let g = col_mut(&mut ws.forces, d, r);
+    if damping.is_some() {
+        for (g, x) in g.iter_mut().zip(&ws.damp.as_slice()[..r]) {
+            *g = -gain * x;
+        }
+    } else {
+        g.fill(0.0);
     }
 }
 

@@ -17,9 +17,11 @@ pub struct Gains {
 /// What a primitive controls.
 #[derive(Clone, Debug, PartialEq)]
 pub enum PrimitiveKind {
-    /// Joint-limit constraint (JLC): one row per joint inside its activation zone, pushed back
-    /// to the zone's edge; a joint leaves once `hysteresis` beyond it.
-    JointLimits { activation: f64, hysteresis: f64 },
+    /// Joint-limit constraint (JLC): a row for each joint within `activation + buffer` of a
+    /// limit, pushed back to that distance. The row is engaged in full within `activation`
+    /// of the limit and fades out over the `buffer` beyond ([`TaskRows::activation`], a
+    /// smoothstep of the distance), so that the torque is continuous as joints come and go.
+    JointLimits { activation: f64, buffer: f64 },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
     /// Position of a frame's origin.
@@ -52,7 +54,7 @@ pub struct Primitive {
     pub goal: Vec<f64>,
     /// Until latched, a goal from the state rather than [`Primitive::goal`].
     pub goal_source: GoalSource,
-    /// JLC: which joints are inside their zone (kept between cycles for the hysteresis).
+    /// JLC: which joints have a row this cycle (engaged at least in part).
     pub active: Vec<bool>,
 }
 
@@ -67,6 +69,10 @@ pub struct TaskRows {
     pub xddot_ref: DVector<f64>,
     /// Goal minus x (the potential's gradient direction).
     pub error: DVector<f64>,
+    /// How far each row is engaged, in (0, 1]: 1 for a task row, less for a joint limit
+    /// fading in or out. The hierarchy weighs such a row by it, alone at its priority,
+    /// after the level's engaged rows; the rest is left to the levels below.
+    pub activation: DVector<f64>,
     /// `Some(j)` for a row that is the unit row of actuated joint j (posture, joint limits):
     /// the reductions then skip the product with J.
     pub unit: Vec<Option<usize>>,
@@ -89,6 +95,25 @@ impl TaskRows {
         self.unit[r] = Some(j);
     }
 
+    /// Some row is fading in or out (activation below 1).
+    pub fn fading(&self) -> bool {
+        self.activation.rows(0, self.rows).iter().any(|&u| u < 1.0)
+    }
+
+    /// Append row `i` of `src` (a level's rows, to be taken apart: [`TaskRows::activation`]).
+    pub(crate) fn push_row(&mut self, src: &TaskRows, i: usize) {
+        let r = self.rows;
+        for c in 0..src.jacobian.ncols() {
+            self.jacobian[(r, c)] = src.jacobian[(i, c)];
+        }
+        self.drift[r] = src.drift[i];
+        self.xddot_ref[r] = src.xddot_ref[i];
+        self.error[r] = src.error[i];
+        self.activation[r] = src.activation[i];
+        self.unit[r] = src.unit[i];
+        self.rows += 1;
+    }
+
     pub fn new(capacity: usize, nv: usize) -> Self {
         Self {
             rows: 0,
@@ -96,6 +121,7 @@ impl TaskRows {
             drift: DVector::zeros(capacity),
             xddot_ref: DVector::zeros(capacity),
             error: DVector::zeros(capacity),
+            activation: DVector::from_element(capacity, 1.0),
             unit: vec![None; capacity],
             scratch: DMatrix::zeros(6, nv),
         }
@@ -216,33 +242,27 @@ impl Primitive {
         let base_q = model.nq - model.joint_names.len();
         let base_v = model.base_nv();
         match self.kind {
-            PrimitiveKind::JointLimits {
-                activation,
-                hysteresis,
-            } => {
+            PrimitiveKind::JointLimits { activation, buffer } => {
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
-                    let (lo, hi) = (l.lower + activation, l.upper - activation);
-                    let was = self.active[j];
-                    let now = if was {
-                        x < lo + hysteresis || x > hi - hysteresis
+                    // Distance to the nearer limit and the goal on that side.
+                    let reach = activation + buffer;
+                    let (d, goal) = if x - l.lower <= l.upper - x {
+                        (x - l.lower, l.lower + reach)
                     } else {
-                        x < lo || x > hi
+                        (l.upper - x, l.upper - reach)
                     };
-                    self.active[j] = now && l.lower.is_finite() && l.upper.is_finite();
+                    let u = engagement(d, activation, buffer);
+                    self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
                     if !self.active[j] {
                         continue;
                     }
-                    let goal = if x < 0.5 * (l.lower + l.upper) {
-                        lo + hysteresis
-                    } else {
-                        hi - hysteresis
-                    };
                     let r = out.rows;
                     out.set_unit_row(r, base_v, j);
                     out.drift[r] = 0.0;
                     out.error[r] = goal - x;
                     out.xddot_ref[r] = v[base_v + j];
+                    out.activation[r] = u;
                     out.rows += 1;
                 }
             }
@@ -307,6 +327,9 @@ impl Primitive {
                 }
             }
         }
+        if !matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
+            out.activation.rows_mut(r0, out.rows - r0).fill(1.0);
+        }
         // Until here xddot_ref held ẋ; now Eq. 27–28 on the primitive's rows as one vector.
         let g = self.gains;
         let n = out.rows - r0;
@@ -320,5 +343,19 @@ impl Primitive {
             let xdot = out.xddot_ref[k];
             out.xddot_ref[k] = -g.kv * (xdot - nu * ratio * out.error[k]);
         }
+    }
+}
+
+/// A joint limit's engagement at distance `d` from the limit: 1 within `activation`, 0 from
+/// `activation + buffer` on, a smoothstep between (continuous with its derivative; a step
+/// for a zero buffer).
+fn engagement(d: f64, activation: f64, buffer: f64) -> f64 {
+    if d <= activation {
+        1.0
+    } else if d >= activation + buffer {
+        0.0
+    } else {
+        let t = (activation + buffer - d) / buffer;
+        t * t * (3.0 - 2.0 * t)
     }
 }

@@ -110,6 +110,8 @@ struct PrimitiveSpec {
     goal: Option<Spanned<toml::Value>>,
     horizontal: Option<bool>,
     activation: Option<Spanned<f64>>,
+    buffer: Option<Spanned<f64>>,
+    /// Replaced by `buffer`; kept to say so.
     hysteresis: Option<Spanned<f64>>,
 }
 
@@ -203,13 +205,21 @@ impl Reader<'_> {
                 unexpected("frame", p.frame.is_some())?;
                 unexpected("goal", p.goal.is_some())?;
                 unexpected("horizontal", p.horizontal.is_some())?;
+                if let Some(h) = &p.hysteresis {
+                    return Err(self.error(
+                        h.span(),
+                        "`hysteresis` is gone: joint limits now fade in over `buffer` \
+                         (rad or m beyond `activation`; default activation / 2)",
+                    ));
+                }
                 let missing = || self.error(at.clone(), "`joint_limits` needs `activation`");
+                let activation =
+                    self.positive(p.activation.as_ref().ok_or_else(missing)?, "activation")?;
                 PrimitiveKind::JointLimits {
-                    activation: self
-                        .positive(p.activation.as_ref().ok_or_else(missing)?, "activation")?,
-                    hysteresis: match &p.hysteresis {
-                        Some(h) => self.non_negative(h, "hysteresis")?,
-                        None => 0.0,
+                    activation,
+                    buffer: match &p.buffer {
+                        Some(b) => self.positive(b, "buffer")?,
+                        None => 0.5 * activation,
                     },
                 }
             }
@@ -246,6 +256,7 @@ impl Reader<'_> {
         };
         if !matches!(kind, PrimitiveKind::JointLimits { .. }) {
             unexpected("activation", p.activation.is_some())?;
+            unexpected("buffer", p.buffer.is_some())?;
             unexpected("hysteresis", p.hysteresis.is_some())?;
         }
         if !matches!(kind, PrimitiveKind::Cog { .. }) {
@@ -479,6 +490,14 @@ impl Reader<'_> {
                     return Err(self.error(
                         spec.get_ref().name.span(),
                         format!("a primitive named '{}' already exists", prim.name),
+                    ));
+                }
+                let jlc = |p: &Primitive| matches!(p.kind, PrimitiveKind::JointLimits { .. });
+                if jlc(&prim) && prims.iter().any(jlc) {
+                    return Err(self.error(
+                        spec.get_ref().kind.span(),
+                        "a behavior has at most one `joint_limits` primitive (its rows fade \
+                         in and out on one level)",
                     ));
                 }
                 ids.push(prims.len());

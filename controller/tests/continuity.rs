@@ -1,0 +1,254 @@
+//! Continuity of the law in the state (issue 22) and what the fading joint limits keep:
+//! - sweep the state along a path, the rest fixed, and take the largest torque change
+//!   between neighbouring samples at step h and h/4: a continuous (Lipschitz) law shrinks it
+//!   about 4×, a switch does not shrink it;
+//! - a joint limit fading in blends the hierarchy without its row and the one with it by
+//!   its activation (the continuous inverse), and the levels above it stay exact.
+
+mod common;
+
+use controller::control::behavior::{paper_sec5, Behavior, PaperOrder};
+use controller::control::{Gains, Hierarchy, Primitive, PrimitiveKind};
+use controller::model::{builtin, dynamics, BaseKind, Data, Model};
+
+/// Largest |Δτ| between neighbouring samples of `path` on [0, 1] at step `h`, and where.
+fn worst_step(
+    model: &Model,
+    hier: &mut Hierarchy,
+    path: &dyn Fn(f64) -> (Vec<f64>, Vec<f64>),
+    h: f64,
+) -> (f64, f64) {
+    let mut data = Data::new(model);
+    let n = (1.0 / h).round() as usize;
+    let mut prev: Option<Vec<f64>> = None;
+    let (mut worst, mut at) = (0.0f64, 0.0);
+    for k in 0..=n {
+        let s = k as f64 / n as f64;
+        let (q, v) = path(s);
+        dynamics::compute_all_terms(model, &mut data, &q, &v);
+        let tau = hier.update(model, &data, &q, &v).as_slice().to_vec();
+        if let Some(p) = &prev {
+            let d = common::max_diff(&tau, p);
+            if d > worst {
+                (worst, at) = (d, s);
+            }
+        }
+        prev = Some(tau);
+    }
+    (worst, at)
+}
+
+/// The step shrinks with h as a Lipschitz function's does (≈ 4× for h/4).
+fn assert_lipschitz(what: &str, coarse: f64, fine: f64) {
+    assert!(
+        fine < 0.3 * coarse || coarse < 1e-6,
+        "{what}: max step {coarse} at h, {fine} at h/4"
+    );
+}
+
+/// Through the buffer of a joint limit: from inside the zone (activation 0.12 rad in the
+/// paper's files) across the buffer (0.06 rad) to beyond it, for joints of the arm, the
+/// torso and the leg, both hierarchies, with and without contact cones.
+#[test]
+fn joint_limits_engage_continuously() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let base_q = model.nq - model.joint_names.len();
+    for name in ["r_elbow", "torso_pitch", "r_knee", "r_shoulder_pitch"] {
+        let j = model.joint_names.iter().position(|n| n == name).unwrap();
+        let lower = model.limits[j].lower;
+        let path = |s: f64| {
+            let mut q = builtin::humanoid_stance(&model);
+            q[base_q + j] = lower + 0.10 + 0.10 * s;
+            (q, vec![0.0; model.nv])
+        };
+        for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+            for cones in [false, true] {
+                let mut behavior = paper_sec5(&model, order).unwrap();
+                if !cones {
+                    behavior.hierarchy.contact = None;
+                }
+                let hier = &mut behavior.hierarchy;
+                hier.limit_to_efforts(&model);
+                let (coarse, _) = worst_step(&model, hier, &path, 1e-2);
+                let (fine, at) = worst_step(&model, hier, &path, 2.5e-3);
+                println!(
+                    "{name} {order:?} cones {cones}: {coarse:.4} -> {fine:.4} N·m (at {:.4} rad)",
+                    0.10 + 0.10 * at
+                );
+                assert_lipschitz(&format!("{name} {order:?} cones {cones}"), coarse, fine);
+            }
+        }
+    }
+}
+
+/// Towards and through the rank-5 pose of a 6-D tool task on the 7-DOF arm (the level's
+/// smallest row-scaled eigenvalue falls from 4e-2 through the fade band of Eq. 23 to 2e-5 and
+/// back). The fade's gain w/σ is steep near the band's top (1/σ = 100 there): the steps are
+/// taken fine enough to resolve it (the largest change sits within 1 mrad of σ = hi).
+#[test]
+fn a_singular_six_d_task_is_crossed_continuously() {
+    let model = builtin::arm7();
+    let tool = model.frame_id("tool").unwrap();
+    let g = Gains {
+        kp: 100.0,
+        kv: 20.0,
+        v_max: 0.5,
+    };
+    let mut rot = vec![0.0; 9];
+    for k in 0..3 {
+        rot[4 * k] = 1.0;
+    }
+    let prims = vec![
+        Primitive::new(
+            &model,
+            "pos",
+            PrimitiveKind::FramePosition { frame: tool },
+            g,
+            vec![0.5, 0.1, 0.3],
+        ),
+        Primitive::new(
+            &model,
+            "rot",
+            PrimitiveKind::FrameOrientation { frame: tool },
+            g,
+            rot,
+        ),
+        Primitive::new(&model, "posture", PrimitiveKind::Posture, g, vec![]),
+    ];
+    let mut hier = Hierarchy::new(&model, prims, vec![vec![0, 1], vec![2]], None);
+    let path = |s: f64| {
+        let q = vec![0.0, 0.0, 0.0, -1.5, 0.0, -0.1 - 0.3 * s, 0.0];
+        (q, vec![0.1, -0.1, 0.05, 0.1, 0.0, 0.0, 0.1])
+    };
+    let mut data = Data::new(&model);
+    let (q, v) = path(0.3);
+    dynamics::compute_all_terms(&model, &mut data, &q, &v);
+    hier.update(&model, &data, &q, &v);
+    assert!(
+        hier.reports[0].eigenvalues[0] < 1e-4,
+        "{:?}",
+        hier.reports[0]
+    );
+    let (coarse, at) = worst_step(&model, &mut hier, &path, 1.0 / 1200.0);
+    let (fine, _) = worst_step(&model, &mut hier, &path, 1.0 / 4800.0);
+    println!(
+        "6-D task: {coarse:.4} -> {fine:.4} N·m at q6 = {:.4}",
+        -0.1 - 0.3 * at
+    );
+    assert_lipschitz("6-D task through its singularity", coarse, fine);
+}
+
+/// Joint limits | tool position | posture on the arm, as a behavior file.
+fn arm_behavior(model: &Model, activation: f64, buffer: f64, above: bool) -> Behavior {
+    let jlc = format!(
+        "[[level]]\n[[level.primitive]]\nname = \"jlc\"\nkind = \"joint_limits\"\n\
+         activation = {activation}\nbuffer = {buffer}\nkp = 400.0\nkv = 40.0\nv_max = 1.0\n"
+    );
+    let tool = "[[level]]\n[[level.primitive]]\nname = \"tool\"\nkind = \"frame_position\"\n\
+                frame = \"tool\"\ngoal = [0.3, 0.4, 0.5]\nkp = 100.0\nkv = 20.0\nv_max = 0.5\n";
+    let posture = "[[level]]\n[[level.primitive]]\nname = \"posture\"\nkind = \"posture\"\n\
+                   kp = 20.0\nkv = 10.0\nv_max = 0.5\n";
+    let levels = if above {
+        format!("{tool}{jlc}{posture}")
+    } else {
+        format!("{jlc}{tool}{posture}")
+    };
+    let text = format!("name = \"arm\"\ndamping = 1.0\n{levels}");
+    Behavior::from_toml_str(model, &text, "arm").unwrap()
+}
+
+fn torque(model: &Model, b: &mut Behavior, q: &[f64], v: &[f64]) -> Vec<f64> {
+    let mut data = Data::new(model);
+    dynamics::compute_all_terms(model, &mut data, q, v);
+    b.hierarchy.update(model, &data, q, v).as_slice().to_vec()
+}
+
+/// One joint 0.15 rad from its limit (activation 0.12, buffer 0.06: engaged by h = 1/2):
+/// the torque is (1 − h) τ(without the row) + h τ(with it, the same reference).
+#[test]
+fn a_fading_row_blends_the_hierarchies_without_and_with_it() {
+    let model = builtin::arm7();
+    let mut rng = common::Rng::new(7);
+    for trial in 0..20 {
+        let j = trial % 7;
+        let l = model.limits[j];
+        let mut q = Primitive::mid_range(&model);
+        for (x, l) in q.iter_mut().zip(&model.limits) {
+            *x += 0.2 * (l.upper - l.lower) * (rng.uniform() - 0.5);
+        }
+        let d = 0.15;
+        q[j] = if trial % 2 == 0 {
+            l.lower + d
+        } else {
+            l.upper - d
+        };
+        let v: Vec<f64> = rng.normals(7).iter().map(|x| 0.3 * x).collect();
+        let blended = torque(&model, &mut arm_behavior(&model, 0.12, 0.06, false), &q, &v);
+        let mut without = arm_behavior(&model, 0.12, 0.06, false);
+        without.hierarchy.primitives[0].enabled = false;
+        let without = torque(&model, &mut without, &q, &v);
+        // Engaged in full, the same goal (activation + buffer = 0.18 rad from the limit).
+        let with = torque(&model, &mut arm_behavior(&model, 0.16, 0.02, false), &q, &v);
+        let h = 0.5;
+        let want: Vec<f64> = (0..7)
+            .map(|i| (1.0 - h) * without[i] + h * with[i])
+            .collect();
+        let scale = 1.0 + common::max_abs(&want);
+        assert!(
+            common::max_diff(&blended, &want) < 1e-9 * scale,
+            "trial {trial}: {blended:?} vs {want:?}"
+        );
+        assert!(
+            common::max_diff(&with, &without) > 1e-3,
+            "trial {trial}: the row did nothing"
+        );
+    }
+}
+
+/// Tool above the joint limits: with rows fading in and engaged, the tool still reaches its
+/// ẍ_ref exactly and every engaged joint limit row its own, in the arm's dynamics.
+#[test]
+fn levels_above_and_engaged_rows_stay_exact_while_rows_fade() {
+    let model = builtin::arm7();
+    let mut rng = common::Rng::new(11);
+    for trial in 0..20 {
+        let mut q = Primitive::mid_range(&model);
+        for (x, l) in q.iter_mut().zip(&model.limits) {
+            *x += 0.2 * (l.upper - l.lower) * (rng.uniform() - 0.5);
+        }
+        // One joint engaged (0.08 rad from a limit), two fading (0.14, 0.165).
+        let joints = [trial % 7, (trial + 2) % 7, (trial + 4) % 7];
+        for (&j, d) in joints.iter().zip([0.08, 0.14, 0.165]) {
+            let l = model.limits[j];
+            q[j] = if rng.uniform() < 0.5 {
+                l.lower + d
+            } else {
+                l.upper - d
+            };
+        }
+        let v: Vec<f64> = rng.normals(7).iter().map(|x| 0.3 * x).collect();
+        let mut b = arm_behavior(&model, 0.12, 0.06, true);
+        let tau = torque(&model, &mut b, &q, &v);
+        let ddq = dynamics::forward_dynamics(&model, &mut Data::new(&model), &q, &v, &tau).to_vec();
+        let h = &b.hierarchy;
+        let tool = common::level_acc(h, 0, &ddq);
+        let want = &h.tasks[0].xddot_ref.as_slice()[..3];
+        assert!(
+            common::max_diff(&tool, want) < 1e-8 * (1.0 + common::max_abs(want)),
+            "trial {trial}: tool {tool:?} vs {want:?}"
+        );
+        let jlc = &h.tasks[1];
+        assert_eq!(jlc.rows, 3, "trial {trial}");
+        let acc = common::level_acc(h, 1, &ddq);
+        let engaged: Vec<usize> = (0..3).filter(|&r| jlc.activation[r] >= 1.0).collect();
+        assert_eq!(engaged.len(), 1, "trial {trial}");
+        for r in engaged {
+            let want = jlc.xddot_ref[r];
+            assert!(
+                (acc[r] - want).abs() < 1e-8 * (1.0 + want.abs()),
+                "trial {trial}: engaged row {r}: {} vs {want}",
+                acc[r]
+            );
+        }
+    }
+}
