@@ -163,8 +163,9 @@ fn torque(model: &Model, b: &mut Behavior, q: &[f64], v: &[f64]) -> Vec<f64> {
     b.hierarchy.update(model, &data, q, v).as_slice().to_vec()
 }
 
-/// One joint 0.15 rad from its limit (activation 0.12, buffer 0.06: engaged by h = 1/2):
-/// the torque is (1 − h) τ(without the row) + h τ(with it, the same reference).
+/// One joint 0.13 rad from its limit (activation 0.12, buffer 0.06: engaged by
+/// h = smoothstep(5/6), pushed towards 0.14): the torque is (1 − h) τ(without the row) +
+/// h τ(with it, the same reference).
 #[test]
 fn a_fading_row_blends_the_hierarchies_without_and_with_it() {
     let model = builtin::arm7();
@@ -176,7 +177,7 @@ fn a_fading_row_blends_the_hierarchies_without_and_with_it() {
         for (x, l) in q.iter_mut().zip(&model.limits) {
             *x += 0.2 * (l.upper - l.lower) * (rng.uniform() - 0.5);
         }
-        let d = 0.15;
+        let d = 0.13;
         q[j] = if trial % 2 == 0 {
             l.lower + d
         } else {
@@ -187,9 +188,15 @@ fn a_fading_row_blends_the_hierarchies_without_and_with_it() {
         let mut without = arm_behavior(&model, 0.12, 0.06, false);
         without.hierarchy.primitives[0].enabled = false;
         let without = torque(&model, &mut without, &q, &v);
-        // Engaged in full, the same goal (activation + buffer = 0.18 rad from the limit).
-        let with = torque(&model, &mut arm_behavior(&model, 0.16, 0.02, false), &q, &v);
-        let h = 0.5;
+        // Engaged in full, the same goal (activation + buffer / 3 = 0.14 rad from the limit).
+        let with = torque(
+            &model,
+            &mut arm_behavior(&model, 0.135, 0.015, false),
+            &q,
+            &v,
+        );
+        let t: f64 = 5.0 / 6.0;
+        let h = t * t * (3.0 - 2.0 * t);
         let want: Vec<f64> = (0..7)
             .map(|i| (1.0 - h) * without[i] + h * with[i])
             .collect();

@@ -124,6 +124,12 @@ const ROWS: usize = 17;
 const RELAX_WEIGHT: f64 = 1e5;
 /// A lost support's wrench components stay within ± this (N, N·m).
 const LOST_BAND: f64 = 1.0;
+/// The QP's most rows: the cones, both torque limits of every joint, both bounds of every
+/// part's scale and δ ≥ 0.
+fn qp_rows(soles: usize, na: usize, parts: usize) -> usize {
+    ROWS * soles + 2 * na + 2 * parts + 1
+}
+
 /// How much more a change of a part's scale costs than a newton of internal force (lever 2:
 /// the least scaling first; where lever 2 takes over, its torque is off lever 1's by
 /// O(1/weight²)).
@@ -163,6 +169,10 @@ pub struct Contact {
     lost: Vec<bool>,
     /// The cone rows get one more unknown, their common relaxation (the least violation).
     relax_var: bool,
+    /// Torque, part scales and wrenches as lever 2 found them (its last resort starts there).
+    start_torque: Vec<f64>,
+    start_scale: Vec<f64>,
+    start_w: Vec<f64>,
     /// nv scratch, and the orthonormal range of J_b (m × base).
     scratch: Vec<f64>,
     range: DMatrix<f64>,
@@ -175,7 +185,7 @@ impl Contact {
         let (nv, na) = (model.nv, model.nv - model.base_nv());
         let m = 6 * soles.len();
         let ni = m.saturating_sub(model.base_nv());
-        let rows = ROWS * soles.len() + 2 * na + 2 * parts + 1;
+        let rows = qp_rows(soles.len(), na, parts);
         let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
         Self {
             report: ContactReport {
@@ -203,6 +213,9 @@ impl Contact {
             w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
             relax_var: false,
+            start_torque: vec![0.0; na],
+            start_scale: vec![1.0; parts],
+            start_w: vec![0.0; m],
             lost: vec![false; m / 6],
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
@@ -226,15 +239,13 @@ impl Contact {
 
     /// For a hierarchy rebuilt with `parts` torque parts (allocates: not in a cycle).
     pub fn resize_parts(&mut self, parts: usize) {
-        let na = self.t_int.nrows();
+        let (na, ni) = (self.t_int.nrows(), self.ni);
         self.report.scale = vec![1.0; parts];
+        self.start_scale = vec![1.0; parts];
         self.w_part = DMatrix::zeros(self.m, parts);
-        self.a = DMatrix::zeros(
-            ROWS * self.soles.len() + 2 * na + 2 * parts,
-            self.ni + parts,
-        );
+        self.a = DMatrix::zeros(qp_rows(self.soles.len(), na, parts), ni + parts + 1);
         self.b = vec![0.0; self.a.nrows()];
-        self.qp = Qp::new(self.ni + parts);
+        self.qp = Qp::new(ni + parts + 1);
     }
 
     /// Make the wrenches of `torque` (= Σ scale_k · parts column k) feasible: add internal
@@ -294,10 +305,10 @@ impl Contact {
     /// an unknown of the QP beside the internal forces (a scale change far dearer than a
     /// newton of internal force: the least scaling that works, then the least force); if
     /// not even scale 0 works, the part is dropped and the one above tried, and so on up.
-    /// With every part dropped the cone rows are relaxed by a heavily weighted δ ≥ 0 (the
-    /// least violation, reported infeasible). Continuous: a part reaches scale 0 exactly
-    /// where the one above starts to give way, and lever 1's answer is the limit of a
-    /// scale change going to 0.
+    /// Continuous: a part reaches scale 0 exactly where the one above starts to give way,
+    /// and lever 1's answer is the limit of a scale change going to 0. When no part alone
+    /// will do, every scale is freed at once from where lever 2 began, then the cone rows
+    /// relaxed (the least violation, reported infeasible).
     pub fn give_way(
         &mut self,
         model: &Model,
@@ -312,13 +323,16 @@ impl Contact {
         for k in 1..np {
             self.part_wrench(model, data, parts, k);
         }
+        self.start_torque.copy_from_slice(torque);
+        self.start_scale.copy_from_slice(&self.report.scale);
+        self.start_w.copy_from_slice(&self.w);
         for k in (1..np).rev() {
             let s = self.report.scale[k];
             if s == 0.0 {
                 continue;
             }
             if self.feasible_with(torque, effort, parts, k) {
-                let d = self.scale_change(k);
+                let d = self.scale_change(k, k);
                 self.report.scale[k] += d;
                 self.shift(torque, parts.column(k).as_slice(), k, d);
                 return;
@@ -326,12 +340,27 @@ impl Contact {
             self.report.scale[k] = 0.0;
             self.shift(torque, parts.column(k).as_slice(), k, -s);
         }
-        // Every part dropped: the least violation.
-        self.report.infeasible = true;
-        self.relax_var = true;
-        let found = self.feasible_with(torque, effort, parts, np);
-        self.relax_var = false;
+        // No part alone (the ones below dropped) will do: every scale free at once from
+        // where lever 2 began, a higher part 10× dearer to move than the one below;
+        // failing that too, the cone rows relaxed by one more unknown δ ≥ 0 weighed far
+        // above them (RELAX_WEIGHT): the least violation, reported infeasible.
+        torque.copy_from_slice(&self.start_torque);
+        self.report.scale.copy_from_slice(&self.start_scale);
+        self.w.copy_from_slice(&self.start_w);
+        let mut found = self.feasible_with(torque, effort, parts, 1);
         if !found {
+            self.report.infeasible = true;
+            self.relax_var = true;
+            found = self.feasible_with(torque, effort, parts, 1);
+            self.relax_var = false;
+        }
+        if found {
+            for j in 1..np {
+                let d = self.scale_change(j, 1);
+                self.report.scale[j] += d;
+                self.shift(torque, parts.column(j).as_slice(), j, d);
+            }
+        } else {
             // Not even the torque limits can be met with the cones relaxed: clip to them.
             for (t, e) in torque.iter_mut().zip(effort) {
                 *t = t.clamp(-e, *e);
@@ -377,11 +406,10 @@ impl Contact {
         }
     }
 
-    /// The scale change of part k found by [`Contact::feasible_with`] from stage k (the
-    /// parts below at 0: part k's is the first unknown after the internal forces).
-    fn scale_change(&self, k: usize) -> f64 {
-        let s = self.report.scale[k];
-        let d = self.qp.y[self.ni] / SCALE_WEIGHT;
+    /// The scale change of part j found by [`Contact::feasible_with`] from stage k.
+    fn scale_change(&self, j: usize, k: usize) -> f64 {
+        let s = self.report.scale[j];
+        let d = self.qp.y[self.ni + j - k] / weight(j, k);
         (s + d).clamp(0.0, s) - s
     }
 
@@ -596,7 +624,7 @@ impl Contact {
                     let (col, w) = if c < ni {
                         (basis.column(c), 1.0)
                     } else {
-                        (wp.column(k + c - ni), SCALE_WEIGHT)
+                        (wp.column(k + c - ni), weight(k + c - ni, k))
                     };
                     (0..m).map(|r| world[(i, r)] * col[r]).sum::<f64>() / w
                 };
@@ -616,7 +644,7 @@ impl Contact {
                         0.0
                     } else {
                         let p = parts.map_or(0.0, |p| p[(j, k + c - ni)]);
-                        p / SCALE_WEIGHT
+                        p / weight(k + c - ni, k)
                     }
                 };
                 if !push(&mut self.a, &mut self.b, &|c| -d(c), torque[j] - e)
@@ -632,7 +660,7 @@ impl Contact {
                     continue;
                 }
                 let unit = |c: usize| if c == ni + v { 1.0 } else { 0.0 };
-                let lo = -SCALE_WEIGHT * scale[j];
+                let lo = -weight(j, k) * scale[j];
                 if !push(&mut self.a, &mut self.b, &|c| -unit(c), 0.0)
                     || !push(&mut self.a, &mut self.b, &unit, lo)
                 {
@@ -692,6 +720,13 @@ impl Contact {
             }
         }
     }
+}
+
+/// How much more a change of part j's scale costs than a newton of internal force, at stage
+/// k: SCALE_WEIGHT for part k, ten times less per part below (only the last resort frees
+/// more than one).
+fn weight(j: usize, k: usize) -> f64 {
+    SCALE_WEIGHT * 0.1f64.powi((j - k) as i32)
 }
 
 /// Remove from `u` its components along the orthonormal columns of `basis` (twice, for

@@ -18,9 +18,10 @@ pub struct Gains {
 #[derive(Clone, Debug, PartialEq)]
 pub enum PrimitiveKind {
     /// Joint-limit constraint (JLC): a row for each joint within `activation + buffer` of a
-    /// limit, pushed back to that distance. The row is engaged in full within `activation`
-    /// of the limit and fades out over the `buffer` beyond ([`TaskRows::activation`], a
-    /// smoothstep of the distance), so that the torque is continuous as joints come and go.
+    /// limit, pushed back to `activation + buffer / 3` (never towards the limit: beyond that
+    /// it only damps). The row is engaged in full within `activation` of the limit and fades
+    /// out over the `buffer` beyond ([`TaskRows::activation`], a smoothstep of the
+    /// distance), so that the torque is continuous as joints come and go.
     JointLimits { activation: f64, buffer: f64 },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
@@ -246,11 +247,13 @@ impl Primitive {
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
                     // Distance to the nearer limit and the goal on that side.
-                    let reach = activation + buffer;
-                    let (d, goal) = if x - l.lower <= l.upper - x {
-                        (x - l.lower, l.lower + reach)
+                    // The goal a third into the buffer; beyond it the row only damps
+                    // (the error is never towards the limit).
+                    let reach = activation + buffer / 3.0;
+                    let (d, err) = if x - l.lower <= l.upper - x {
+                        (x - l.lower, (l.lower + reach - x).max(0.0))
                     } else {
-                        (l.upper - x, l.upper - reach)
+                        (l.upper - x, (l.upper - reach - x).min(0.0))
                     };
                     let u = engagement(d, activation, buffer);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
@@ -260,7 +263,7 @@ impl Primitive {
                     let r = out.rows;
                     out.set_unit_row(r, base_v, j);
                     out.drift[r] = 0.0;
-                    out.error[r] = goal - x;
+                    out.error[r] = err;
                     out.xddot_ref[r] = v[base_v + j];
                     out.activation[r] = u;
                     out.rows += 1;
