@@ -9,20 +9,19 @@ mod stats;
 use anyhow::{bail, Context};
 use clap::{Parser, ValueEnum};
 use controller::model::Model;
-use controller::rt::clock::{now_ns, Pacer};
 use controller::rt::input;
-use controller::rt::ipc::{self, DeadNodeMonitor, Domain, DriverLink};
 use controller::rt::options::CommonArgs;
-use controller::rt::signal::{install_termination_handler, stop_requested};
 use log::StateLog;
 use plant::{GroundArgs, JointFriction, Knobs, Payload, Plant, PlantConfig, SensorNoise};
 use shm_types::{
-    decode_name, foot, handshake_flags, mode, role, status, Command, Handshake, State, MAX_FEET,
-    PERIOD_NS_MAX, PERIOD_NS_MIN,
+    foot, handshake_flags, role, status, Handshake, State, MAX_FEET, PERIOD_NS_MAX, PERIOD_NS_MIN,
 };
-use stats::Counters;
+use stats::Stats;
 use std::path::PathBuf;
-use std::time::Duration;
+use wbc_driver::clock::{now_ns, Tick};
+use wbc_driver::link::{self as ipc, Domain};
+use wbc_driver::signal::{install_termination_handler, stop_requested};
+use wbc_driver::{Config, Driver, Hardware, Output, RunError};
 
 const WHO: &str = "wbc-plant";
 
@@ -113,40 +112,23 @@ struct Args {
     stats_out: Option<PathBuf>,
 }
 
-/// What the plant applies over one cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Applied {
-    Command,
-    Hold,
-    Damping,
-}
-
-/// The driver: plant, ports, torque buffers, and what it knows of its controller.
-struct Driver {
+/// The simulator as the driver library's hardware: the plant, its torque intake and the
+/// per-cycle log and statistics.
+struct SimHardware {
     plant: Plant,
-    link: DriverLink,
-    own: Handshake,
-    state: State,
-    cmd: Command,
-    tau: Vec<f64>,
-    last_good: Vec<f64>,
-    controller: Option<u64>,
-    refused: Option<u64>,
-    last_handshake_ns: u64,
     floating: bool,
     damping: f64,
     /// Per joint, the largest |τ| applied from a command: its URDF effort, or
     /// [`EFFORT_WITHOUT_LIMIT`] when the URDF gives none.
     effort: Vec<f64>,
+    /// Safe damping of a cycle whose commanded step the physics refused.
+    damped: Vec<f64>,
     hard_stops_before: u64,
-    n: Counters,
+    inject_nan_at: Option<u64>,
+    log: Option<StateLog>,
+    stats: Stats,
 }
 
-/// Own handshake re-published this often.
-const HANDSHAKE_EVERY_NS: u64 = 200_000_000;
-/// Lockstep: wait slice for a command, and the silence after which State[k] is re-sent.
-const LOCKSTEP_SLICE: Duration = Duration::from_millis(10);
-const LOCKSTEP_RESEND_NS: u64 = 100_000_000;
 /// Saturation (N·m or N) of a joint whose URDF gives no positive effort limit.
 const EFFORT_WITHOUT_LIMIT: f64 = 1e4;
 
@@ -213,13 +195,19 @@ fn knobs(a: &Args) -> anyhow::Result<Knobs> {
     })
 }
 
-impl Driver {
-    /// Fills `self.state` from the plant's measured state for cycle `seq`.
-    fn fill_state(&mut self, seq: u64, extra_status: u32) {
+/// Safe damping τ = −kd·q̇ from the plant's measured joint velocities.
+fn damping(plant: &Plant, kd: f64, tau: &mut [f64]) {
+    for (t, qd) in tau.iter_mut().zip(plant.measured_joint_velocities()) {
+        *t = -kd * qd;
+    }
+}
+
+impl Hardware for SimHardware {
+    type Error = anyhow::Error;
+
+    fn read(&mut self, seq: u64, s: &mut State) -> anyhow::Result<()> {
         let p = &self.plant;
         let (q, v, na) = (p.measured_q(), p.measured_v(), p.na());
-        let s = &mut self.state;
-        s.seq = seq;
         s.time = p.time();
         if self.floating {
             s.base_pose.copy_from_slice(&q[..7]);
@@ -242,219 +230,72 @@ impl Driver {
         s.hard_limit_contacts = (hard - self.hard_stops_before) as u32;
         self.hard_stops_before = hard;
         s.hard_limit_events = hard;
-        s.missed_commands = self.n.misses;
-        s.status = status::SIMULATED | extra_status | if p.fallen() { status::FALLEN } else { 0 };
-    }
-
-    fn publish(&mut self) -> anyhow::Result<()> {
-        self.state.stamp_ns = now_ns();
-        self.link.send(&self.state)?;
-        Ok(())
-    }
-
-    /// Reads controller handshakes: accepts a matching one, refuses (and reports) others;
-    /// re-publishes ours periodically.
-    fn handshakes(&mut self) -> anyhow::Result<()> {
-        let mut hs = Handshake::ZERO;
-        while self.link.receive_handshake(&mut hs)? {
-            if Some(hs.session) == self.controller || Some(hs.session) == self.refused {
-                continue;
-            }
-            match self.own.check_peer(&hs) {
-                Ok(()) => {
-                    self.controller = Some(hs.session);
-                    self.n.controllers += 1;
-                    eprintln!(
-                        "{WHO}: accepted controller '{}' session {:016x}",
-                        decode_name(&hs.robot_name).unwrap_or("?"),
-                        hs.session
-                    );
-                    self.link.publish_handshake(&self.own)?;
-                }
-                Err(mismatch) => {
-                    self.refused = Some(hs.session);
-                    eprintln!(
-                        "{WHO}: error: refusing controller '{}' (session {:016x}): {mismatch}",
-                        decode_name(&hs.robot_name).unwrap_or("?"),
-                        hs.session
-                    );
-                }
-            }
-        }
-        let now = now_ns();
-        if now - self.last_handshake_ns > HANDSHAKE_EVERY_NS {
-            self.link.publish_handshake(&self.own)?;
-            self.last_handshake_ns = now;
+        s.status |= status::SIMULATED | if p.fallen() { status::FALLEN } else { 0 };
+        if self.inject_nan_at == Some(seq) && s.status & status::SHUTTING_DOWN == 0 {
+            s.q[0] = f64::NAN;
+            s.status |= status::FAULT_INJECTED;
+            eprintln!("{WHO}: fault injection: State[{seq}] carries q[0] = NaN");
         }
         Ok(())
     }
 
-    /// Takes queued commands; true when one answers the current state (it is in `self.cmd`).
-    fn take_command(&mut self) -> anyhow::Result<bool> {
-        let mut c = Command::ZERO;
-        let n = self.link.receive_latest(&mut c)? as u64;
-        if n == 0 {
-            return Ok(false);
-        }
-        self.n.overtaken_commands += n - 1;
-        if Some(c.session) != self.controller {
-            // A new controller's first command can overtake our reading of its handshake.
-            self.handshakes()?;
-            if Some(c.session) != self.controller {
-                self.n.foreign_commands += 1;
-                return Ok(false);
-            }
-        }
-        if c.seq != self.state.seq || c.state_stamp_ns != self.state.stamp_ns {
-            self.n.stale(c.seq, self.state.seq);
-            return Ok(false);
-        }
-        if let Err(e) = c.validate(self.state.dof) {
-            self.n.invalid_commands += 1;
-            eprintln!("{WHO}: error: invalid command for state seq {}: {e}", c.seq);
-            return Ok(false);
-        }
-        let seen = now_ns();
-        let rtt = seen.saturating_sub(c.state_stamp_ns);
-        let compute = c.stamp_ns.saturating_sub(c.state_received_ns);
-        self.n.answer(c.seq, rtt, compute);
-        self.cmd = c;
-        Ok(true)
-    }
-
-    /// Realtime: waits until `deadline_ns` at most for Command[k].
-    fn await_until(&mut self, deadline_ns: u64, spin: bool) -> anyhow::Result<bool> {
-        loop {
-            if self.take_command()? {
-                return Ok(true);
-            }
-            let now = now_ns();
-            if now >= deadline_ns || stop_requested() {
-                return Ok(false);
-            }
-            if spin {
-                std::hint::spin_loop();
-            } else {
-                self.link
-                    .wait_wakeup(Duration::from_nanos(deadline_ns - now))?;
-            }
-        }
-    }
-
-    /// Lockstep: waits for Command[k] however long it takes, re-sending State[k] when the
-    /// controller is silent (a restarted controller has not seen it). False only on stop.
-    fn await_lockstep(&mut self, spin: bool) -> anyhow::Result<bool> {
-        let mut last_send = now_ns();
-        let mut reported = false;
-        loop {
-            self.handshakes()?;
-            if self.controller.is_some() && self.take_command()? {
-                return Ok(true);
-            }
-            if stop_requested() {
-                return Ok(false);
-            }
-            if spin {
-                std::hint::spin_loop();
-            } else {
-                self.link.wait_wakeup(LOCKSTEP_SLICE)?;
-            }
-            let now = now_ns();
-            if now - last_send > LOCKSTEP_RESEND_NS {
-                if !reported && self.controller.is_some() {
+    /// Steps the plant with `tau`. When the physics refuses that torque (the plant is left
+    /// unchanged) the cycle is stepped with safe damping instead: no command can end the
+    /// driver. Only a failing damped step is an error.
+    fn write(&mut self, seq: u64, tau: &[f64], output: Output) -> anyhow::Result<Output> {
+        let t0 = now_ns();
+        let applied = match self.plant.step(tau) {
+            Ok(()) => output,
+            Err(e) => {
+                self.stats.failed_steps += 1;
+                if self.stats.failed_steps == 1 {
                     eprintln!(
-                        "{WHO}: no command for state seq {} in 100 ms; re-sending it until a controller answers",
-                        self.state.seq
-                    );
-                    reported = true;
-                }
-                self.link.send(&self.state)?;
-                self.n.resends += 1;
-                last_send = now;
-            }
-        }
-    }
-
-    /// The torque for this cycle from what arrived (or did not), into `self.tau`.
-    fn choose(&mut self, got: bool, realtime: bool, hold_cycles: u32) -> Applied {
-        let na = self.tau.len();
-        let applied = if got && self.cmd.mode == mode::NORMAL {
-            if self.n.consecutive_misses > 0 {
-                eprintln!(
-                    "{WHO}: commands back at state seq {} after {} missed",
-                    self.state.seq, self.n.consecutive_misses
-                );
-            }
-            self.n.consecutive_misses = 0;
-            self.tau.copy_from_slice(&self.cmd.tau[..na]);
-            if saturate(&mut self.tau, &self.effort) {
-                self.n.saturated_commands += 1;
-                if self.n.saturated_commands == 1 {
-                    eprintln!(
-                        "{WHO}: command for state seq {} exceeds the effort limits: applied saturated (counted in saturated_commands)",
-                        self.state.seq
+                        "{WHO}: error: stepping the plant at cycle {seq} failed ({e}): stepped with safe damping instead (counted in failed_steps)"
                     );
                 }
+                damping(&self.plant, self.damping, &mut self.damped);
+                self.plant.step(&self.damped).with_context(|| {
+                    format!("stepping the plant at cycle {seq} with safe damping")
+                })?;
+                Output::Damp
             }
-            self.last_good.copy_from_slice(&self.tau);
-            Applied::Command
-        } else if got {
-            self.n.consecutive_misses = 0;
-            Applied::Damping
-        } else if realtime && self.controller.is_some() {
-            self.n.misses += 1;
-            self.n.consecutive_misses += 1;
-            if self.n.consecutive_misses == 1 {
-                eprintln!(
-                    "{WHO}: deadline miss at state seq {}: holding the last torque",
-                    self.state.seq
-                );
-            }
-            if self.n.consecutive_misses <= u64::from(hold_cycles) {
-                self.tau.copy_from_slice(&self.last_good);
-                Applied::Hold
-            } else {
-                if self.n.consecutive_misses == u64::from(hold_cycles) + 1 {
-                    eprintln!("{WHO}: fallback: safe damping after {hold_cycles} held cycles");
-                }
-                Applied::Damping
-            }
-        } else {
-            self.n.no_controller += 1;
-            Applied::Damping
         };
-        if applied == Applied::Damping {
-            self.damp();
-        }
-        applied
-    }
-
-    /// Safe damping τ = −kd·q̇ into `self.tau`.
-    fn damp(&mut self) {
-        let v = self.plant.measured_joint_velocities();
-        for (t, qd) in self.tau.iter_mut().zip(v) {
-            *t = -self.damping * qd;
-        }
-    }
-
-    /// Steps the plant with `self.tau`. When the physics refuses that torque (the plant is
-    /// left unchanged) the cycle is stepped with safe damping instead: no command can end
-    /// the driver. Only a failing damped step is an error. Returns the status to report.
-    fn step(&mut self, k: u64, applied_status: u32) -> anyhow::Result<u32> {
-        let Err(e) = self.plant.step(&self.tau) else {
-            return Ok(applied_status);
-        };
-        self.n.failed_steps += 1;
-        if self.n.failed_steps == 1 {
-            eprintln!(
-                "{WHO}: error: stepping the plant at cycle {k} failed ({e}): stepped with safe damping instead (counted in failed_steps)"
+        self.stats.physics_step.record(now_ns() - t0);
+        if let Some(log) = self.log.as_mut() {
+            let p = &self.plant;
+            log.push(
+                [(seq + 1) as f64, p.time()]
+                    .into_iter()
+                    .chain(p.q().iter().copied())
+                    .chain(p.v().iter().copied())
+                    .chain(p.applied_torque().iter().copied())
+                    .chain([f64::from(applied.status())]),
             );
         }
-        self.damp();
-        self.plant
-            .step(&self.tau)
-            .with_context(|| format!("stepping the plant at cycle {k} with safe damping"))?;
-        Ok(status::DAMPING)
+        Ok(applied)
+    }
+
+    fn damp(&mut self, tau: &mut [f64]) {
+        damping(&self.plant, self.damping, tau);
+    }
+
+    fn limit(&mut self, seq: u64, tau: &mut [f64]) {
+        if saturate(tau, &self.effort) {
+            self.stats.saturated_commands += 1;
+            if self.stats.saturated_commands == 1 {
+                eprintln!(
+                    "{WHO}: command for state seq {seq} exceeds the effort limits: applied saturated (counted in saturated_commands)"
+                );
+            }
+        }
+    }
+
+    fn on_wake(&mut self, tick: &Tick) {
+        self.stats.wake(tick);
+    }
+
+    fn on_answer(&mut self, round_trip_ns: u64, compute_ns: u64) {
+        self.stats.answer(round_trip_ns, compute_ns);
     }
 }
 
@@ -544,110 +385,46 @@ fn real_main() -> anyhow::Result<()> {
         period_ns,
         ipc::new_session(),
     )?;
-    let link = DriverLink::driver(&domain, WHO)?;
-    link.publish_handshake(&own)?;
-    let _monitor = DeadNodeMonitor::start(&domain, WHO, Duration::from_millis(100));
     let na = plant.na();
-    let mut d = Driver {
-        state: State {
-            session: own.session,
-            dof: na as u32,
-            ..State::ZERO
-        },
-        plant,
-        link,
-        own,
-        cmd: Command::ZERO,
-        tau: vec![0.0; na],
-        last_good: vec![0.0; na],
-        controller: None,
-        refused: None,
-        last_handshake_ns: now_ns(),
-        floating,
-        damping: args.damping,
-        effort: intake_efforts(&model),
-        hard_stops_before: 0,
-        n: Counters::new(period_ns, budget_ns),
+    let cfg = Config {
+        who: WHO,
+        budget_ns,
+        hold_cycles: args.hold_cycles,
+        spin: args.common.rt.poll_replies(),
     };
-    let mut log = args
+    let mut driver = Driver::open(&domain, own, cfg)?;
+    let log = args
         .log
         .as_ref()
-        .map(|_| StateLog::new(&column_names(d.plant.model()), args.log_max_cycles));
+        .map(|_| StateLog::new(&column_names(plant.model()), args.log_max_cycles));
     eprintln!(
         "{WHO}: robot '{}' ({na} joints) on {}, {} at {} us (budget {} us), domain '{}'",
         model.name,
-        d.plant.ground_name(),
+        plant.ground_name(),
         if realtime { "realtime" } else { "lockstep" },
         args.period_us,
         budget_ns / 1000,
         domain.name()
     );
+    let mut hw = SimHardware {
+        plant,
+        floating,
+        damping: args.damping,
+        effort: intake_efforts(&model),
+        damped: vec![0.0; na],
+        hard_stops_before: 0,
+        inject_nan_at: args.inject_nan_at,
+        log,
+        stats: Stats::new(period_ns),
+    };
+    driver
+        .run(&mut hw, args.cycles, stop_requested)
+        .map_err(|e| match e {
+            RunError::Hardware(e) => e,
+            RunError::Link(e) => e.into(),
+        })?;
 
-    let mut pacer = Pacer::new(period_ns);
-    let mut k = 0u64;
-    let mut applied_status = 0;
-    while !stop_requested() && args.cycles.is_none_or(|n| k < n) {
-        d.fill_state(k, applied_status);
-        if args.inject_nan_at == Some(k) {
-            d.state.q[0] = f64::NAN;
-            d.state.status |= status::FAULT_INJECTED;
-            eprintln!("{WHO}: fault injection: State[{k}] carries q[0] = NaN");
-        }
-        let got = if realtime {
-            let tick = pacer.wait();
-            d.n.wake(tick.release_ns, tick.woke_ns, tick.skipped);
-            if tick.skipped > 0 {
-                eprintln!(
-                    "{WHO}: overrun: woke {:.1} ms late at state seq {k}, skipped {} periods",
-                    (tick.woke_ns - tick.release_ns + tick.skipped * period_ns) as f64 / 1e6,
-                    tick.skipped
-                );
-            }
-            d.handshakes()?;
-            d.publish()?;
-            d.n.states += 1;
-            d.await_until(tick.release_ns + budget_ns, args.common.rt.poll_replies())?
-        } else {
-            d.handshakes()?;
-            d.publish()?;
-            d.n.states += 1;
-            d.await_lockstep(args.common.rt.poll_replies())?
-        };
-        if stop_requested() && !got {
-            d.n.unanswered_at_stop += 1;
-            break;
-        }
-        let applied = d.choose(got, realtime, args.hold_cycles);
-        applied_status = match applied {
-            Applied::Command => 0,
-            Applied::Hold => status::HOLDING,
-            Applied::Damping => status::DAMPING,
-        };
-        let t0 = now_ns();
-        applied_status = d.step(k, applied_status)?;
-        d.n.physics_step.record(now_ns() - t0);
-        k += 1;
-        d.n.cycles = k;
-        if let Some(log) = log.as_mut() {
-            let p = &d.plant;
-            log.push(
-                [k as f64, p.time()]
-                    .into_iter()
-                    .chain(p.q().iter().copied())
-                    .chain(p.v().iter().copied())
-                    .chain(p.applied_torque().iter().copied())
-                    .chain([f64::from(applied_status)]),
-            );
-        }
-    }
-
-    // Last word: the final state says we are going; the plant holds damping meanwhile. Its
-    // seq is the next unused one (states 0..n were sent; a stop while waiting for the answer
-    // to state k leaves k unstepped), so that no controller takes it for a repeat of k.
-    d.fill_state(d.n.states, status::SHUTTING_DOWN | status::DAMPING);
-    d.publish()?;
-    eprintln!("{WHO}: stopping after {k} cycles: holding safe damping, final state sent");
-    if let (Some(path), Some(log)) = (&args.log, &log) {
+    if let (Some(path), Some(log)) = (&args.log, &hw.log) {
         log.write(path)
             .with_context(|| format!("writing the log {}", path.display()))?;
         if log.dropped() > 0 {
@@ -658,15 +435,17 @@ fn real_main() -> anyhow::Result<()> {
             );
         }
     }
+    let n = driver.counters();
     let (hard, wake_misses) = (
-        d.plant.joint_counters().total_hard_stops(),
-        d.link.missed_wake_deadlines(),
+        hw.plant.joint_counters().total_hard_stops(),
+        driver.wake_deadline_misses(),
     );
-    for line in d.n.report(hard, wake_misses) {
+    for line in hw.stats.report(n, hard, wake_misses) {
         eprintln!("{WHO}: {line}");
     }
     if let Some(path) = &args.stats_out {
-        d.n.dump(path, &setup.report, hard, wake_misses)
+        hw.stats
+            .dump(n, path, &setup.report, hard, wake_misses)
             .with_context(|| format!("writing the statistics to {}", path.display()))?;
     }
     Ok(())
