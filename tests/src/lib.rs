@@ -33,14 +33,8 @@ fn build_binaries() {
         let profile: &[&str] = if release { &["--release"] } else { &[] };
         for extra in [
             &["-p", "plant", "-p", "controller", "-p", "tools", "--bins"][..],
-            &[
-                "-p",
-                "shm-types",
-                "--example",
-                "mirror_driver",
-                "--example",
-                "rogue_peer",
-            ][..],
+            &["-p", "shm-types", "--example", "rogue_peer"][..],
+            &["-p", "wbc-driver", "--example", "mirror_driver"][..],
         ] {
             let status = Command::new(&cargo)
                 .arg("build")

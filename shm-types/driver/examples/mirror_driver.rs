@@ -1,38 +1,21 @@
-//! A second, independent driver for `wbc-controller`: a kinematic "mirror" that only
-//! integrates what it is told. Each joint is a unit inertia, q̈ = τ / I, nothing else; the
-//! base (if any) stays at the origin. It takes the joint list from the controller's own
-//! handshake, so it mirrors any robot. It uses this crate and iceoryx2 only, which is all a
-//! hardware driver needs (see README.md, "Writing a driver").
+//! A second, independent driver for `wbc-controller`, and the smallest hardware on
+//! wbc-driver: a kinematic "mirror" that only integrates what it is told. Each joint is a
+//! unit inertia, q̈ = τ / I, nothing else; the base (if any) stays at the origin. It takes
+//! the joint list from the controller's own handshake, so it mirrors any robot. Start a
+//! real driver from it: replace [`Mirror`]'s `read` and `write` with your bus.
 //!
 //! ```text
-//! cargo run --release -p shm-types --example mirror_driver -- --domain demo --cycles 2000
+//! cargo run --release -p wbc-driver --example mirror_driver -- --domain demo --cycles 2000
 //! ```
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
-use shm_types::{handshake_flags, mode, qos, role, service, status, Command, Handshake, State};
+use shm_types::{handshake_flags, role, status, Handshake, State, MAX_DOF};
+use std::convert::Infallible;
 use std::time::Duration;
+use wbc_driver::link::{self, Domain, DriverLink};
+use wbc_driver::signal::{install_termination_handler, stop_requested};
+use wbc_driver::{Config, Driver, Hardware, Output};
 
-/// CLOCK_MONOTONIC in ns: the time base of every stamp on the wire.
-fn now_ns() -> u64 {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_MONOTONIC: i32 = 1;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: valid out-pointer; CLOCK_MONOTONIC exists on Linux (64-bit time_t).
-    unsafe { clock_gettime(CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+const WHO: &str = "mirror-driver";
 
 struct Options {
     domain: String,
@@ -73,177 +56,105 @@ fn parse_options() -> Result<Options, String> {
     Ok(o)
 }
 
-type Ipc = ipc::Service;
+/// The hardware: `dof` unit-inertia double integrators.
+struct Mirror {
+    dof: usize,
+    dt: f64,
+    inertia: f64,
+    q: [f64; MAX_DOF],
+    v: [f64; MAX_DOF],
+    tau: [f64; MAX_DOF],
+    commands: u64,
+}
 
-fn pubsub<T: std::fmt::Debug + ZeroCopySend>(
-    node: &Node<Ipc>,
-    name: &str,
-    history: usize,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
-    Box<dyn std::error::Error>,
-> {
-    // The contract's QoS: iceoryx2 refuses to open a service with incompatible settings.
-    Ok(node
-        .service_builder(&name.try_into()?)
-        .publish_subscribe::<T>()
-        .max_publishers(qos::MAX_PUBLISHERS)
-        .max_subscribers(qos::MAX_SUBSCRIBERS)
-        .max_nodes(qos::MAX_NODES)
-        .subscriber_max_buffer_size(qos::BUFFER)
-        .history_size(history)
-        .enable_safe_overflow(true)
-        .open_or_create()?)
+impl Hardware for Mirror {
+    type Error = Infallible;
+
+    fn read(&mut self, seq: u64, s: &mut State) -> Result<(), Infallible> {
+        let n = self.dof;
+        s.time = seq as f64 * self.dt;
+        s.q[..n].copy_from_slice(&self.q[..n]);
+        s.v[..n].copy_from_slice(&self.v[..n]);
+        s.tau_applied[..n].copy_from_slice(&self.tau[..n]);
+        s.status |= status::SIMULATED;
+        Ok(())
+    }
+
+    fn write(&mut self, _seq: u64, tau: &[f64], output: Output) -> Result<Output, Infallible> {
+        if output == Output::Command {
+            self.commands += 1;
+        }
+        // The mirror's only physics.
+        for ((q, v), t) in self.q.iter_mut().zip(self.v.iter_mut()).zip(tau) {
+            *v += self.dt * t / self.inertia;
+            *q += self.dt * *v;
+        }
+        self.tau[..tau.len()].copy_from_slice(tau);
+        Ok(output)
+    }
+
+    /// Nothing to damp in a mirror: its safe torque is zero.
+    fn damp(&mut self, tau: &mut [f64]) {
+        tau.fill(0.0);
+    }
 }
 
 fn main() {
     if let Err(e) = run() {
-        eprintln!("mirror-driver: error: {e}");
+        eprintln!("{WHO}: error: {e}");
         std::process::exit(1);
     }
 }
 
 fn run() -> Result<(), Box<dyn std::error::Error>> {
     let o = parse_options()?;
-    set_log_level_from_env_or(LogLevel::Error);
-    let mut config = Config::default();
-    config.global.prefix = FileName::new(shm_types::domain_prefix(&o.domain).as_bytes())?;
-    let node = NodeBuilder::new()
-        .name(&"mirror-driver".try_into()?)
-        .config(&config)
-        .create::<Ipc>()?;
-
-    let state_tx: Publisher<Ipc, State, ()> = pubsub(&node, service::STATE, 0)?
-        .publisher_builder()
-        .create()?;
-    let cmd_rx: Subscriber<Ipc, Command, ()> = pubsub(&node, service::COMMAND, 0)?
-        .subscriber_builder()
-        .buffer_size(qos::BUFFER)
-        .create()?;
-    let hs_tx: Publisher<Ipc, Handshake, ()> =
-        pubsub(&node, service::DRIVER_HANDSHAKE, qos::HANDSHAKE_HISTORY)?
-            .publisher_builder()
-            .create()?;
-    let hs_rx: Subscriber<Ipc, Handshake, ()> =
-        pubsub(&node, service::CONTROLLER_HANDSHAKE, qos::HANDSHAKE_HISTORY)?
-            .subscriber_builder()
-            .create()?;
-    let wake = node
-        .service_builder(&service::STATE_WAKE.try_into()?)
-        .event()
-        .max_notifiers(qos::MAX_EVENT_PORTS)
-        .max_listeners(qos::MAX_EVENT_PORTS)
-        .max_nodes(qos::MAX_NODES)
-        .deadline(Duration::from_millis(qos::WAKE_DEADLINE_MS))
-        .open_or_create()?
-        .notifier_builder()
-        .create()?;
+    link::init_logging();
+    install_termination_handler()?;
+    let domain = Domain::new(&o.domain)?;
+    let link = DriverLink::driver(&domain, WHO)?;
 
     // Mirror the controller's joints: wait for its handshake.
-    eprintln!(
-        "mirror-driver: waiting for a controller in domain '{}'",
-        o.domain
-    );
-    let controller = loop {
-        if let Some(s) = hs_rx.receive()? {
-            break *s.payload();
+    eprintln!("{WHO}: waiting for a controller in domain '{}'", o.domain);
+    let mut controller = Handshake::ZERO;
+    while !link.receive_handshake(&mut controller)? {
+        if stop_requested() {
+            return Err("interrupted while waiting for a controller".into());
         }
-        node.wait(Duration::from_millis(10))?;
-    };
-    let dof = controller.dof as usize;
-    let period_ns = o.period_us * 1000;
-    let mut own = controller;
-    own.role = role::DRIVER;
-    own.period_ns = period_ns;
-    own.session = now_ns() | 1;
-    own.flags = controller.flags & handshake_flags::FLOATING_BASE;
-    own.check_peer(&controller)?;
-    hs_tx.send_copy(own)?;
-    eprintln!(
-        "mirror-driver: mirroring {dof} joints at {} us",
-        o.period_us
-    );
-
-    let dt = period_ns as f64 * 1e-9;
-    let mut state = State {
-        session: own.session,
-        dof: dof as u32,
-        status: status::SIMULATED,
-        ..State::ZERO
-    };
-    let mut tau = [0.0; shm_types::MAX_DOF];
-    let (mut commands, mut misses, mut consecutive) = (0u64, 0u64, 0u32);
-    let mut next = now_ns() + period_ns;
-    let mut last_handshake = now_ns();
-    let mut k = 0u64;
-    while o.cycles == 0 || k < o.cycles {
-        // Pace on absolute times; node.wait also returns Err on SIGINT/SIGTERM.
-        if node
-            .wait(Duration::from_nanos(next.saturating_sub(now_ns())))
-            .is_err()
-        {
-            break;
-        }
-        let release = next;
-        next += period_ns;
-        if now_ns() - last_handshake > 200_000_000 {
-            hs_tx.send_copy(own)?;
-            last_handshake = now_ns();
-        }
-        state.seq = k;
-        state.time = k as f64 * dt;
-        state.missed_commands = misses;
-        state.stamp_ns = now_ns();
-        state_tx.send_copy(state)?;
-        let _ = wake.notify(); // a late notification still arrives
-
-        // Command[k] must arrive within half a period.
-        let deadline = release + period_ns / 2;
-        let mut got = None;
-        while got.is_none() && now_ns() < deadline {
-            while let Some(s) = cmd_rx.receive()? {
-                let c = *s.payload();
-                let answers = c.seq == k && c.state_stamp_ns == state.stamp_ns;
-                if answers && c.validate(state.dof).is_ok() {
-                    got = Some(c);
-                }
-            }
-            std::thread::sleep(Duration::from_micros(20));
-        }
-        match got {
-            Some(c) if c.mode == mode::NORMAL => {
-                tau[..dof].copy_from_slice(&c.tau[..dof]);
-                commands += 1;
-                consecutive = 0;
-            }
-            Some(_) => tau.fill(0.0),
-            None => {
-                misses += 1;
-                consecutive += 1;
-                if consecutive > 3 {
-                    tau.fill(0.0);
-                }
-            }
-        }
-        // The mirror's only physics: unit-inertia double integrators.
-        for ((q, v), t) in state
-            .q
-            .iter_mut()
-            .zip(state.v.iter_mut())
-            .zip(&tau)
-            .take(dof)
-        {
-            *v += dt * t / o.inertia;
-            *q += dt * *v;
-        }
-        state.tau_applied[..dof].copy_from_slice(&tau[..dof]);
-        k += 1;
+        std::thread::sleep(Duration::from_millis(10));
     }
-    state.seq = k;
-    state.status |= status::SHUTTING_DOWN;
-    state.stamp_ns = now_ns();
-    state_tx.send_copy(state)?;
-    let _ = wake.notify();
-    eprintln!("mirror-driver: summary cycles={k} commands={commands} misses={misses}");
+    let period_ns = o.period_us * 1000;
+    let own = Handshake {
+        role: role::DRIVER,
+        period_ns,
+        session: link::new_session(),
+        flags: controller.flags & handshake_flags::FLOATING_BASE,
+        ..controller
+    };
+    own.check_peer(&controller)?;
+    let cfg = Config {
+        who: WHO,
+        budget_ns: period_ns / 2,
+        hold_cycles: 3,
+        spin: false,
+    };
+    let mut driver = Driver::with_link(&domain, link, own, cfg)?;
+    let dof = own.dof as usize;
+    eprintln!("{WHO}: mirroring {dof} joints at {} us", o.period_us);
+    let mut mirror = Mirror {
+        dof,
+        dt: period_ns as f64 * 1e-9,
+        inertia: o.inertia,
+        q: [0.0; MAX_DOF],
+        v: [0.0; MAX_DOF],
+        tau: [0.0; MAX_DOF],
+        commands: 0,
+    };
+    let cycles = (o.cycles > 0).then_some(o.cycles);
+    let k = driver.run(&mut mirror, cycles, stop_requested)?;
+    eprintln!(
+        "{WHO}: summary cycles={k} commands={} misses={}",
+        mirror.commands,
+        driver.counters().misses
+    );
     Ok(())
 }

@@ -21,3 +21,8 @@ pub use counters::Counters;
 pub use driver::{Config, Driver, DriverError, RunError};
 pub use hardware::Hardware;
 pub use policy::Output;
+
+/// The README's example, compiled as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
