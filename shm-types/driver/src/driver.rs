@@ -49,20 +49,26 @@ pub enum RunError<E: Debug + Display> {
     Hardware(E),
 }
 
-/// The driver side of one robot: ports, its handshake, the controller it accepted, the
-/// fallback and the counters.
+/// The driver side of one robot: its ports, the protocol state, the fallback.
 pub struct Driver {
     cfg: Config,
     link: DriverLink,
+    p: Peering,
+    fallback: Fallback,
+    _monitor: DeadNodeMonitor,
+}
+
+/// What the driver knows of the exchange: its handshake and state, the controller it
+/// accepted (or refused), the command taken, and the counters.
+struct Peering {
+    who: &'static str,
     own: Handshake,
     state: State,
     cmd: Command,
-    fallback: Fallback,
     controller: Option<u64>,
     refused: Option<u64>,
     last_handshake_ns: u64,
     n: Counters,
-    _monitor: DeadNodeMonitor,
 }
 
 impl Driver {
@@ -89,31 +95,34 @@ impl Driver {
         link.publish_handshake(&own)?;
         let monitor = DeadNodeMonitor::start(domain, cfg.who, DEAD_NODE_SCAN);
         Ok(Driver {
-            state: State {
-                session: own.session,
-                dof: own.dof,
-                ..State::ZERO
-            },
             fallback: Fallback::new(cfg.who, own.dof as usize, cfg.hold_cycles),
-            n: Counters::new(own.period_ns, cfg.budget_ns),
+            p: Peering {
+                who: cfg.who,
+                state: State {
+                    session: own.session,
+                    dof: own.dof,
+                    ..State::ZERO
+                },
+                cmd: Command::ZERO,
+                controller: None,
+                refused: None,
+                last_handshake_ns: now_ns(),
+                n: Counters::new(own.period_ns, cfg.budget_ns),
+                own,
+            },
             cfg,
             link,
-            own,
-            cmd: Command::ZERO,
-            controller: None,
-            refused: None,
-            last_handshake_ns: now_ns(),
             _monitor: monitor,
         })
     }
 
     /// Paced on the clock with a deadline budget (else lockstep).
     pub fn realtime(&self) -> bool {
-        self.own.flags & handshake_flags::LOCKSTEP == 0
+        self.p.own.flags & handshake_flags::LOCKSTEP == 0
     }
 
     pub fn counters(&self) -> &Counters {
-        &self.n
+        &self.p.n
     }
 
     /// Our wake-up notifications later than the service deadline after the previous one.
@@ -130,14 +139,14 @@ impl Driver {
         stop: impl Fn() -> bool,
     ) -> Result<u64, RunError<H::Error>> {
         let realtime = self.realtime();
-        let period_ns = self.own.period_ns;
+        let period_ns = self.p.own.period_ns;
         let mut pacer = Pacer::new(period_ns);
         let mut k = 0u64;
         let mut applied = Output::Command;
         while !stop() && cycles.is_none_or(|n| k < n) {
             let deadline = if realtime {
                 let tick = pacer.wait();
-                self.n.wake(&tick);
+                self.p.n.wake(&tick);
                 hw.on_wake(&tick);
                 if tick.skipped > 0 {
                     eprintln!(
@@ -151,32 +160,36 @@ impl Driver {
             } else {
                 None
             };
-            self.read(hw, k, applied.status())?;
-            self.handshakes()?;
-            self.publish()?;
-            self.n.states += 1;
+            self.p.read(hw, k, applied.status())?;
+            self.p.handshakes(&self.link)?;
+            self.p.publish(&self.link)?;
+            self.p.n.states += 1;
             let got = match deadline {
-                Some(d) => self.await_until(hw, d, &stop)?,
+                Some(d) => self.link.wait_for(d, self.cfg.spin, &stop, |link| {
+                    self.p.take_command(link, hw)
+                })?,
                 None => self.await_lockstep(hw, &stop)?,
             };
             if stop() && !got {
-                self.n.unanswered_at_stop += 1;
+                self.p.n.unanswered_at_stop += 1;
                 break;
             }
-            let owed = realtime && self.controller.is_some();
-            let cmd = got.then_some(&self.cmd);
-            let output = self.fallback.choose(k, cmd, owed, hw, &mut self.n);
+            let owed = realtime && self.p.controller.is_some();
+            let cmd = got.then_some(&self.p.cmd);
+            let output = self.fallback.choose(k, cmd, owed, hw, &mut self.p.n);
             applied = hw
                 .write(k, self.fallback.tau(), output)
                 .map_err(RunError::Hardware)?;
             k += 1;
-            self.n.cycles = k;
+            self.p.n.cycles = k;
         }
         // Last word: the final state says we are going. Its seq is the next unused one
         // (a stop while waiting for the answer to state k leaves k unstepped), so that no
         // controller takes it for a repeat of k.
-        self.read(hw, self.n.states, status::SHUTTING_DOWN | status::DAMPING)?;
-        self.publish()?;
+        let seq = self.p.n.states;
+        self.p
+            .read(hw, seq, status::SHUTTING_DOWN | status::DAMPING)?;
+        self.p.publish(&self.link)?;
         eprintln!(
             "{}: stopping after {k} cycles: holding safe damping, final state sent",
             self.cfg.who
@@ -184,6 +197,47 @@ impl Driver {
         Ok(k)
     }
 
+    /// Lockstep: waits for Command[k] however long it takes, re-sending State[k] when the
+    /// controller is silent (a restarted controller has not seen it). False only on stop.
+    fn await_lockstep<H: Hardware>(
+        &mut self,
+        hw: &mut H,
+        stop: &impl Fn() -> bool,
+    ) -> Result<bool, IpcError> {
+        let (link, p) = (&self.link, &mut self.p);
+        let mut last_send = now_ns();
+        let mut reported = false;
+        loop {
+            p.handshakes(link)?;
+            if p.controller.is_some() && p.take_command(link, hw)? {
+                return Ok(true);
+            }
+            if stop() {
+                return Ok(false);
+            }
+            if self.cfg.spin {
+                std::hint::spin_loop();
+            } else {
+                link.wait_wakeup(LOCKSTEP_SLICE)?;
+            }
+            let now = now_ns();
+            if now - last_send > LOCKSTEP_RESEND_NS {
+                if !reported && p.controller.is_some() {
+                    eprintln!(
+                        "{}: no command for state seq {} in 100 ms; re-sending it until a controller answers",
+                        p.who, p.state.seq
+                    );
+                    reported = true;
+                }
+                link.send(&p.state)?;
+                p.n.resends += 1;
+                last_send = now;
+            }
+        }
+    }
+}
+
+impl Peering {
     /// The hardware's state for cycle `seq`, with the driver's fields and status bits.
     fn read<H: Hardware>(
         &mut self,
@@ -200,16 +254,16 @@ impl Driver {
         hw.read(seq, s).map_err(RunError::Hardware)
     }
 
-    fn publish(&mut self) -> Result<(), IpcError> {
+    fn publish(&mut self, link: &DriverLink) -> Result<(), IpcError> {
         self.state.stamp_ns = now_ns();
-        self.link.send(&self.state)
+        link.send(&self.state)
     }
 
     /// Reads controller handshakes: accepts a matching one, refuses (and reports) others;
     /// re-publishes ours periodically.
-    fn handshakes(&mut self) -> Result<(), IpcError> {
+    fn handshakes(&mut self, link: &DriverLink) -> Result<(), IpcError> {
         let mut hs = Handshake::ZERO;
-        while self.link.receive_handshake(&mut hs)? {
+        while link.receive_handshake(&mut hs)? {
             if Some(hs.session) == self.controller || Some(hs.session) == self.refused {
                 continue;
             }
@@ -220,38 +274,42 @@ impl Driver {
                     self.n.controllers += 1;
                     eprintln!(
                         "{}: accepted controller '{robot}' session {:016x}",
-                        self.cfg.who, hs.session
+                        self.who, hs.session
                     );
-                    self.link.publish_handshake(&self.own)?;
+                    link.publish_handshake(&self.own)?;
                 }
                 Err(mismatch) => {
                     self.refused = Some(hs.session);
                     eprintln!(
                         "{}: error: refusing controller '{robot}' (session {:016x}): {mismatch}",
-                        self.cfg.who, hs.session
+                        self.who, hs.session
                     );
                 }
             }
         }
         let now = now_ns();
         if now - self.last_handshake_ns > HANDSHAKE_EVERY_NS {
-            self.link.publish_handshake(&self.own)?;
+            link.publish_handshake(&self.own)?;
             self.last_handshake_ns = now;
         }
         Ok(())
     }
 
     /// Takes queued commands; true when one answers the current state (it is in `self.cmd`).
-    fn take_command<H: Hardware>(&mut self, hw: &mut H) -> Result<bool, IpcError> {
+    fn take_command<H: Hardware>(
+        &mut self,
+        link: &DriverLink,
+        hw: &mut H,
+    ) -> Result<bool, IpcError> {
         let mut c = Command::ZERO;
-        let n = self.link.receive_latest(&mut c)? as u64;
+        let n = link.receive_latest(&mut c)? as u64;
         if n == 0 {
             return Ok(false);
         }
         self.n.overtaken_commands += n - 1;
         if Some(c.session) != self.controller {
             // A new controller's first command can overtake our reading of its handshake.
-            self.handshakes()?;
+            self.handshakes(link)?;
         }
         match classify(&c, &self.state, self.controller) {
             Intake::Foreign => {
@@ -266,7 +324,7 @@ impl Driver {
                 self.n.invalid_commands += 1;
                 eprintln!(
                     "{}: error: invalid command for state seq {}: {e}",
-                    self.cfg.who, c.seq
+                    self.who, c.seq
                 );
                 Ok(false)
             }
@@ -276,68 +334,6 @@ impl Driver {
                 hw.on_answer(rtt, c.stamp_ns.saturating_sub(c.state_received_ns));
                 self.cmd = c;
                 Ok(true)
-            }
-        }
-    }
-
-    /// Realtime: waits until `deadline_ns` at most for Command[k].
-    fn await_until<H: Hardware>(
-        &mut self,
-        hw: &mut H,
-        deadline_ns: u64,
-        stop: &impl Fn() -> bool,
-    ) -> Result<bool, IpcError> {
-        loop {
-            if self.take_command(hw)? {
-                return Ok(true);
-            }
-            let now = now_ns();
-            if now >= deadline_ns || stop() {
-                return Ok(false);
-            }
-            if self.cfg.spin {
-                std::hint::spin_loop();
-            } else {
-                self.link
-                    .wait_wakeup(Duration::from_nanos(deadline_ns - now))?;
-            }
-        }
-    }
-
-    /// Lockstep: waits for Command[k] however long it takes, re-sending State[k] when the
-    /// controller is silent (a restarted controller has not seen it). False only on stop.
-    fn await_lockstep<H: Hardware>(
-        &mut self,
-        hw: &mut H,
-        stop: &impl Fn() -> bool,
-    ) -> Result<bool, IpcError> {
-        let mut last_send = now_ns();
-        let mut reported = false;
-        loop {
-            self.handshakes()?;
-            if self.controller.is_some() && self.take_command(hw)? {
-                return Ok(true);
-            }
-            if stop() {
-                return Ok(false);
-            }
-            if self.cfg.spin {
-                std::hint::spin_loop();
-            } else {
-                self.link.wait_wakeup(LOCKSTEP_SLICE)?;
-            }
-            let now = now_ns();
-            if now - last_send > LOCKSTEP_RESEND_NS {
-                if !reported && self.controller.is_some() {
-                    eprintln!(
-                        "{}: no command for state seq {} in 100 ms; re-sending it until a controller answers",
-                        self.cfg.who, self.state.seq
-                    );
-                    reported = true;
-                }
-                self.link.send(&self.state)?;
-                self.n.resends += 1;
-                last_send = now;
             }
         }
     }

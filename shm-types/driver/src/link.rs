@@ -467,6 +467,33 @@ impl<Tx: Debug + ZeroCopySend + Copy + 'static, Rx: Debug + ZeroCopySend + Copy 
         self.drain_wakeups()
     }
 
+    /// Tries `take` until it returns true (then true), `deadline_ns` passes or `stop`
+    /// says so (then false); between tries it busy-polls (`spin`) or blocks on the peer's
+    /// wake-up event until the deadline.
+    #[inline]
+    pub fn wait_for<E: From<IpcError>>(
+        &self,
+        deadline_ns: u64,
+        spin: bool,
+        stop: impl Fn() -> bool,
+        mut take: impl FnMut(&Self) -> Result<bool, E>,
+    ) -> Result<bool, E> {
+        loop {
+            if take(self)? {
+                return Ok(true);
+            }
+            let now = crate::clock::now_ns();
+            if now >= deadline_ns || stop() {
+                return Ok(false);
+            }
+            if spin {
+                std::hint::spin_loop();
+            } else {
+                self.wait_wakeup(Duration::from_nanos(deadline_ns - now))?;
+            }
+        }
+    }
+
     /// Drains pending wake-ups without blocking (a WaitSet user must, or it wakes again).
     #[inline]
     pub fn drain_wakeups(&self) -> Result<(), IpcError> {
