@@ -1,6 +1,6 @@
 //! The transport floor: a raw iceoryx2 ping-pong between two processes, with the real
 //! `State` and `Command` messages over the same ports, QoS and wait strategy as the
-//! binaries (`controller::rt::ipc::Link`: event listener + notifier, or spin), paced at the
+//! binaries (`wbc_driver::link::Link`: event listener + notifier, or spin), paced at the
 //! control period like the plant, on the same cores, in a domain of its own.
 //!
 //! The ping side (the plant's role) runs on a thread of `wbc latency`; the pong side (the
@@ -9,13 +9,12 @@
 //! trip. Nothing in either loop allocates.
 
 use anyhow::{anyhow, bail, Result};
-use controller::rt::clock::{now_ns, sleep_until_ns, Pacer};
-use controller::rt::ipc::{ControllerLink, Domain, DriverLink};
 use controller::rt::options::RtArgs;
-use controller::rt::signal::stop_requested;
 use hdrhistogram::Histogram;
 use shm_types::{Command, State};
-use std::time::Duration;
+use wbc_driver::clock::{now_ns, sleep_until_ns, Pacer};
+use wbc_driver::link::{ControllerLink, Domain, DriverLink, Link};
+use wbc_driver::signal::stop_requested;
 
 /// Sequence number that tells the pong process to exit.
 const STOP_SEQ: u64 = u64::MAX;
@@ -63,7 +62,7 @@ fn zeroed<T: Copy>() -> T {
 /// (false), or a stop is requested (false). Messages refused or overtaken by a newer one
 /// are counted in `refused`.
 fn receive<Tx, Rx>(
-    link: &controller::rt::ipc::Link<Tx, Rx>,
+    link: &Link<Tx, Rx>,
     spin: bool,
     out: &mut Rx,
     deadline_ns: u64,
@@ -74,25 +73,15 @@ where
     Tx: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
     Rx: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static,
 {
-    loop {
+    link.wait_for(deadline_ns, spin, stop_requested, |link| {
         let n = link.receive_latest(out)? as u64;
-        if n > 0 {
-            if accept(out) {
-                *refused += n - 1;
-                return Ok(true);
-            }
-            *refused += n;
+        if n > 0 && accept(out) {
+            *refused += n - 1;
+            return Ok(true);
         }
-        let now = now_ns();
-        if now >= deadline_ns || stop_requested() {
-            return Ok(false);
-        }
-        if spin {
-            std::hint::spin_loop();
-        } else {
-            link.wait_wakeup(Duration::from_nanos(deadline_ns - now))?;
-        }
-    }
+        *refused += n;
+        Ok(false)
+    })
 }
 
 /// Run the ping side on the calling thread: connect to the pong process, then one State
