@@ -195,10 +195,11 @@ fn knobs(a: &Args) -> anyhow::Result<Knobs> {
     })
 }
 
-/// Safe damping τ = −kd·q̇ from the plant's measured joint velocities.
+/// Safe damping τ = −kd·q̇ from the plant's measured joint velocities (zero torque should
+/// `tau` not have one entry per joint, which the driver's dof rules out).
 fn damping(plant: &Plant, kd: f64, tau: &mut [f64]) {
-    for (t, qd) in tau.iter_mut().zip(plant.measured_joint_velocities()) {
-        *t = -kd * qd;
+    if plant::safe_damping(plant.measured_joint_velocities(), kd, tau).is_err() {
+        tau.fill(0.0);
     }
 }
 
