@@ -1,5 +1,6 @@
 //! After construction, `Plant::step` never touches the heap, with every knob on, with
-//! supports and without, through hard stops, and on its error paths.
+//! supports and without, through hard stops, and on its error paths; nor does the driver
+//! library's per-cycle choice of the torque.
 
 mod common;
 
@@ -7,6 +8,9 @@ use common::{all_knobs, crouch};
 use controller::model::{builtin, BaseKind};
 use controller::rt::alloc_count::{allocations, CountingAllocator};
 use plant::{Plant, PlantConfig};
+use shm_types::{mode, Command, State};
+use wbc_driver::policy::{classify, Fallback, Intake};
+use wbc_driver::{Counters, Hardware, Output};
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -65,4 +69,86 @@ fn stepping_a_fixed_base_arm_allocates_nothing() {
     });
     assert_eq!(n, 0);
     assert!(plant.joint_counters().total_hard_stops() > 0);
+}
+
+/// The plant behind the driver's fallback, as wbc-plant uses it.
+struct Damped(Plant);
+
+impl Hardware for Damped {
+    type Error = plant::PlantError;
+    fn read(&mut self, _: u64, _: &mut State) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn write(&mut self, _: u64, tau: &[f64], out: Output) -> Result<Output, Self::Error> {
+        self.0.step(tau).map(|()| out)
+    }
+    fn damp(&mut self, tau: &mut [f64]) {
+        let _ = plant::safe_damping(self.0.measured_joint_velocities(), 2.0, tau);
+    }
+    fn limit(&mut self, _: u64, tau: &mut [f64]) {
+        tau.iter_mut().for_each(|t| *t = t.clamp(-50.0, 50.0));
+    }
+}
+
+/// Cycle `k` of the driver's choice: classify `cmd` against State[k], choose, step.
+fn cycle(k: u64, cmd: &Command, f: &mut Fallback, n: &mut Counters, hw: &mut Damped) -> Output {
+    let state = State {
+        seq: k,
+        stamp_ns: 1000 + k,
+        dof: cmd.dof,
+        ..State::ZERO
+    };
+    let answers = classify(cmd, &state, Some(9)) == Intake::Answer;
+    let out = f.choose(k, answers.then_some(cmd), true, hw, n);
+    match hw.write(k, f.tau(), out) {
+        Ok(applied) => applied,
+        Err(e) => panic!("cycle {k}: {e}"),
+    }
+}
+
+#[test]
+fn the_drivers_choice_of_torque_allocates_nothing() {
+    let model = builtin::arm7();
+    let mut hw = Damped(Plant::new(&model, PlantConfig::default()).unwrap());
+    let dof = hw.0.na();
+    let (mut f, mut n) = (
+        Fallback::new("test", dof, 3),
+        Counters::new(1_000_000, 500_000),
+    );
+    let command = |k: u64, tau0: f64, mode: u32| {
+        let mut c = Command {
+            seq: k,
+            session: 9,
+            state_stamp_ns: 1000 + k,
+            dof: dof as u32,
+            mode,
+            ..Command::ZERO
+        };
+        c.tau[..dof].fill(80.0);
+        c.tau[0] = tau0;
+        c
+    };
+    let mut outputs = Vec::with_capacity(400);
+    // The transitions print a line (which the test harness captures on the heap): they
+    // run outside the counted stretches.
+    let mut run = |ks: std::ops::Range<u64>, tau0: f64, mode: u32, seq_off: u64| {
+        for k in ks {
+            let c = command(k + seq_off, tau0, mode);
+            outputs.push(cycle(k, &c, &mut f, &mut n, &mut hw));
+        }
+    };
+    run(0..1, 80.0, mode::NORMAL, 0);
+    let mut allocs = count(|| run(1..100, 80.0, mode::NORMAL, 0));
+    run(100..101, 80.0, mode::NORMAL, 1); // a command for another state: first miss
+    allocs += count(|| run(101..103, f64::NAN, mode::NORMAL, 0)); // NaN: held
+    run(103..104, 80.0, mode::NORMAL, 1); // damping from now on
+    allocs += count(|| run(104..200, f64::NAN, mode::NORMAL, 0));
+    run(200..201, 80.0, mode::NORMAL, 0); // back
+    allocs += count(|| run(201..300, 80.0, mode::SAFE, 0));
+    assert_eq!(allocs, 0, "{allocs} heap allocations");
+    let damped = |r: std::ops::Range<usize>| outputs[r].iter().all(|&o| o == Output::Damp);
+    assert!(outputs[..100].iter().all(|&o| o == Output::Command));
+    assert!(outputs[100..103].iter().all(|&o| o == Output::Hold));
+    assert!(damped(103..200) && damped(201..300));
+    assert_eq!(n.misses, 100);
 }
