@@ -23,7 +23,7 @@ const DEAD_NODE_SCAN: Duration = Duration::from_millis(100);
 pub struct Config {
     /// Node name and prefix of every line the driver prints.
     pub who: &'static str,
-    /// Realtime: Command[k] must arrive this many ns after the release of State[k].
+    /// Realtime: `Command[k]` must arrive this many ns after the release of `State[k]`.
     pub budget_ns: u64,
     /// After a miss, hold the last good torque this many cycles, then damp.
     pub hold_cycles: u32,

@@ -14,7 +14,7 @@ pub enum Intake {
     Stale,
     /// Ours and answering, but `Command::validate` refuses it (NaN torque, wrong dof).
     Invalid(InvalidMessage),
-    /// Command[k] for State[k]: use it.
+    /// `Command[k]` for `State[k]`: use it.
     Answer,
 }
 
