@@ -145,6 +145,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
             let mut spectra = Vec::with_capacity(cycles);
             let mut reduction = Vec::with_capacity(cycles);
             let mut mix = [0usize; 4];
+            let mut fading = 0usize;
             for i in 0..cycles + 1000 {
                 let (q, v) = &states[i % states.len()];
                 let t0 = Instant::now();
@@ -152,6 +153,9 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
                 let t1 = Instant::now();
                 black_box(h.control(&model, &data, q, v));
                 let t2 = Instant::now();
+                if i >= 1000 {
+                    fading += h.reports.iter().map(|r| r.fading).sum::<usize>();
+                }
                 if let (Some(c), true) = (&h.contact, i >= 1000) {
                     let r = &c.report;
                     mix[if r.infeasible {
@@ -214,6 +218,11 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
                 format!("{order_name}: hierarchy / model update"),
                 medians[1] / medians[0],
                 medians[2] / medians[0]
+            );
+            println!(
+                "  {order_name}: joint-limit rows fading in or out: {:.2} a cycle (each solves \
+                 the levels below once more)",
+                fading as f64 / cycles as f64
             );
             let pc = |k: usize| 100.0 * mix[k] as f64 / cycles as f64;
             println!(

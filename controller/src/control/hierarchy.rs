@@ -46,6 +46,9 @@ pub struct LevelReport {
     pub condition: f64,
     /// Some direction of the level is faded out: the level cannot be fully accomplished.
     pub infeasible: bool,
+    /// Rows engaged in part (joint limits fading in or out, [`TaskRows::activation`]): the
+    /// levels below were solved this many times more.
+    pub fading: usize,
 }
 
 /// Thresholds of the smooth fade of Eq. 23 on the row-scaled eigenvalues σ of Λ⁻¹ (see
@@ -483,6 +486,7 @@ fn levels(
     for l in range {
         let (task, report) = (&tasks[l], &mut reports[l]);
         report.rows = task.rows;
+        report.fading = 0;
         ws.pending[l] = None;
         if task.rows == 0 {
             col_mut(&mut ws.forces, l + 1, ws.r).fill(0.0);

@@ -98,7 +98,7 @@ impl Fading {
         let k = self.order.len();
         self.acc.fill(0.0);
         let report = &mut stack.reports[f];
-        (report.rows, report.rank, report.infeasible) = (m, 0, false);
+        (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, k);
         ws.pending[f] = None;
         let mut done = 0;
         self.rows.rows = 0;
