@@ -249,6 +249,7 @@ fn control_cycle_allocates_nothing() {
         dynamics::compute_all_terms(&model, &mut data, &states[0].0, &states[0].1);
         h.update(&model, &data, &states[0].0, &states[0].1);
         let mut levers = [0usize; 3];
+        let mut fading = 0usize;
         let n = count(|| {
             for (q, v) in &states {
                 dynamics::compute_all_terms(&model, &mut data, q, v);
@@ -257,6 +258,7 @@ fn control_cycle_allocates_nothing() {
                 levers[0] += r.internal as usize;
                 levers[1] += r.scaled as usize;
                 levers[2] += r.infeasible as usize;
+                fading += h.reports[0].fading;
             }
         });
         assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
@@ -266,8 +268,10 @@ fn control_cycle_allocates_nothing() {
             levers[1] > 0 && levers[2] > 0,
             "{order:?}: levers {levers:?}"
         );
-        // Random states put joints inside their activation zones: the JLC rows were exercised.
+        // Random states put joints inside their activation zones and buffers: the JLC rows,
+        // engaged and fading (the blend of hierarchies), were exercised.
         assert!(h.reports[0].rows > 0);
+        assert!(fading > 0, "{order:?}: no joint-limit row faded");
     }
 }
 
