@@ -25,7 +25,7 @@ use super::linalg::{
 };
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
-use super::space::{FixedBase, Reduced, Scaled};
+use super::space::{a_row, FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::model::cholesky::{self, ger_kernel};
 use crate::model::{Data, Model};
@@ -122,6 +122,11 @@ struct Workspace {
     at: DMatrix<f64>,
     /// S e_k.
     se: Vec<f64>,
+    /// Each level's S B (r entries a row) and S (ẍ_ref − c), for a blend's hierarchies
+    /// (`cached`: [`level`] takes its rows from here).
+    cache: Vec<(DMatrix<f64>, Vec<f64>)>,
+    cached: bool,
+    zeros: Vec<f64>,
     /// The Gram G (A Aᵀ or Aᵀ A), a copy for its Cholesky factor and one for that of
     /// G − hi·I.
     gram: DMatrix<f64>,
@@ -206,6 +211,12 @@ impl Hierarchy {
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
                 se: vec![0.0; m],
+                cache: caps
+                    .iter()
+                    .map(|&c| (DMatrix::zeros(n, c), vec![0.0; c]))
+                    .collect(),
+                cached: false,
+                zeros: vec![0.0; n],
                 // The Gram is the smaller of m × m and rc × rc: never more than n × n.
                 gram: DMatrix::zeros(n, n),
                 gram2: DMatrix::zeros(n, n),
@@ -568,19 +579,31 @@ fn level(
     if !ws.fresh {
         transpose(&ws.c, r, rc, &mut ws.ct);
     }
-    space.scaled_rows(
-        model,
-        data,
-        task,
-        Scaled {
-            ct: (!ws.fresh).then_some(&ws.ct),
-            rc,
-            g_acc: &ws.g_acc.as_slice()[..r],
-            bt: &mut ws.bt,
-            at: &mut ws.at,
-            se: &mut ws.se,
-        },
-    );
+    if ws.cached {
+        // Inside a blend (`fading`): S B and S (ẍ_ref − c) are the same in every hierarchy
+        // it solves, kept from its first; only C and Σ g differ.
+        let (sb, se0) = &ws.cache[out - 1];
+        let ct = (!ws.fresh).then_some(&ws.ct);
+        for i in 0..m {
+            let b = col(sb, i, r);
+            ws.se[i] = se0[i] - dot(b, &ws.g_acc.as_slice()[..r]);
+            a_row(ct, rc, 1.0, b, 0, col_mut(&mut ws.at, i, rc));
+        }
+    } else {
+        space.scaled_rows(
+            model,
+            data,
+            task,
+            Scaled {
+                ct: (!ws.fresh).then_some(&ws.ct),
+                rc,
+                g_acc: &ws.g_acc.as_slice()[..r],
+                bt: &mut ws.bt,
+                at: &mut ws.at,
+                se: &mut ws.se,
+            },
+        );
+    }
     // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
     // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last
     // level through Aᵀ A applies V to two vectors only: V stays implicit there.

@@ -25,7 +25,7 @@
 use super::{damping_force, fill_spectrum, level, levels, Stack, Workspace};
 use crate::control::linalg::{axpy, col, col_mut, copy_block, times, transpose};
 use crate::control::primitive::TaskRows;
-use crate::control::space::Reduced;
+use crate::control::space::{Reduced, Scaled};
 use crate::control::LevelReport;
 use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
@@ -120,6 +120,25 @@ impl Fading {
         }
         // The last level with rows, when it is below f (else the damping is found here).
         let last = last.filter(|&l| l > f);
+        // The rows below as every hierarchy of the blend takes them: S B, S (ẍ_ref − c).
+        for l in f + 1..below {
+            let (sb, se0) = &mut ws.cache[l];
+            if stack.tasks[l].rows > 0 {
+                space.scaled_rows(
+                    model,
+                    data,
+                    &stack.tasks[l],
+                    Scaled {
+                        ct: None,
+                        rc: r,
+                        g_acc: &ws.zeros[..r],
+                        bt: &mut ws.bt,
+                        at: sb,
+                        se: se0,
+                    },
+                );
+            }
+        }
         for i in 0..=k {
             let hi = if i == 0 { 1.0 } else { h(self.order[i - 1]) };
             if i > 0 {
@@ -145,6 +164,7 @@ impl Fading {
             if shared {
                 self.save(ws);
             }
+            ws.cached = true;
             levels(
                 ws,
                 space,
@@ -157,6 +177,7 @@ impl Fading {
                 last,
                 damping,
             );
+            ws.cached = false;
             if let (None, Some(v_a)) = (last, damping) {
                 residual(ws, space, model, data, v_a);
             }
