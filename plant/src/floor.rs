@@ -27,17 +27,22 @@
 //! the largest normal impulse, or after `iterations`. The impulses of the last substep
 //! warm-start the next.
 //!
-//! An exact finish ends most solves in no or few sweeps: from the warm start, and after
-//! sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded corners
-//! touch; inside their cone they stick, on it they keep their friction impulse), the
-//! equality rows are solved directly on the Delassus matrix (diagonally pivoted Cholesky:
-//! a sole's 12 corner rows have only 6 freedoms), and the result is kept only if it meets
-//! every condition above to 1e-10 m/s, the accuracy the sweeps reach. So a robot standing
-//! still is solved without sweeping and does not creep. Everything is preallocated; the
-//! order of every operation is fixed, so runs are bit-identical.
+//! An exact finish (the `exact` module) ends most solves in no or few sweeps: from the warm start,
+//! and after sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded
+//! corners touch and stick, pushing stops hold), the held rows are solved directly on the
+//! Delassus matrix for the minimum-norm impulses (diagonally pivoted Cholesky: a sole's 12
+//! corner rows have only 6 freedoms), the guess is revised over a few such solves (a
+//! pulling corner released, a penetrating one held, friction outside its cone clamped onto
+//! it), and the result is kept only if it meets every condition above to 1e-10 m/s, the
+//! accuracy the sweeps reach. So a robot standing still is solved without sweeping and
+//! does not creep. Everything is preallocated; the order of every operation is fixed, so
+//! runs are bit-identical.
 
 use controller::model::{cholesky, kinematics, Data, Model};
 use nalgebra::{DMatrix, Vector3};
+
+mod exact;
+use exact::{Exact, Problem};
 
 /// The floor: the plane z = `height` of the world, and how its contact is solved.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -217,18 +222,8 @@ pub(crate) struct Floor {
     soles: Vec<SoleContact>,
     /// Sweeps of the last solve.
     sweeps: usize,
-    /// Workspace of the exact finish ([`Floor::finish`]): the rows held at equality, their
-    /// matrix (factored in place), right-hand side and pivot order, and the impulses and
-    /// velocities to restore when the finish is rejected.
-    rows: Vec<usize>,
-    kmat: Vec<f64>,
-    rhs: Vec<f64>,
-    sol: Vec<f64>,
-    perm: Vec<usize>,
-    saved_lambda: Vec<f64>,
-    saved_u: Vec<f64>,
-    /// Solves ended by an accepted exact finish, since construction (diagnostics).
-    finished: u64,
+    /// Workspace of the exact finish.
+    exact: Exact,
 }
 
 impl Floor {
@@ -270,14 +265,7 @@ impl Floor {
             warm: vec![[0.0; 3]; n],
             soles: vec![SoleContact::default(); soles.len()],
             sweeps: 0,
-            rows: Vec::with_capacity(m),
-            kmat: vec![0.0; m * m],
-            rhs: vec![0.0; m],
-            sol: vec![0.0; m],
-            perm: Vec::with_capacity(m),
-            saved_lambda: vec![0.0; m],
-            saved_u: vec![0.0; m],
-            finished: 0,
+            exact: Exact::new(n + max_stops, m),
             corners,
         }
     }
@@ -542,163 +530,16 @@ impl Floor {
         }
     }
 
-    /// The exact finish of a solve: guess the active set from the current impulses (loaded
-    /// corners touch, u_n = b; those strictly inside their friction cone stick, u_t = 0,
-    /// those on it keep their friction impulse; unloaded ones and zero stops drop out), solve D_AA δ = b_A − u_A for those rows with a
-    /// diagonally pivoted Cholesky factor (D_AA is singular when a sole has more corners
-    /// than it has freedoms: dependent rows keep their impulse), and keep the result only
-    /// if it satisfies every complementarity condition of the problem (λ_n ≥ 0, in the
-    /// cone, every loaded corner sticking, no unloaded row below its bound) to `FINISH_RESIDUAL`, the accuracy
-    /// the sweeps reach. Rejected (a sliding corner, a wrong guess, inconsistent bounds),
-    /// nothing changes and the sweeps go on.
+    /// The exact finish ([`Exact::finish`]) on the current impulses.
     fn finish(&mut self, mc: usize, m: usize) -> bool {
-        let n = self.delassus.nrows();
-        let mu = self.mu;
-        self.rows.clear();
-        for a in 0..mc / 3 {
-            let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-            let ln = self.lambda[rn];
-            if ln > 0.0 {
-                // A corner on its cone keeps its friction impulse (the sole's other
-                // corners fix its slip); one inside it sticks with a free one.
-                if self.lambda[r1].hypot(self.lambda[r2]) >= mu * ln * (1.0 - 1e-9) {
-                    self.rows.push(rn);
-                } else {
-                    self.rows.extend([rn, r1, r2]);
-                }
-            }
-        }
-        for r in mc..m {
-            if self.lambda[r] > 0.0 {
-                self.rows.push(r);
-            }
-        }
-        let k = self.rows.len();
-        if k == 0 {
-            return false;
-        }
-        // K = D_AA and the residual target, in row order.
-        let d = self.delassus.as_slice();
-        for (i, &ri) in self.rows.iter().enumerate() {
-            for (j, &rj) in self.rows.iter().enumerate() {
-                self.kmat[i * k + j] = d[rj * n + ri];
-            }
-            let target = if ri < mc && ri % 3 != 0 {
-                0.0
-            } else {
-                self.bound[ri]
-            };
-            self.rhs[i] = target - self.u[ri];
-        }
-        // Diagonally pivoted Cholesky, in place: K[perm] = L Lᵀ over the first `rank`.
-        self.perm.clear();
-        self.perm.extend(0..k);
-        let kmat = &mut self.kmat[..k * k];
-        let dmax = (0..k).map(|i| kmat[i * k + i]).fold(0.0, f64::max);
-        let mut rank = 0;
-        for j in 0..k {
-            let (mut p, mut best) = (j, kmat[j * k + j]);
-            for i in j + 1..k {
-                if kmat[i * k + i] > best {
-                    (p, best) = (i, kmat[i * k + i]);
-                }
-            }
-            if best <= FINISH_PIVOT * dmax {
-                break;
-            }
-            if p != j {
-                for c in 0..k {
-                    kmat.swap(j * k + c, p * k + c);
-                }
-                for r in 0..k {
-                    kmat.swap(r * k + j, r * k + p);
-                }
-                self.perm.swap(j, p);
-            }
-            let piv = kmat[j * k + j].sqrt();
-            kmat[j * k + j] = piv;
-            for i in j + 1..k {
-                kmat[i * k + j] /= piv;
-            }
-            for i in j + 1..k {
-                let lij = kmat[i * k + j];
-                for l in j + 1..=i {
-                    kmat[i * k + l] -= lij * kmat[l * k + j];
-                }
-                // Keep the trailing block symmetric for the pivot search and swaps.
-                for l in j + 1..i {
-                    kmat[l * k + i] = kmat[i * k + l];
-                }
-            }
-            rank += 1;
-        }
-        // Solve L Lᵀ x = rhs[perm] on the independent rows; the dependent ones keep λ.
-        let (perm, rhs, x) = (&self.perm, &self.rhs, &mut self.sol);
-        for i in 0..rank {
-            let mut s = rhs[perm[i]];
-            for l in 0..i {
-                s -= kmat[i * k + l] * x[l];
-            }
-            x[i] = s / kmat[i * k + i];
-        }
-        for i in (0..rank).rev() {
-            let mut s = x[i];
-            for l in i + 1..rank {
-                s -= kmat[l * k + i] * x[l];
-            }
-            x[i] = s / kmat[i * k + i];
-        }
-        // Apply, keeping the state to restore.
-        self.saved_lambda[..m].copy_from_slice(&self.lambda[..m]);
-        self.saved_u[..m].copy_from_slice(&self.u[..m]);
-        for i in 0..rank {
-            let r = self.rows[self.perm[i]];
-            let dl = self.sol[i];
-            self.lambda[r] += dl;
-            for (ui, di) in self.u[..m].iter_mut().zip(&d[r * n..r * n + m]) {
-                *ui += di * dl;
-            }
-        }
-        if self.complementary(mc, m) {
-            self.finished += 1;
-            true
-        } else {
-            self.lambda[..m].copy_from_slice(&self.saved_lambda[..m]);
-            self.u[..m].copy_from_slice(&self.saved_u[..m]);
-            false
-        }
-    }
-
-    /// The current impulses and velocities solve the problem to `FINISH_RESIDUAL` m/s
-    /// (rad/s for stops), every loaded corner sticking inside or on its cone.
-    fn complementary(&self, mc: usize, m: usize) -> bool {
-        let (l, u, b) = (&self.lambda, &self.u, &self.bound);
-        let tol = FINISH_RESIDUAL;
-        for a in 0..mc / 3 {
-            let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-            if l[rn] > 0.0 {
-                let inside = l[r1].hypot(l[r2]) <= self.mu * l[rn];
-                if !inside || (u[rn] - b[rn]).abs() > tol || u[r1].hypot(u[r2]) > tol {
-                    return false;
-                }
-            } else if l[rn] < 0.0 || l[r1] != 0.0 || l[r2] != 0.0 || u[rn] < b[rn] - tol {
-                return false;
-            }
-        }
-        for r in mc..m {
-            if l[r] > 0.0 {
-                if (u[r] - b[r]).abs() > tol {
-                    return false;
-                }
-            } else if l[r] < 0.0 || u[r] < b[r] - tol {
-                return false;
-            }
-        }
-        true
+        self.exact.finish(&mut Problem {
+            d: &self.delassus,
+            lambda: &mut self.lambda,
+            u: &mut self.u,
+            bound: &self.bound,
+            mu: self.mu,
+            mc,
+            m,
+        })
     }
 }
-
-/// The exact finish keeps a solution whose every velocity condition holds to this, m/s.
-const FINISH_RESIDUAL: f64 = 1e-10;
-/// Pivots below this fraction of the largest diagonal of D_AA mark dependent rows.
-const FINISH_PIVOT: f64 = 1e-10;
