@@ -121,14 +121,39 @@ impl Exact {
     }
 
     /// Guess the active set from the current impulses (loaded corners stick, pushing stops
-    /// hold), then up to `ROUNDS` times: solve the held rows at equality for the
-    /// minimum-norm impulses, and revise the guess (a corner or stop that pulls is
-    /// released; else one that the others push through its bound is held; else a
-    /// sticking corner outside its cone keeps its friction clamped onto the cone). The
+    /// hold), then up to `ROUNDS` times: solve the held rows at equality (first for the
+    /// minimum-norm impulses; if that fails, from the current impulses again, for the
+    /// minimum-norm change), and revise the guess (a corner or stop that pulls is
+    /// released; else one that the others push through its bound is held; else the held
+    /// row left farthest above its bound is released; else a sticking corner outside its
+    /// cone keeps its friction clamped onto the cone). The
     /// result is kept only if it satisfies every complementarity condition of the problem
     /// to `RESIDUAL`, the accuracy the sweeps reach; rejected (a sliding corner, a wrong
     /// guess, inconsistent bounds), nothing changes and the sweeps go on.
     pub(super) fn finish(&mut self, p: &mut Problem) -> bool {
+        self.saved_lambda[..p.m].copy_from_slice(&p.lambda[..p.m]);
+        self.saved_u[..p.m].copy_from_slice(&p.u[..p.m]);
+        for spread in [true, false] {
+            if !self.guess(p) {
+                return false;
+            }
+            for _ in 0..ROUNDS {
+                self.solve(p, spread);
+                if !self.revise(p) {
+                    break;
+                }
+            }
+            if p.complementary() {
+                return true;
+            }
+            p.lambda[..p.m].copy_from_slice(&self.saved_lambda[..p.m]);
+            p.u[..p.m].copy_from_slice(&self.saved_u[..p.m]);
+        }
+        false
+    }
+
+    /// The first guess from the current impulses; false when nothing is loaded.
+    fn guess(&mut self, p: &Problem) -> bool {
         let na = p.mc / 3;
         let units = na + p.m - p.mc;
         for (i, role) in self.role[..units].iter_mut().enumerate() {
@@ -139,30 +164,14 @@ impl Exact {
                 Role::Free
             };
         }
-        if self.role[..units].iter().all(|&r| r == Role::Free) {
-            return false;
-        }
-        self.saved_lambda[..p.m].copy_from_slice(&p.lambda[..p.m]);
-        self.saved_u[..p.m].copy_from_slice(&p.u[..p.m]);
-        for _ in 0..ROUNDS {
-            self.solve(p);
-            if !self.revise(p) {
-                break;
-            }
-        }
-        if p.complementary() {
-            true
-        } else {
-            p.lambda[..p.m].copy_from_slice(&self.saved_lambda[..p.m]);
-            p.u[..p.m].copy_from_slice(&self.saved_u[..p.m]);
-            false
-        }
+        self.role[..units].iter().any(|&r| r != Role::Free)
     }
 
-    /// The held rows at equality: D_AA λ_A = b_A − (u_A − D_AA λ_A), for the minimum-norm
-    /// λ_A (D_AA is singular when a sole has more corners than it has freedoms; the
-    /// minimum norm spreads the load over them), applied to λ and u.
-    fn solve(&mut self, p: &mut Problem) {
+    /// The held rows at equality, D_AA δ = b_A − u_A, applied to λ and u (D_AA is singular
+    /// when a sole has more corners than it has freedoms): with `spread` for the δ that
+    /// makes λ_A + δ shortest (the load spread over the corners), else for the shortest δ
+    /// (the load left where the current impulses put it).
+    fn solve(&mut self, p: &mut Problem, spread: bool) {
         let na = p.mc / 3;
         self.rows.clear();
         for (i, &role) in self.role[..na + p.m - p.mc].iter().enumerate() {
@@ -181,7 +190,9 @@ impl Exact {
             for (j, &rj) in self.rows.iter().enumerate() {
                 let dij = d[rj * n + ri];
                 self.kmat[i * k + j] = dij;
-                c += dij * p.lambda[rj];
+                if spread {
+                    c += dij * p.lambda[rj];
+                }
             }
             self.rhs[i] = c;
         }
@@ -195,7 +206,22 @@ impl Exact {
             &mut self.gram,
         );
         for (&r, &x) in self.rows.iter().zip(&self.sol[..k]) {
-            p.set(r, x);
+            p.set(r, if spread { x } else { p.lambda[r] + x });
+        }
+    }
+
+    /// Corner or stop `i` out of the active set, its impulses zero.
+    fn release(&mut self, p: &mut Problem, i: usize) {
+        let na = p.mc / 3;
+        self.role[i] = Role::Free;
+        let rows = if i < na {
+            3 * i..3 * i + 3
+        } else {
+            let r = p.mc + i - na;
+            r..r + 1
+        };
+        for r in rows {
+            p.set(r, 0.0);
         }
     }
 
@@ -208,13 +234,8 @@ impl Exact {
         // Release what pulls.
         let mut changed = false;
         for i in 0..units {
-            let r = row(i);
-            if self.role[i] != Role::Free && p.lambda[r] < 0.0 {
-                self.role[i] = Role::Free;
-                let free = if i < na { r..r + 3 } else { r..r + 1 };
-                for f in free {
-                    p.set(f, 0.0);
-                }
+            if self.role[i] != Role::Free && p.lambda[row(i)] < 0.0 {
+                self.release(p, i);
                 changed = true;
             }
         }
@@ -230,6 +251,19 @@ impl Exact {
             }
         }
         if changed {
+            return true;
+        }
+        // Release the held row the others keep farthest above its bound (with more
+        // corners than freedoms the bounds of a sole need not be consistent).
+        let mut above = (RESIDUAL, None);
+        for i in 0..units {
+            let r = row(i);
+            if self.role[i] != Role::Free && p.u[r] - p.bound[r] > above.0 {
+                above = (p.u[r] - p.bound[r], Some(i));
+            }
+        }
+        if let Some(i) = above.1 {
+            self.release(p, i);
             return true;
         }
         // Clamp friction outside its cone onto it.
