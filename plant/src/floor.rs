@@ -206,10 +206,11 @@ pub(crate) struct Floor {
     /// Gap of each active corner, and its world position.
     gap: Vec<f64>,
     point: Vec<Vector3<f64>>,
-    /// J_cᵀ (nv × 3 per active corner: normal z, tangents x and y; then one column per
-    /// stop), then A⁻¹ J_cᵀ.
-    jt: DMatrix<f64>,
-    ainv_jt: DMatrix<f64>,
+    /// W = U⁻¹ J_cᵀ for the factor A = U Uᵀ (nv × 3 per active corner: normal z,
+    /// tangents x and y; then one column per stop), so that D = Wᵀ W and A⁻¹ J_cᵀ λ =
+    /// U⁻ᵀ W λ; and the scratch of that product.
+    w: DMatrix<f64>,
+    impulse_v: Vec<f64>,
     /// The Delassus matrix J_c A⁻¹ J_cᵀ.
     delassus: DMatrix<f64>,
     /// Impulses, corner velocities and normal-velocity bounds of the active corners.
@@ -256,8 +257,8 @@ impl Floor {
             active: Vec::with_capacity(n),
             gap: vec![0.0; n],
             point: vec![Vector3::zeros(); n],
-            jt: DMatrix::zeros(model.nv, m),
-            ainv_jt: DMatrix::zeros(model.nv, m),
+            w: DMatrix::zeros(model.nv, m),
+            impulse_v: vec![0.0; model.nv],
             delassus: DMatrix::zeros(m, m),
             lambda: vec![0.0; m],
             u: vec![0.0; m],
@@ -340,15 +341,21 @@ impl Floor {
         for (st, l) in stops.iter_mut().zip(&self.lambda[mc..m]) {
             st.impulse = *l;
         }
-        // v⁺ = v_f + A⁻¹ J_cᵀ λ.
+        // v⁺ = v_f + U⁻ᵀ W λ.
         let nv = model.nv;
+        let dv = &mut self.impulse_v;
+        dv.fill(0.0);
         for (r, &l) in self.lambda[..m].iter().enumerate() {
             if l != 0.0 {
-                let col = &self.ainv_jt.as_slice()[r * nv..(r + 1) * nv];
-                for (x, y) in v.iter_mut().zip(col) {
+                let col = &self.w.as_slice()[r * nv..(r + 1) * nv];
+                for (x, y) in dv.iter_mut().zip(col) {
                     *x += y * l;
                 }
             }
+        }
+        cholesky::solve_ut(model, &data.chol_u, dv);
+        for (x, y) in v.iter_mut().zip(dv.iter()) {
+            *x += y;
         }
         self.warm.fill([0.0; 3]);
         for (a, &c) in self.active.iter().enumerate() {
@@ -389,16 +396,16 @@ impl Floor {
         }
     }
 
-    /// J_cᵀ, A⁻¹ J_cᵀ, the Delassus matrix, the free row velocities J_c v_f and the
-    /// warm-started impulses of the `mc` corner rows and the stops' rows after them.
+    /// W, the Delassus matrix, the free row velocities J_c v_f and the warm-started
+    /// impulses of the `mc` corner rows and the stops' rows after them.
     fn assemble(&mut self, model: &Model, data: &Data, v: &[f64], mc: usize, stops: &[Stop]) {
         let nv = model.nv;
         let m = mc + stops.len();
-        let jt = &mut self.jt.as_mut_slice()[..m * nv];
-        jt.fill(0.0);
+        let w = &mut self.w.as_mut_slice()[..m * nv];
+        w.fill(0.0);
         for (a, &c) in self.active.iter().enumerate() {
             let body = self.corners[c].body;
-            let cols = &mut jt[3 * a * nv..3 * (a + 1) * nv];
+            let cols = &mut w[3 * a * nv..3 * (a + 1) * nv];
             kinematics::point_jacobian_columns(model, data, body, &self.point[a], |k, lin, _| {
                 cols[k] = lin.z;
                 cols[nv + k] = lin.x;
@@ -406,29 +413,25 @@ impl Floor {
             });
         }
         for (i, st) in stops.iter().enumerate() {
-            jt[(mc + i) * nv + st.dof] = st.sign;
+            w[(mc + i) * nv + st.dof] = st.sign;
         }
-        let y = &mut self.ainv_jt.as_mut_slice()[..m * nv];
-        y.copy_from_slice(jt);
-        for col in y.chunks_exact_mut(nv) {
-            cholesky::solve(model, &data.chol_u, col);
+        // J_c v_f from J_cᵀ, then W in place.
+        for (ur, col) in self.u.iter_mut().zip(w.chunks_exact_mut(nv)) {
+            *ur = col.iter().zip(v).map(|(a, b)| a * b).sum();
+            cholesky::solve_u(model, &data.chol_u, col);
         }
-        let (jt, y) = (
-            &self.jt.as_slice()[..m * nv],
-            &self.ainv_jt.as_slice()[..m * nv],
-        );
+        let w = &self.w.as_slice()[..m * nv];
         for r in 0..m {
-            let jr = &jt[r * nv..(r + 1) * nv];
+            let wr = &w[r * nv..(r + 1) * nv];
             for c in 0..=r {
-                let s: f64 = jr
+                let s: f64 = wr
                     .iter()
-                    .zip(&y[c * nv..(c + 1) * nv])
+                    .zip(&w[c * nv..(c + 1) * nv])
                     .map(|(a, b)| a * b)
                     .sum();
                 self.delassus[(r, c)] = s;
                 self.delassus[(c, r)] = s;
             }
-            self.u[r] = jr.iter().zip(v).map(|(a, b)| a * b).sum();
         }
         for (a, &c) in self.active.iter().enumerate() {
             self.lambda[3 * a..3 * a + 3].copy_from_slice(&self.warm[c]);
