@@ -130,6 +130,11 @@ pub(crate) struct Stop {
     pub(crate) impulse: f64,
 }
 
+/// |(x, y)|, without `hypot`'s care for overflow (impulses and velocities are far from it).
+fn norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 /// One contact's friction impulse λ_t for the tangential velocity u_t = u0 + W λ_t
 /// (W = [w0 w1; w1 w2], the contact's block of the Delassus matrix) and the disc radius
 /// r = μ λ_n: sticking (u_t = 0) if that impulse lies in the disc, else sliding with
@@ -152,16 +157,16 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
     let det = w[0] * w[2] - w[1] * w[1];
     if det > 1e-14 * scale * scale {
         let l = solve(0.0);
-        if l[0].hypot(l[1]) <= r {
+        if norm(l[0], l[1]) <= r {
             return l;
         }
     }
     // |λ(s)| ≤ |u0| / s, so the root lies in (0, |u0| / r].
-    let (mut lo, mut hi) = (0.0, u0[0].hypot(u0[1]) / r);
+    let (mut lo, mut hi) = (0.0, norm(u0[0], u0[1]) / r);
     let mut s = hi;
     let mut l = solve(s);
     for _ in 0..60 {
-        let n = l[0].hypot(l[1]);
+        let n = norm(l[0], l[1]);
         let f = n - r;
         if f.abs() <= 1e-13 * r {
             break;
@@ -185,7 +190,7 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
         l = solve(s);
     }
     // Exactly on the disc.
-    let n = l[0].hypot(l[1]);
+    let n = norm(l[0], l[1]);
     [l[0] * r / n, l[1] * r / n]
 }
 
@@ -373,9 +378,9 @@ impl Floor {
             let sole = &mut self.soles[s];
             sole.force += f;
             sole.moment += (self.point[a] - sole_origin(s)).cross(&f);
-            let slip = self.u[3 * a + 1].hypot(self.u[3 * a + 2]);
+            let slip = norm(self.u[3 * a + 1], self.u[3 * a + 2]);
             sole.slip_speed = sole.slip_speed.max(slip);
-            let on_cone = l[1].hypot(l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
+            let on_cone = norm(l[1], l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
             sole.sliding |= on_cone && slip > SLIDE_SPEED;
         }
     }

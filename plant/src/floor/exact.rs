@@ -2,6 +2,7 @@
 //! current impulses, improved over a few rounds of direct solves on the Delassus matrix,
 //! and kept only if it meets every complementarity condition.
 
+use super::norm;
 use nalgebra::DMatrix;
 
 /// The finish keeps a solution whose every velocity condition holds to this, m/s.
@@ -66,8 +67,8 @@ impl Problem<'_> {
         for a in 0..self.mc / 3 {
             let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
             if l[rn] > 0.0 {
-                let inside = l[r1].hypot(l[r2]) <= self.mu * l[rn];
-                if !inside || (u[rn] - b[rn]).abs() > RESIDUAL || u[r1].hypot(u[r2]) > RESIDUAL {
+                let inside = norm(l[r1], l[r2]) <= self.mu * l[rn];
+                if !inside || (u[rn] - b[rn]).abs() > RESIDUAL || norm(u[r1], u[r2]) > RESIDUAL {
                     return false;
                 }
             } else if l[rn] < 0.0 || l[r1] != 0.0 || l[r2] != 0.0 || u[rn] < b[rn] - RESIDUAL {
@@ -121,9 +122,8 @@ impl Exact {
     }
 
     /// Guess the active set from the current impulses (loaded corners stick, pushing stops
-    /// hold), then up to `ROUNDS` times: solve the held rows at equality (first for the
-    /// minimum-norm impulses; if that fails, from the current impulses again, for the
-    /// minimum-norm change), and revise the guess (a corner or stop that pulls is
+    /// hold), then up to `ROUNDS` times: solve the held rows at equality for the
+    /// minimum-norm impulses, and revise the guess (a corner or stop that pulls is
     /// released; else one that the others push through its bound is held; else the held
     /// row left farthest above its bound is released; else a sticking corner outside its
     /// cone keeps its friction clamped onto the cone). The
@@ -131,24 +131,22 @@ impl Exact {
     /// to `RESIDUAL`, the accuracy the sweeps reach; rejected (a sliding corner, a wrong
     /// guess, inconsistent bounds), nothing changes and the sweeps go on.
     pub(super) fn finish(&mut self, p: &mut Problem) -> bool {
+        if !self.guess(p) {
+            return false;
+        }
         self.saved_lambda[..p.m].copy_from_slice(&p.lambda[..p.m]);
         self.saved_u[..p.m].copy_from_slice(&p.u[..p.m]);
-        for spread in [true, false] {
-            if !self.guess(p) {
-                return false;
+        for _ in 0..ROUNDS {
+            self.solve(p);
+            if !self.revise(p) {
+                break;
             }
-            for _ in 0..ROUNDS {
-                self.solve(p, spread);
-                if !self.revise(p) {
-                    break;
-                }
-            }
-            if p.complementary() {
-                return true;
-            }
-            p.lambda[..p.m].copy_from_slice(&self.saved_lambda[..p.m]);
-            p.u[..p.m].copy_from_slice(&self.saved_u[..p.m]);
         }
+        if p.complementary() {
+            return true;
+        }
+        p.lambda[..p.m].copy_from_slice(&self.saved_lambda[..p.m]);
+        p.u[..p.m].copy_from_slice(&self.saved_u[..p.m]);
         false
     }
 
@@ -167,11 +165,10 @@ impl Exact {
         self.role[..units].iter().any(|&r| r != Role::Free)
     }
 
-    /// The held rows at equality, D_AA δ = b_A − u_A, applied to λ and u (D_AA is singular
-    /// when a sole has more corners than it has freedoms): with `spread` for the δ that
-    /// makes λ_A + δ shortest (the load spread over the corners), else for the shortest δ
-    /// (the load left where the current impulses put it).
-    fn solve(&mut self, p: &mut Problem, spread: bool) {
+    /// The held rows at equality, D_AA δ = b_A − u_A, applied to λ and u, for the δ that
+    /// makes λ_A + δ shortest (D_AA is singular when a sole has more corners than it has
+    /// freedoms; the minimum norm spreads the load over them).
+    fn solve(&mut self, p: &mut Problem) {
         let na = p.mc / 3;
         self.rows.clear();
         for (i, &role) in self.role[..na + p.m - p.mc].iter().enumerate() {
@@ -189,10 +186,10 @@ impl Exact {
             let mut c = p.target(ri) - p.u[ri];
             for (j, &rj) in self.rows.iter().enumerate() {
                 let dij = d[rj * n + ri];
-                self.kmat[i * k + j] = dij;
-                if spread {
-                    c += dij * p.lambda[rj];
+                if j <= i {
+                    self.kmat[i * k + j] = dij;
                 }
+                c += dij * p.lambda[rj];
             }
             self.rhs[i] = c;
         }
@@ -206,7 +203,7 @@ impl Exact {
             &mut self.gram,
         );
         for (&r, &x) in self.rows.iter().zip(&self.sol[..k]) {
-            p.set(r, if spread { x } else { p.lambda[r] + x });
+            p.set(r, x);
         }
     }
 
@@ -269,7 +266,7 @@ impl Exact {
         // Clamp friction outside its cone onto it.
         for a in 0..na {
             let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-            let (ln, t) = (p.lambda[rn], p.lambda[r1].hypot(p.lambda[r2]));
+            let (ln, t) = (p.lambda[rn], norm(p.lambda[r1], p.lambda[r2]));
             if self.role[a] != Role::Free && t > p.mu * ln {
                 self.role[a] = Role::Clamped;
                 let s = p.mu * ln / t;
@@ -284,7 +281,7 @@ impl Exact {
 }
 
 /// The minimum-norm x of K x = c for a symmetric positive semidefinite K (k × k, row
-/// major, factored in place) and a consistent c. A diagonally pivoted Cholesky factor
+/// major, its lower triangle read and factored in place) and a consistent c. A diagonally pivoted Cholesky factor
 /// K[perm] = L Lᵀ, L = [L₁; L₂], splits the rows into `rank` independent ones and the
 /// dependent rest; with M = L₁⁻ᵀ L₂ᵀ every solution is x[perm] = (y₀ − M y₂, y₂),
 /// y₀ = L₁⁻ᵀ L₁⁻¹ c[perm]₁, and the shortest one has (I + MᵀM) y₂ = Mᵀ y₀. `null` and
@@ -313,11 +310,16 @@ fn min_norm_solve(
             break;
         }
         if p != j {
-            for col in 0..k {
+            // Symmetric swap of j and p in the lower triangle.
+            for col in 0..j {
                 kmat.swap(j * k + col, p * k + col);
             }
-            for row in 0..k {
-                kmat.swap(row * k + j, row * k + p);
+            kmat.swap(j * k + j, p * k + p);
+            for i in j + 1..p {
+                kmat.swap(i * k + j, p * k + i);
+            }
+            for i in p + 1..k {
+                kmat.swap(i * k + j, i * k + p);
             }
             perm.swap(j, p);
         }
@@ -330,10 +332,6 @@ fn min_norm_solve(
             let lij = kmat[i * k + j];
             for l in j + 1..=i {
                 kmat[i * k + l] -= lij * kmat[l * k + j];
-            }
-            // Keep the trailing block symmetric for the pivot search and swaps.
-            for l in j + 1..i {
-                kmat[l * k + i] = kmat[i * k + l];
             }
         }
         rank += 1;
