@@ -216,6 +216,9 @@ pub(crate) struct Floor {
     /// U⁻ᵀ W λ; and the scratch of that product.
     w: DMatrix<f64>,
     impulse_v: Vec<f64>,
+    /// Per row, the length of W's column that can be nonzero: up to the last velocity that
+    /// moves it (its other velocities are that one's ancestors, with smaller indices).
+    reach: Vec<usize>,
     /// The Delassus matrix J_c A⁻¹ J_cᵀ.
     delassus: DMatrix<f64>,
     /// Impulses, corner velocities and normal-velocity bounds of the active corners.
@@ -264,6 +267,7 @@ impl Floor {
             point: vec![Vector3::zeros(); n],
             w: DMatrix::zeros(model.nv, m),
             impulse_v: vec![0.0; model.nv],
+            reach: vec![0; m],
             delassus: DMatrix::zeros(m, m),
             lambda: vec![0.0; m],
             u: vec![0.0; m],
@@ -411,29 +415,31 @@ impl Floor {
         for (a, &c) in self.active.iter().enumerate() {
             let body = self.corners[c].body;
             let cols = &mut w[3 * a * nv..3 * (a + 1) * nv];
+            let mut reach = 0;
             kinematics::point_jacobian_columns(model, data, body, &self.point[a], |k, lin, _| {
+                reach = reach.max(k + 1);
                 cols[k] = lin.z;
                 cols[nv + k] = lin.x;
                 cols[2 * nv + k] = lin.y;
             });
+            self.reach[3 * a..3 * a + 3].fill(reach);
         }
         for (i, st) in stops.iter().enumerate() {
             w[(mc + i) * nv + st.dof] = st.sign;
+            self.reach[mc + i] = st.dof + 1;
         }
         // J_c v_f from J_cᵀ, then W in place.
         for (ur, col) in self.u.iter_mut().zip(w.chunks_exact_mut(nv)) {
             *ur = col.iter().zip(v).map(|(a, b)| a * b).sum();
             cholesky::solve_u(model, &data.chol_u, col);
         }
+        // D = Wᵀ W, each product over the reach of both columns.
         let w = &self.w.as_slice()[..m * nv];
         for r in 0..m {
-            let wr = &w[r * nv..(r + 1) * nv];
             for c in 0..=r {
-                let s: f64 = wr
-                    .iter()
-                    .zip(&w[c * nv..(c + 1) * nv])
-                    .map(|(a, b)| a * b)
-                    .sum();
+                let n = self.reach[r].min(self.reach[c]);
+                let (wr, wc) = (&w[r * nv..r * nv + n], &w[c * nv..c * nv + n]);
+                let s: f64 = wr.iter().zip(wc).map(|(a, b)| a * b).sum();
                 self.delassus[(r, c)] = s;
                 self.delassus[(c, r)] = s;
             }
