@@ -34,7 +34,8 @@
 //! corner rows have only 6 freedoms), the guess is revised over a few such solves (a
 //! pulling corner released, a penetrating one held, friction outside its cone clamped onto
 //! it), and the result is kept only if it meets every condition above to 1e-10 m/s, the
-//! accuracy the sweeps reach. So a robot standing still is solved without sweeping and
+//! accuracy the sweeps reach. A loaded corner that slides is left to the sweeps (once
+//! they show one sliding faster than 0.1 mm/s, no more finishes are tried). So a robot standing still is solved without sweeping and
 //! does not creep. Everything is preallocated; the order of every operation is fixed, so
 //! runs are bit-identical.
 
@@ -469,16 +470,29 @@ impl Floor {
         if self.lambda[..m].iter().any(|&l| l != 0.0) && self.finish(mc, m) {
             return 0;
         }
+        // The finish does not solve sliding corners: once the sweeps show one, only the
+        // sweeps go on.
+        let mut finishing = true;
         for sweep in 1..=self.config.iterations {
             let converged = self.sweep(mc, m);
             if converged {
                 return sweep;
             }
-            if sweep.is_power_of_two() && self.finish(mc, m) {
-                return sweep;
+            if finishing && sweep.is_power_of_two() {
+                if self.finish(mc, m) {
+                    return sweep;
+                }
+                finishing = !self.sliding(mc);
             }
         }
         self.config.iterations
+    }
+
+    /// Some loaded corner of the `mc` corner rows slides faster than `SLIDE_SPEED`.
+    fn sliding(&self, mc: usize) -> bool {
+        (0..mc / 3).any(|a| {
+            self.lambda[3 * a] > 0.0 && norm(self.u[3 * a + 1], self.u[3 * a + 2]) > SLIDE_SPEED
+        })
     }
 
     /// One projected Gauss–Seidel sweep; true when no impulse changed by more than
