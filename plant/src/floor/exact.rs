@@ -323,36 +323,41 @@ fn min_norm_solve(
             }
             perm.swap(j, p);
         }
-        let piv = kmat[j * k + j].sqrt();
-        kmat[j * k + j] = piv;
+        // The diagonal keeps 1 / L[j, j]; column j of L goes to x (free until the end) so
+        // that the update reads it contiguously.
+        let inv = 1.0 / kmat[j * k + j].sqrt();
+        kmat[j * k + j] = inv;
         for i in j + 1..k {
-            kmat[i * k + j] /= piv;
+            kmat[i * k + j] *= inv;
+            x[i] = kmat[i * k + j];
         }
         for i in j + 1..k {
-            let lij = kmat[i * k + j];
-            for l in j + 1..=i {
-                kmat[i * k + l] -= lij * kmat[l * k + j];
+            let lij = x[i];
+            for (a, &b) in kmat[i * k + j + 1..=i * k + i]
+                .iter_mut()
+                .zip(&x[j + 1..=i])
+            {
+                *a -= lij * b;
             }
         }
         rank += 1;
     }
-    // L₁ is kmat[i, l] for l ≤ i < rank, L₂ kmat[i, l] for i ≥ rank, l < rank.
+    // L₁ is kmat[i, l] for l < i < rank (its diagonal inverted on the diagonal), L₂
+    // kmat[i, l] for i ≥ rank, l < rank.
     let l1_solve = |y: &mut [f64]| {
         for i in 0..rank {
-            let mut s = y[i];
-            for l in 0..i {
-                s -= kmat[i * k + l] * y[l];
-            }
-            y[i] = s / kmat[i * k + i];
+            let row = &kmat[i * k..i * k + i];
+            let s: f64 = row.iter().zip(&y[..i]).map(|(a, b)| a * b).sum();
+            y[i] = (y[i] - s) * kmat[i * k + i];
         }
     };
     let l1t_solve = |y: &mut [f64]| {
         for i in (0..rank).rev() {
-            let mut s = y[i];
-            for l in i + 1..rank {
-                s -= kmat[l * k + i] * y[l];
+            let yi = y[i] * kmat[i * k + i];
+            y[i] = yi;
+            for (yl, &lil) in y[..i].iter_mut().zip(&kmat[i * k..i * k + i]) {
+                *yl -= lil * yi;
             }
-            y[i] = s / kmat[i * k + i];
         }
     };
     // y in pivot order, x[perm[i]] = y[i] at the end; y₂ = 0 so far.
