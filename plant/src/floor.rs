@@ -217,6 +217,8 @@ pub(crate) struct Floor {
     /// U⁻ᵀ W λ; and the scratch of that product.
     w: DMatrix<f64>,
     impulse_v: Vec<f64>,
+    /// U⁻¹ J_bᵀ of one sole's body (nv × 6), for W.
+    basis: DMatrix<f64>,
     /// Per row, the length of W's column that can be nonzero: up to the last velocity that
     /// moves it (its other velocities are that one's ancestors, with smaller indices).
     reach: Vec<usize>,
@@ -268,6 +270,7 @@ impl Floor {
             point: vec![Vector3::zeros(); n],
             w: DMatrix::zeros(model.nv, m),
             impulse_v: vec![0.0; model.nv],
+            basis: DMatrix::zeros(model.nv, 6),
             reach: vec![0; m],
             delassus: DMatrix::zeros(m, m),
             lambda: vec![0.0; m],
@@ -412,27 +415,56 @@ impl Floor {
         let nv = model.nv;
         let m = mc + stops.len();
         let w = &mut self.w.as_mut_slice()[..m * nv];
-        w.fill(0.0);
+        let basis = self.basis.as_mut_slice();
+        // Per sole, B = U⁻¹ J_bᵀ for the 6 velocities (linear at a reference point o, then
+        // angular) of its body, and the body's twist J_b v; a corner at o + r moves with
+        // v_o + ω × r, so its columns of W and its velocities are combinations of those.
+        let (mut sole, mut origin, mut reach) = (usize::MAX, Vector3::zeros(), 0);
+        let mut twist = [0.0; 6];
         for (a, &c) in self.active.iter().enumerate() {
-            let body = self.corners[c].body;
-            let cols = &mut w[3 * a * nv..3 * (a + 1) * nv];
-            let mut reach = 0;
-            kinematics::point_jacobian_columns(model, data, body, &self.point[a], |k, lin, _| {
-                reach = reach.max(k + 1);
-                cols[k] = lin.z;
-                cols[nv + k] = lin.x;
-                cols[2 * nv + k] = lin.y;
-            });
-            self.reach[3 * a..3 * a + 3].fill(reach);
+            let corner = &self.corners[c];
+            if corner.sole != sole {
+                (sole, origin, reach) = (corner.sole, self.point[a], 0);
+                basis.fill(0.0);
+                kinematics::point_jacobian_columns(model, data, corner.body, &origin, |k, l, w| {
+                    reach = reach.max(k + 1);
+                    for (i, x) in [l.x, l.y, l.z, w.x, w.y, w.z].into_iter().enumerate() {
+                        basis[i * nv + k] = x;
+                    }
+                });
+                for (t, col) in twist.iter_mut().zip(basis.chunks_exact_mut(nv)) {
+                    *t = col.iter().zip(v).map(|(a, b)| a * b).sum();
+                    cholesky::solve_u(model, &data.chol_u, col);
+                }
+            }
+            let r = self.point[a] - origin;
+            // Normal z, tangents x and y: (v_o + ω × r)_z, _x, _y.
+            let rows = [
+                ([2, 3, 4], [r.y, -r.x]),
+                ([0, 4, 5], [r.z, -r.y]),
+                ([1, 5, 3], [r.x, -r.z]),
+            ];
+            for (i, ([j0, j1, j2], [c1, c2])) in rows.into_iter().enumerate() {
+                let row = 3 * a + i;
+                self.u[row] = twist[j0] + c1 * twist[j1] + c2 * twist[j2];
+                let (b0, b1, b2) = (
+                    &basis[j0 * nv..j0 * nv + nv],
+                    &basis[j1 * nv..j1 * nv + nv],
+                    &basis[j2 * nv..j2 * nv + nv],
+                );
+                for (k, x) in w[row * nv..row * nv + nv].iter_mut().enumerate() {
+                    *x = b0[k] + c1 * b1[k] + c2 * b2[k];
+                }
+                self.reach[row] = reach;
+            }
         }
-        for (i, st) in stops.iter().enumerate() {
-            w[(mc + i) * nv + st.dof] = st.sign;
-            self.reach[mc + i] = st.dof + 1;
-        }
-        // J_c v_f from J_cᵀ, then W in place.
-        for (ur, col) in self.u.iter_mut().zip(w.chunks_exact_mut(nv)) {
-            *ur = col.iter().zip(v).map(|(a, b)| a * b).sum();
+        let stop_cols = &mut w[mc * nv..m * nv];
+        stop_cols.fill(0.0);
+        for ((i, st), col) in stops.iter().enumerate().zip(stop_cols.chunks_exact_mut(nv)) {
+            col[st.dof] = st.sign;
+            self.u[mc + i] = st.sign * v[st.dof];
             cholesky::solve_u(model, &data.chol_u, col);
+            self.reach[mc + i] = st.dof + 1;
         }
         // D = Wᵀ W, each product over the reach of both columns.
         let w = &self.w.as_slice()[..m * nv];
