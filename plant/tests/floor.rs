@@ -1,7 +1,8 @@
 //! The floor is real: a box on a slope sticks exactly when Coulomb says it should and
 //! otherwise slides with Coulomb's acceleration; a dropped body comes to rest without
 //! gaining energy; the passive humanoid collapses and is reported fallen; the humanoid held
-//! still stands without creeping or chattering; runs are bit-identical.
+//! still stands without creeping or chattering, solved exactly without sweeping; runs are
+//! bit-identical.
 
 mod common;
 
@@ -222,6 +223,27 @@ fn the_held_humanoid_stands_without_creep_or_chatter() {
     assert!(pen <= 1e-3);
     assert!((normal - weight).abs() < 1e-3 * weight);
     assert!(!plant.fallen());
+}
+
+/// Standing still, the exact finish solves the floor from the warm start: after the first
+/// step no Gauss–Seidel sweep runs.
+#[test]
+fn the_held_humanoid_is_solved_without_sweeping() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
+    let q0 = crouch(&model);
+    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
+    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let mut tau = vec![0.0; plant.na()];
+    let mut swept = 0;
+    for k in 0..2000 {
+        pd_torque(&plant, &tau0, &q0, &mut tau);
+        plant.step(&tau).unwrap();
+        if k > 0 && plant.floor_sweeps() > 0 {
+            swept += 1;
+        }
+    }
+    assert_eq!(swept, 0, "steps that swept");
 }
 
 #[test]
