@@ -27,15 +27,16 @@
 //! the largest normal impulse, or after `iterations`. The impulses of the last substep
 //! warm-start the next.
 //!
-//! An exact finish (the `exact` module) ends most solves in no or few sweeps: from the warm start,
-//! and after sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded
-//! corners touch and stick, pushing stops hold), the held rows are solved directly on the
-//! Delassus matrix for the minimum-norm impulses (diagonally pivoted Cholesky: a sole's 12
-//! corner rows have only 6 freedoms), the guess is revised over a few such solves (a
-//! pulling corner released, a penetrating one held, friction outside its cone clamped onto
-//! it), and the result is kept only if it meets every condition above to 1e-10 m/s, the
-//! accuracy the sweeps reach. A loaded corner that slides is left to the sweeps (once
-//! they show one sliding faster than 0.1 mm/s, no more finishes are tried). So a robot standing still is solved without sweeping and
+//! An exact finish (the `exact` module) ends most solves in no or few sweeps: from the
+//! warm start, and after sweeps 1, 2, 4, 8, ..., the active set is guessed from the
+//! impulses (loaded corners touch and stick, pushing stops hold), the held rows are solved
+//! directly on the Delassus matrix for the minimum-norm impulses (diagonally pivoted
+//! Cholesky: a sole's 12 corner rows have only 6 freedoms), the guess is revised over a few
+//! such solves (a pulling corner released, a penetrating one held, a held row left above
+//! its bound released, friction outside its cone clamped onto it), and the result is kept
+//! only if it meets every condition above to 1e-10 m/s, the accuracy the sweeps reach. A
+//! sliding corner is left to the sweeps: once they show one sliding faster than 0.1 mm/s,
+//! no more finishes are tried. So a robot standing still is solved without sweeping and
 //! does not creep. Everything is preallocated; the order of every operation is fixed, so
 //! runs are bit-identical.
 
@@ -426,9 +427,13 @@ impl Floor {
             if corner.sole != sole {
                 (sole, origin, reach) = (corner.sole, self.point[a], 0);
                 basis.fill(0.0);
-                kinematics::point_jacobian_columns(model, data, corner.body, &origin, |k, l, w| {
+                let body = corner.body;
+                kinematics::point_jacobian_columns(model, data, body, &origin, |k, lin, ang| {
                     reach = reach.max(k + 1);
-                    for (i, x) in [l.x, l.y, l.z, w.x, w.y, w.z].into_iter().enumerate() {
+                    for (i, x) in [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+                        .into_iter()
+                        .enumerate()
+                    {
                         basis[i * nv + k] = x;
                     }
                 });

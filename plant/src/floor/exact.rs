@@ -126,10 +126,10 @@ impl Exact {
     /// minimum-norm impulses, and revise the guess (a corner or stop that pulls is
     /// released; else one that the others push through its bound is held; else the held
     /// row left farthest above its bound is released; else a sticking corner outside its
-    /// cone keeps its friction clamped onto the cone). The
-    /// result is kept only if it satisfies every complementarity condition of the problem
-    /// to `RESIDUAL`, the accuracy the sweeps reach; rejected (a sliding corner, a wrong
-    /// guess, inconsistent bounds), nothing changes and the sweeps go on.
+    /// cone keeps its friction clamped onto the cone). The result is kept only if it
+    /// satisfies every complementarity condition of the problem to `RESIDUAL`, the
+    /// accuracy the sweeps reach; rejected (a sliding corner, a wrong guess, inconsistent
+    /// bounds), nothing changes and the sweeps go on.
     pub(super) fn finish(&mut self, p: &mut Problem) -> bool {
         if !self.guess(p) {
             return false;
@@ -281,11 +281,11 @@ impl Exact {
 }
 
 /// The minimum-norm x of K x = c for a symmetric positive semidefinite K (k × k, row
-/// major, its lower triangle read and factored in place) and a consistent c. A diagonally pivoted Cholesky factor
-/// K[perm] = L Lᵀ, L = [L₁; L₂], splits the rows into `rank` independent ones and the
-/// dependent rest; with M = L₁⁻ᵀ L₂ᵀ every solution is x[perm] = (y₀ − M y₂, y₂),
-/// y₀ = L₁⁻ᵀ L₁⁻¹ c[perm]₁, and the shortest one has (I + MᵀM) y₂ = Mᵀ y₀. `null` and
-/// `gram` are scratch of at least k² entries.
+/// major, its lower triangle read and factored in place) and a consistent c. A diagonally
+/// pivoted Cholesky factor K[perm] = L Lᵀ, L = [L₁; L₂], splits the rows into `rank`
+/// independent ones and the dependent rest; with M = L₁⁻ᵀ L₂ᵀ every solution is
+/// x[perm] = (y₀ − M y₂, y₂), y₀ = L₁⁻ᵀ L₁⁻¹ c[perm]₁, and the shortest one has
+/// (I + MᵀM) y₂ = Mᵀ y₀. `null` and `gram` are scratch of at least k² entries.
 fn min_norm_solve(
     k: usize,
     kmat: &mut [f64],
