@@ -27,17 +27,24 @@
 //! the largest normal impulse, or after `iterations`. The impulses of the last substep
 //! warm-start the next.
 //!
-//! An exact finish ends most solves in no or few sweeps: from the warm start, and after
-//! sweeps 1, 2, 4, 8, ..., the active set is guessed from the impulses (loaded corners
-//! touch; inside their cone they stick, on it they keep their friction impulse), the
-//! equality rows are solved directly on the Delassus matrix (diagonally pivoted Cholesky:
-//! a sole's 12 corner rows have only 6 freedoms), and the result is kept only if it meets
-//! every condition above to 1e-10 m/s, the accuracy the sweeps reach. So a robot standing
-//! still is solved without sweeping and does not creep. Everything is preallocated; the
-//! order of every operation is fixed, so runs are bit-identical.
+//! An exact finish (the `exact` module) ends most solves in no or few sweeps: from the
+//! warm start, and after sweeps 1, 2, 4, 8, ..., the active set is guessed from the
+//! impulses (loaded corners touch and stick, pushing stops hold), the held rows are solved
+//! directly on the Delassus matrix for the minimum-norm impulses (diagonally pivoted
+//! Cholesky: a sole's 12 corner rows have only 6 freedoms), the guess is revised over a few
+//! such solves (a pulling corner released, a penetrating one held, a held row left above
+//! its bound released, friction outside its cone clamped onto it), and the result is kept
+//! only if it meets every condition above to 1e-10 m/s, the accuracy the sweeps reach. A
+//! sliding corner is left to the sweeps: once they show one sliding faster than 0.1 mm/s,
+//! no more finishes are tried. So a robot standing still is solved without sweeping and
+//! does not creep. Everything is preallocated; the order of every operation is fixed, so
+//! runs are bit-identical.
 
 use controller::model::{cholesky, kinematics, Data, Model};
 use nalgebra::{DMatrix, Vector3};
+
+mod exact;
+use exact::{Exact, Problem};
 
 /// The floor: the plane z = `height` of the world, and how its contact is solved.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,6 +132,11 @@ pub(crate) struct Stop {
     pub(crate) impulse: f64,
 }
 
+/// |(x, y)|, without `hypot`'s care for overflow (impulses and velocities are far from it).
+fn norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 /// One contact's friction impulse λ_t for the tangential velocity u_t = u0 + W λ_t
 /// (W = [w0 w1; w1 w2], the contact's block of the Delassus matrix) and the disc radius
 /// r = μ λ_n: sticking (u_t = 0) if that impulse lies in the disc, else sliding with
@@ -147,16 +159,16 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
     let det = w[0] * w[2] - w[1] * w[1];
     if det > 1e-14 * scale * scale {
         let l = solve(0.0);
-        if l[0].hypot(l[1]) <= r {
+        if norm(l[0], l[1]) <= r {
             return l;
         }
     }
     // |λ(s)| ≤ |u0| / s, so the root lies in (0, |u0| / r].
-    let (mut lo, mut hi) = (0.0, u0[0].hypot(u0[1]) / r);
+    let (mut lo, mut hi) = (0.0, norm(u0[0], u0[1]) / r);
     let mut s = hi;
     let mut l = solve(s);
     for _ in 0..60 {
-        let n = l[0].hypot(l[1]);
+        let n = norm(l[0], l[1]);
         let f = n - r;
         if f.abs() <= 1e-13 * r {
             break;
@@ -180,7 +192,7 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
         l = solve(s);
     }
     // Exactly on the disc.
-    let n = l[0].hypot(l[1]);
+    let n = norm(l[0], l[1]);
     [l[0] * r / n, l[1] * r / n]
 }
 
@@ -201,10 +213,16 @@ pub(crate) struct Floor {
     /// Gap of each active corner, and its world position.
     gap: Vec<f64>,
     point: Vec<Vector3<f64>>,
-    /// J_cᵀ (nv × 3 per active corner: normal z, tangents x and y; then one column per
-    /// stop), then A⁻¹ J_cᵀ.
-    jt: DMatrix<f64>,
-    ainv_jt: DMatrix<f64>,
+    /// W = U⁻¹ J_cᵀ for the factor A = U Uᵀ (nv × 3 per active corner: normal z,
+    /// tangents x and y; then one column per stop), so that D = Wᵀ W and A⁻¹ J_cᵀ λ =
+    /// U⁻ᵀ W λ; and the scratch of that product.
+    w: DMatrix<f64>,
+    impulse_v: Vec<f64>,
+    /// U⁻¹ J_bᵀ of one sole's body (nv × 6), for W.
+    basis: DMatrix<f64>,
+    /// Per row, the length of W's column that can be nonzero: up to the last velocity that
+    /// moves it (its other velocities are that one's ancestors, with smaller indices).
+    reach: Vec<usize>,
     /// The Delassus matrix J_c A⁻¹ J_cᵀ.
     delassus: DMatrix<f64>,
     /// Impulses, corner velocities and normal-velocity bounds of the active corners.
@@ -217,18 +235,8 @@ pub(crate) struct Floor {
     soles: Vec<SoleContact>,
     /// Sweeps of the last solve.
     sweeps: usize,
-    /// Workspace of the exact finish ([`Floor::finish`]): the rows held at equality, their
-    /// matrix (factored in place), right-hand side and pivot order, and the impulses and
-    /// velocities to restore when the finish is rejected.
-    rows: Vec<usize>,
-    kmat: Vec<f64>,
-    rhs: Vec<f64>,
-    sol: Vec<f64>,
-    perm: Vec<usize>,
-    saved_lambda: Vec<f64>,
-    saved_u: Vec<f64>,
-    /// Solves ended by an accepted exact finish, since construction (diagnostics).
-    finished: u64,
+    /// Workspace of the exact finish.
+    exact: Exact,
 }
 
 impl Floor {
@@ -261,8 +269,10 @@ impl Floor {
             active: Vec::with_capacity(n),
             gap: vec![0.0; n],
             point: vec![Vector3::zeros(); n],
-            jt: DMatrix::zeros(model.nv, m),
-            ainv_jt: DMatrix::zeros(model.nv, m),
+            w: DMatrix::zeros(model.nv, m),
+            impulse_v: vec![0.0; model.nv],
+            basis: DMatrix::zeros(model.nv, 6),
+            reach: vec![0; m],
             delassus: DMatrix::zeros(m, m),
             lambda: vec![0.0; m],
             u: vec![0.0; m],
@@ -270,14 +280,7 @@ impl Floor {
             warm: vec![[0.0; 3]; n],
             soles: vec![SoleContact::default(); soles.len()],
             sweeps: 0,
-            rows: Vec::with_capacity(m),
-            kmat: vec![0.0; m * m],
-            rhs: vec![0.0; m],
-            sol: vec![0.0; m],
-            perm: Vec::with_capacity(m),
-            saved_lambda: vec![0.0; m],
-            saved_u: vec![0.0; m],
-            finished: 0,
+            exact: Exact::new(n + max_stops, m),
             corners,
         }
     }
@@ -352,15 +355,21 @@ impl Floor {
         for (st, l) in stops.iter_mut().zip(&self.lambda[mc..m]) {
             st.impulse = *l;
         }
-        // v⁺ = v_f + A⁻¹ J_cᵀ λ.
+        // v⁺ = v_f + U⁻ᵀ W λ.
         let nv = model.nv;
+        let dv = &mut self.impulse_v;
+        dv.fill(0.0);
         for (r, &l) in self.lambda[..m].iter().enumerate() {
             if l != 0.0 {
-                let col = &self.ainv_jt.as_slice()[r * nv..(r + 1) * nv];
-                for (x, y) in v.iter_mut().zip(col) {
+                let col = &self.w.as_slice()[r * nv..(r + 1) * nv];
+                for (x, y) in dv.iter_mut().zip(col) {
                     *x += y * l;
                 }
             }
+        }
+        cholesky::solve_ut(model, &data.chol_u, dv);
+        for (x, y) in v.iter_mut().zip(dv.iter()) {
+            *x += y;
         }
         self.warm.fill([0.0; 3]);
         for (a, &c) in self.active.iter().enumerate() {
@@ -378,9 +387,9 @@ impl Floor {
             let sole = &mut self.soles[s];
             sole.force += f;
             sole.moment += (self.point[a] - sole_origin(s)).cross(&f);
-            let slip = self.u[3 * a + 1].hypot(self.u[3 * a + 2]);
+            let slip = norm(self.u[3 * a + 1], self.u[3 * a + 2]);
             sole.slip_speed = sole.slip_speed.max(slip);
-            let on_cone = l[1].hypot(l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
+            let on_cone = norm(l[1], l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
             sole.sliding |= on_cone && slip > SLIDE_SPEED;
         }
     }
@@ -401,46 +410,77 @@ impl Floor {
         }
     }
 
-    /// J_cᵀ, A⁻¹ J_cᵀ, the Delassus matrix, the free row velocities J_c v_f and the
-    /// warm-started impulses of the `mc` corner rows and the stops' rows after them.
+    /// W, the Delassus matrix, the free row velocities J_c v_f and the warm-started
+    /// impulses of the `mc` corner rows and the stops' rows after them.
     fn assemble(&mut self, model: &Model, data: &Data, v: &[f64], mc: usize, stops: &[Stop]) {
         let nv = model.nv;
         let m = mc + stops.len();
-        let jt = &mut self.jt.as_mut_slice()[..m * nv];
-        jt.fill(0.0);
+        let w = &mut self.w.as_mut_slice()[..m * nv];
+        let basis = self.basis.as_mut_slice();
+        // Per sole, B = U⁻¹ J_bᵀ for the 6 velocities (linear at a reference point o, then
+        // angular) of its body, and the body's twist J_b v; a corner at o + r moves with
+        // v_o + ω × r, so its columns of W and its velocities are combinations of those.
+        let (mut sole, mut origin, mut reach) = (usize::MAX, Vector3::zeros(), 0);
+        let mut twist = [0.0; 6];
         for (a, &c) in self.active.iter().enumerate() {
-            let body = self.corners[c].body;
-            let cols = &mut jt[3 * a * nv..3 * (a + 1) * nv];
-            kinematics::point_jacobian_columns(model, data, body, &self.point[a], |k, lin, _| {
-                cols[k] = lin.z;
-                cols[nv + k] = lin.x;
-                cols[2 * nv + k] = lin.y;
-            });
+            let corner = &self.corners[c];
+            if corner.sole != sole {
+                (sole, origin, reach) = (corner.sole, self.point[a], 0);
+                basis.fill(0.0);
+                let body = corner.body;
+                kinematics::point_jacobian_columns(model, data, body, &origin, |k, lin, ang| {
+                    reach = reach.max(k + 1);
+                    for (i, x) in [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        basis[i * nv + k] = x;
+                    }
+                });
+                for (t, col) in twist.iter_mut().zip(basis.chunks_exact_mut(nv)) {
+                    *t = col.iter().zip(v).map(|(a, b)| a * b).sum();
+                    cholesky::solve_u(model, &data.chol_u, col);
+                }
+            }
+            let r = self.point[a] - origin;
+            // Normal z, tangents x and y: (v_o + ω × r)_z, _x, _y.
+            let rows = [
+                ([2, 3, 4], [r.y, -r.x]),
+                ([0, 4, 5], [r.z, -r.y]),
+                ([1, 5, 3], [r.x, -r.z]),
+            ];
+            for (i, ([j0, j1, j2], [c1, c2])) in rows.into_iter().enumerate() {
+                let row = 3 * a + i;
+                self.u[row] = twist[j0] + c1 * twist[j1] + c2 * twist[j2];
+                let (b0, b1, b2) = (
+                    &basis[j0 * nv..j0 * nv + nv],
+                    &basis[j1 * nv..j1 * nv + nv],
+                    &basis[j2 * nv..j2 * nv + nv],
+                );
+                for (k, x) in w[row * nv..row * nv + nv].iter_mut().enumerate() {
+                    *x = b0[k] + c1 * b1[k] + c2 * b2[k];
+                }
+                self.reach[row] = reach;
+            }
         }
-        for (i, st) in stops.iter().enumerate() {
-            jt[(mc + i) * nv + st.dof] = st.sign;
+        let stop_cols = &mut w[mc * nv..m * nv];
+        stop_cols.fill(0.0);
+        for ((i, st), col) in stops.iter().enumerate().zip(stop_cols.chunks_exact_mut(nv)) {
+            col[st.dof] = st.sign;
+            self.u[mc + i] = st.sign * v[st.dof];
+            cholesky::solve_u(model, &data.chol_u, col);
+            self.reach[mc + i] = st.dof + 1;
         }
-        let y = &mut self.ainv_jt.as_mut_slice()[..m * nv];
-        y.copy_from_slice(jt);
-        for col in y.chunks_exact_mut(nv) {
-            cholesky::solve(model, &data.chol_u, col);
-        }
-        let (jt, y) = (
-            &self.jt.as_slice()[..m * nv],
-            &self.ainv_jt.as_slice()[..m * nv],
-        );
+        // D = Wᵀ W, each product over the reach of both columns.
+        let w = &self.w.as_slice()[..m * nv];
         for r in 0..m {
-            let jr = &jt[r * nv..(r + 1) * nv];
             for c in 0..=r {
-                let s: f64 = jr
-                    .iter()
-                    .zip(&y[c * nv..(c + 1) * nv])
-                    .map(|(a, b)| a * b)
-                    .sum();
+                let n = self.reach[r].min(self.reach[c]);
+                let (wr, wc) = (&w[r * nv..r * nv + n], &w[c * nv..c * nv + n]);
+                let s: f64 = wr.iter().zip(wc).map(|(a, b)| a * b).sum();
                 self.delassus[(r, c)] = s;
                 self.delassus[(c, r)] = s;
             }
-            self.u[r] = jr.iter().zip(v).map(|(a, b)| a * b).sum();
         }
         for (a, &c) in self.active.iter().enumerate() {
             self.lambda[3 * a..3 * a + 3].copy_from_slice(&self.warm[c]);
@@ -467,16 +507,29 @@ impl Floor {
         if self.lambda[..m].iter().any(|&l| l != 0.0) && self.finish(mc, m) {
             return 0;
         }
+        // The finish does not solve sliding corners: once the sweeps show one, only the
+        // sweeps go on.
+        let mut finishing = true;
         for sweep in 1..=self.config.iterations {
             let converged = self.sweep(mc, m);
             if converged {
                 return sweep;
             }
-            if sweep.is_power_of_two() && self.finish(mc, m) {
-                return sweep;
+            if finishing && sweep.is_power_of_two() {
+                if self.finish(mc, m) {
+                    return sweep;
+                }
+                finishing = !self.sliding(mc);
             }
         }
         self.config.iterations
+    }
+
+    /// Some loaded corner of the `mc` corner rows slides faster than `SLIDE_SPEED`.
+    fn sliding(&self, mc: usize) -> bool {
+        (0..mc / 3).any(|a| {
+            self.lambda[3 * a] > 0.0 && norm(self.u[3 * a + 1], self.u[3 * a + 2]) > SLIDE_SPEED
+        })
     }
 
     /// One projected Gauss–Seidel sweep; true when no impulse changed by more than
@@ -542,163 +595,16 @@ impl Floor {
         }
     }
 
-    /// The exact finish of a solve: guess the active set from the current impulses (loaded
-    /// corners touch, u_n = b; those strictly inside their friction cone stick, u_t = 0,
-    /// those on it keep their friction impulse; unloaded ones and zero stops drop out), solve D_AA δ = b_A − u_A for those rows with a
-    /// diagonally pivoted Cholesky factor (D_AA is singular when a sole has more corners
-    /// than it has freedoms: dependent rows keep their impulse), and keep the result only
-    /// if it satisfies every complementarity condition of the problem (λ_n ≥ 0, in the
-    /// cone, every loaded corner sticking, no unloaded row below its bound) to `FINISH_RESIDUAL`, the accuracy
-    /// the sweeps reach. Rejected (a sliding corner, a wrong guess, inconsistent bounds),
-    /// nothing changes and the sweeps go on.
+    /// The exact finish ([`Exact::finish`]) on the current impulses.
     fn finish(&mut self, mc: usize, m: usize) -> bool {
-        let n = self.delassus.nrows();
-        let mu = self.mu;
-        self.rows.clear();
-        for a in 0..mc / 3 {
-            let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-            let ln = self.lambda[rn];
-            if ln > 0.0 {
-                // A corner on its cone keeps its friction impulse (the sole's other
-                // corners fix its slip); one inside it sticks with a free one.
-                if self.lambda[r1].hypot(self.lambda[r2]) >= mu * ln * (1.0 - 1e-9) {
-                    self.rows.push(rn);
-                } else {
-                    self.rows.extend([rn, r1, r2]);
-                }
-            }
-        }
-        for r in mc..m {
-            if self.lambda[r] > 0.0 {
-                self.rows.push(r);
-            }
-        }
-        let k = self.rows.len();
-        if k == 0 {
-            return false;
-        }
-        // K = D_AA and the residual target, in row order.
-        let d = self.delassus.as_slice();
-        for (i, &ri) in self.rows.iter().enumerate() {
-            for (j, &rj) in self.rows.iter().enumerate() {
-                self.kmat[i * k + j] = d[rj * n + ri];
-            }
-            let target = if ri < mc && ri % 3 != 0 {
-                0.0
-            } else {
-                self.bound[ri]
-            };
-            self.rhs[i] = target - self.u[ri];
-        }
-        // Diagonally pivoted Cholesky, in place: K[perm] = L Lᵀ over the first `rank`.
-        self.perm.clear();
-        self.perm.extend(0..k);
-        let kmat = &mut self.kmat[..k * k];
-        let dmax = (0..k).map(|i| kmat[i * k + i]).fold(0.0, f64::max);
-        let mut rank = 0;
-        for j in 0..k {
-            let (mut p, mut best) = (j, kmat[j * k + j]);
-            for i in j + 1..k {
-                if kmat[i * k + i] > best {
-                    (p, best) = (i, kmat[i * k + i]);
-                }
-            }
-            if best <= FINISH_PIVOT * dmax {
-                break;
-            }
-            if p != j {
-                for c in 0..k {
-                    kmat.swap(j * k + c, p * k + c);
-                }
-                for r in 0..k {
-                    kmat.swap(r * k + j, r * k + p);
-                }
-                self.perm.swap(j, p);
-            }
-            let piv = kmat[j * k + j].sqrt();
-            kmat[j * k + j] = piv;
-            for i in j + 1..k {
-                kmat[i * k + j] /= piv;
-            }
-            for i in j + 1..k {
-                let lij = kmat[i * k + j];
-                for l in j + 1..=i {
-                    kmat[i * k + l] -= lij * kmat[l * k + j];
-                }
-                // Keep the trailing block symmetric for the pivot search and swaps.
-                for l in j + 1..i {
-                    kmat[l * k + i] = kmat[i * k + l];
-                }
-            }
-            rank += 1;
-        }
-        // Solve L Lᵀ x = rhs[perm] on the independent rows; the dependent ones keep λ.
-        let (perm, rhs, x) = (&self.perm, &self.rhs, &mut self.sol);
-        for i in 0..rank {
-            let mut s = rhs[perm[i]];
-            for l in 0..i {
-                s -= kmat[i * k + l] * x[l];
-            }
-            x[i] = s / kmat[i * k + i];
-        }
-        for i in (0..rank).rev() {
-            let mut s = x[i];
-            for l in i + 1..rank {
-                s -= kmat[l * k + i] * x[l];
-            }
-            x[i] = s / kmat[i * k + i];
-        }
-        // Apply, keeping the state to restore.
-        self.saved_lambda[..m].copy_from_slice(&self.lambda[..m]);
-        self.saved_u[..m].copy_from_slice(&self.u[..m]);
-        for i in 0..rank {
-            let r = self.rows[self.perm[i]];
-            let dl = self.sol[i];
-            self.lambda[r] += dl;
-            for (ui, di) in self.u[..m].iter_mut().zip(&d[r * n..r * n + m]) {
-                *ui += di * dl;
-            }
-        }
-        if self.complementary(mc, m) {
-            self.finished += 1;
-            true
-        } else {
-            self.lambda[..m].copy_from_slice(&self.saved_lambda[..m]);
-            self.u[..m].copy_from_slice(&self.saved_u[..m]);
-            false
-        }
-    }
-
-    /// The current impulses and velocities solve the problem to `FINISH_RESIDUAL` m/s
-    /// (rad/s for stops), every loaded corner sticking inside or on its cone.
-    fn complementary(&self, mc: usize, m: usize) -> bool {
-        let (l, u, b) = (&self.lambda, &self.u, &self.bound);
-        let tol = FINISH_RESIDUAL;
-        for a in 0..mc / 3 {
-            let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
-            if l[rn] > 0.0 {
-                let inside = l[r1].hypot(l[r2]) <= self.mu * l[rn];
-                if !inside || (u[rn] - b[rn]).abs() > tol || u[r1].hypot(u[r2]) > tol {
-                    return false;
-                }
-            } else if l[rn] < 0.0 || l[r1] != 0.0 || l[r2] != 0.0 || u[rn] < b[rn] - tol {
-                return false;
-            }
-        }
-        for r in mc..m {
-            if l[r] > 0.0 {
-                if (u[r] - b[r]).abs() > tol {
-                    return false;
-                }
-            } else if l[r] < 0.0 || u[r] < b[r] - tol {
-                return false;
-            }
-        }
-        true
+        self.exact.finish(&mut Problem {
+            d: &self.delassus,
+            lambda: &mut self.lambda,
+            u: &mut self.u,
+            bound: &self.bound,
+            mu: self.mu,
+            mc,
+            m,
+        })
     }
 }
-
-/// The exact finish keeps a solution whose every velocity condition holds to this, m/s.
-const FINISH_RESIDUAL: f64 = 1e-10;
-/// Pivots below this fraction of the largest diagonal of D_AA mark dependent rows.
-const FINISH_PIVOT: f64 = 1e-10;
