@@ -145,15 +145,15 @@ fn mistakes_name_line_and_key() {
         act,
         &["activation"],
     );
-    let buffer = line_of("buffer = 0.06");
+    let buffer = line_of("buffer = 0.2");
     expect(
-        "buffer = 0.06",
+        "buffer = 0.2",
         "buffer = 0.0",
         buffer,
         &["buffer", "positive"],
     );
     expect(
-        "buffer = 0.06",
+        "buffer = 0.2",
         "hysteresis = 0.02",
         buffer,
         &["`hysteresis` is gone", "buffer"],
