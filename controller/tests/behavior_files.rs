@@ -414,7 +414,7 @@ fn mutated_behavior_files_parse_or_fail_cleanly() {
                     let v = nalgebra::DVector::zeros(model.nv);
                     let mut tau = vec![0.0; model.joint_names.len()];
                     let mut data = Data::new(model);
-                    use controller::rt::law::Law;
+                    use controller::control::law::Law;
                     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                         law.update(model, &mut data, &q, &v, &mut tau)
                     }));

@@ -6,11 +6,11 @@
 // Per-joint checks index several parallel arrays with one index.
 #![allow(clippy::needless_range_loop)]
 use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::law::Law;
 use controller::control::{
     Behavior, Change, ChangeError, Gains, Hierarchy, Primitive, PrimitiveKind, WholeBody,
 };
 use controller::model::{builtin, configuration, contact, dynamics, BaseKind, Data, Model};
-use controller::rt::law::Law;
 use nalgebra::DVector;
 
 const DT: f64 = 1e-3;

@@ -280,9 +280,9 @@ fn control_cycle_allocates_nothing() {
 #[test]
 fn whole_body_law_allocates_nothing() {
     use controller::control::behavior::{paper_sec5, PaperOrder};
+    use controller::control::law::Law;
     use controller::control::{Change, WholeBody};
     use controller::model::{builtin, BaseKind};
-    use controller::rt::law::Law;
     use nalgebra::DVector;
     let model = builtin::humanoid(BaseKind::Floating);
     let mut data = Data::new(&model);

@@ -3,9 +3,9 @@
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::law::Law;
 use controller::control::WholeBody;
 use controller::model::{builtin, BaseKind, Data, Model};
-use controller::rt::law::Law;
 use nalgebra::DVector;
 use plant::{GroundArgs, Plant, Supports};
 use std::hint::black_box;

@@ -4,12 +4,12 @@
 
 use anyhow::Context;
 use clap::Parser;
+use controller::control::gravity_pd::GravityPd;
+use controller::control::law::Law;
 use controller::control::WholeBody;
 use controller::rt::behavior_server::{load_behavior, Served};
 use controller::rt::controller::{run, ControllerConfig, ControllerError};
 use controller::rt::default_behavior::default_behavior;
-use controller::rt::gravity_pd::GravityPd;
-use controller::rt::law::Law;
 use controller::rt::options::CommonArgs;
 use controller::rt::stats::{write_dump, Dump};
 use controller::rt::{input, ipc, signal};

@@ -6,8 +6,8 @@
 use super::behavior::Behavior;
 use super::hierarchy::Hierarchy;
 use super::primitive::Primitive;
+use crate::control::law::{Law, LawError};
 use crate::model::{dynamics, Data, Model};
-use crate::rt::law::{Law, LawError};
 use nalgebra::DVector;
 
 /// A change to the running behavior.

@@ -4,7 +4,9 @@
 pub mod behavior;
 pub mod contact;
 pub mod eigen;
+pub mod gravity_pd;
 pub mod hierarchy;
+pub mod law;
 mod linalg;
 pub mod live;
 pub mod primitive;

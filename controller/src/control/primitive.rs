@@ -96,6 +96,17 @@ impl TaskRows {
         self.unit[r] = Some(j);
     }
 
+    /// Row `r` of the Jacobian into `out` (nv entries).
+    pub(crate) fn row_into(&self, r: usize, out: &mut [f64]) {
+        let ld = self.jacobian.nrows();
+        for (o, col) in out
+            .iter_mut()
+            .zip(self.jacobian.as_slice().chunks_exact(ld))
+        {
+            *o = col[r];
+        }
+    }
+
     /// Some row is fading in or out (activation below 1).
     pub fn fading(&self) -> bool {
         self.activation.rows(0, self.rows).iter().any(|&u| u < 1.0)

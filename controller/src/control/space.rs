@@ -13,7 +13,6 @@
 
 use super::linalg::{col, col_mut, dot};
 use super::primitive::TaskRows;
-use super::support::task_row;
 use crate::model::{cholesky, Data, Model};
 use nalgebra::DMatrix;
 
@@ -154,7 +153,7 @@ impl Reduced for FixedBase {
         row: usize,
         b: &mut [f64],
     ) -> f64 {
-        task_row(task, row, &mut b[..self.nv]);
+        task.row_into(row, &mut b[..self.nv]);
         cholesky::solve_u(model, &data.chol_u, b);
         task.drift[row]
     }

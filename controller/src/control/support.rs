@@ -23,17 +23,6 @@ use crate::model::cholesky::{fma_dispatch, madd};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
-/// Row `r` of `task`'s Jacobian into `out` (nv entries).
-pub(crate) fn task_row(task: &TaskRows, r: usize, out: &mut [f64]) {
-    let ld = task.jacobian.nrows();
-    for (o, col) in out
-        .iter_mut()
-        .zip(task.jacobian.as_slice().chunks_exact(ld))
-    {
-        *o = col[r];
-    }
-}
-
 /// What a velocity is in v = K u: the free coordinate `i` (u_i), or dependent (row `p` of
 /// the eliminated J_s).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -661,7 +650,7 @@ impl Reduced for SupportSpace {
             return task.drift[row] + self.qdd0[nb + j];
         }
         let jr = self.tmp_nv.as_mut_slice();
-        task_row(task, row, jr);
+        task.row_into(row, jr);
         for p in 0..rank {
             self.tmp_ms[p] = jr[self.dep[p]];
         }

@@ -11,9 +11,9 @@
 
 use super::input;
 use super::ipc::{self, Domain, Ipc, IpcError};
-use super::law::{Law, LawError};
 use super::signal::stop_requested;
 use crate::control::behavior::BUILTIN;
+use crate::control::law::{Law, LawError};
 use crate::control::{Behavior, Change, SpecError, WholeBody};
 use crate::model::{Data, Model};
 use iceoryx2::port::publisher::Publisher;

@@ -4,9 +4,9 @@
 
 use super::clock::{now_ns, sleep_until_ns};
 use super::ipc::{self, ControllerLink, DeadNodeMonitor, Domain, Ipc, IpcError};
-use super::law::{Law, LawError};
 use super::signal::stop_requested;
 use super::stats::Hist;
+use crate::control::law::{Law, LawError};
 use crate::model::{Data, Model};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
