@@ -1,7 +1,8 @@
 //! Behavior files: the shipped ones load, and every kind of mistake is an error that names
 //! the line and the key.
 
-use controller::control::behavior::{paper_sec5, PaperOrder, PAPER_EQ31};
+use controller::control::behavior::{PaperOrder, PAPER_EQ31};
+use controller::control::spec::paper_sec5;
 use controller::control::{Behavior, GoalSource, PrimitiveKind, SpecError};
 use controller::model::{builtin, configuration, dynamics, kinematics, BaseKind, Data};
 

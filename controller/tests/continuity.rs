@@ -7,7 +7,8 @@
 
 mod common;
 
-use controller::control::behavior::{paper_sec5, Behavior, PaperOrder};
+use controller::control::behavior::{Behavior, PaperOrder};
+use controller::control::spec::paper_sec5;
 use controller::control::{Gains, Hierarchy, Primitive, PrimitiveKind};
 use controller::model::{builtin, dynamics, BaseKind, Data, Model};
 

@@ -5,8 +5,9 @@
 
 // Per-joint checks index several parallel arrays with one index.
 #![allow(clippy::needless_range_loop)]
-use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::behavior::PaperOrder;
 use controller::control::law::Law;
+use controller::control::spec::paper_sec5;
 use controller::control::{
     Behavior, Change, ChangeError, Gains, Hierarchy, Primitive, PrimitiveKind, WholeBody,
 };

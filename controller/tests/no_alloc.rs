@@ -233,7 +233,8 @@ fn talos_algorithms_do_not_allocate() {
 /// contact step, and a fixed-base arm hierarchy) allocates nothing after the first cycle.
 #[test]
 fn control_cycle_allocates_nothing() {
-    use controller::control::behavior::{paper_sec5, PaperOrder};
+    use controller::control::behavior::PaperOrder;
+    use controller::control::spec::paper_sec5;
     use controller::model::{builtin, BaseKind};
     let model = builtin::humanoid(BaseKind::Floating);
     let mut data = Data::new(&model);
@@ -279,8 +280,9 @@ fn control_cycle_allocates_nothing() {
 /// follows and torque limits allocate nothing.
 #[test]
 fn whole_body_law_allocates_nothing() {
-    use controller::control::behavior::{paper_sec5, PaperOrder};
+    use controller::control::behavior::PaperOrder;
     use controller::control::law::Law;
+    use controller::control::spec::paper_sec5;
     use controller::control::{Change, WholeBody};
     use controller::model::{builtin, BaseKind};
     use nalgebra::DVector;

@@ -2,7 +2,8 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::behavior::PaperOrder;
+use controller::control::spec::paper_sec5;
 use controller::control::SupportSpace;
 use controller::model::{builtin, configuration, dynamics, kinematics, BaseKind, Data};
 use std::hint::black_box;

@@ -2,8 +2,9 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::behavior::PaperOrder;
 use controller::control::law::Law;
+use controller::control::spec::paper_sec5;
 use controller::control::WholeBody;
 use controller::model::{builtin, BaseKind, Data, Model};
 use nalgebra::DVector;

@@ -7,8 +7,9 @@
 use crate::plot::{filmstrip, Figure, Pose, STICK_FRAMES};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use controller::control::behavior::{paper_sec5, PaperOrder};
+use controller::control::behavior::PaperOrder;
 use controller::control::law::Law;
+use controller::control::spec::paper_sec5;
 use controller::control::{PrimitiveKind, WholeBody};
 use controller::model::{builtin, kinematics, BaseKind, Data, Model};
 use nalgebra::{DVector, Vector3};

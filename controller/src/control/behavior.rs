@@ -4,8 +4,9 @@
 //!
 //! * Eq. 29, shared priority: JLC | {COG, hand} | posture
 //! * Eq. 31, COG first:       JLC | COG | hand | posture
+//!
+//! Reading them is [`spec`](super::spec)'s job (`Behavior::from_file` and the others).
 
-use super::spec::{self, SpecError};
 use super::Hierarchy;
 use crate::model::Model;
 
@@ -23,24 +24,6 @@ pub struct Behavior {
 impl Behavior {
     /// Blend window when a file does not say (s).
     pub const DEFAULT_BLEND: f64 = 0.05;
-
-    /// Parse a behavior file's text for `model` (`origin` names it in errors).
-    pub fn from_toml_str(model: &Model, text: &str, origin: &str) -> Result<Self, SpecError> {
-        spec::parse(model, text, origin)
-    }
-
-    /// Read a behavior file for `model`.
-    pub fn from_file(model: &Model, path: &std::path::Path) -> Result<Self, SpecError> {
-        spec::load(model, path)
-    }
-
-    /// A built-in behavior by name (see [`BUILTIN`]) or else a file path.
-    pub fn builtin_or_file(model: &Model, name_or_path: &str) -> Result<Self, SpecError> {
-        match BUILTIN.iter().find(|(name, _)| *name == name_or_path) {
-            Some((name, text)) => spec::parse(model, text, name),
-            None => spec::load(model, std::path::Path::new(name_or_path)),
-        }
-    }
 }
 
 /// Which of the paper's two orderings.
@@ -74,15 +57,5 @@ pub fn default_name(model: &Model) -> &'static str {
         "paper-eq31"
     } else {
         "hold"
-    }
-}
-
-/// The paper's Section 5 behavior on `model` (which needs the frames `l_sole`, `r_sole` and
-/// `r_palm`): joint limits on top, the COG over the feet centre, the right hand to the
-/// file's target, a symmetry posture, both feet as supports.
-pub fn paper_sec5(model: &Model, order: PaperOrder) -> Result<Behavior, SpecError> {
-    match order {
-        PaperOrder::Shared => spec::parse(model, PAPER_EQ29, "paper-eq29"),
-        PaperOrder::CogFirst => spec::parse(model, PAPER_EQ31, "paper-eq31"),
     }
 }

@@ -2,7 +2,7 @@
 //! level (shared priority, Eq. 30) with their gains and goals. Every error names the line
 //! and the key it is about. The format is documented in the README ("Behavior files").
 
-use super::behavior::Behavior;
+use super::behavior::{Behavior, PaperOrder, BUILTIN, PAPER_EQ29, PAPER_EQ31};
 use super::contact::{Contact, ContactSpec, Sole};
 use super::hierarchy::{Fade, Hierarchy};
 use super::primitive::{Gains, GoalSource, Primitive, PrimitiveKind};
@@ -531,6 +531,36 @@ impl Reader<'_> {
             blend,
             torque_limits: file.torque_limits.unwrap_or(true),
         })
+    }
+}
+
+impl Behavior {
+    /// Parse a behavior file's text for `model` (`origin` names it in errors).
+    pub fn from_toml_str(model: &Model, text: &str, origin: &str) -> Result<Self, SpecError> {
+        parse(model, text, origin)
+    }
+
+    /// Read a behavior file for `model`.
+    pub fn from_file(model: &Model, path: &std::path::Path) -> Result<Self, SpecError> {
+        load(model, path)
+    }
+
+    /// A built-in behavior by name (see [`BUILTIN`]) or else a file path.
+    pub fn builtin_or_file(model: &Model, name_or_path: &str) -> Result<Self, SpecError> {
+        match BUILTIN.iter().find(|(name, _)| *name == name_or_path) {
+            Some((name, text)) => parse(model, text, name),
+            None => load(model, std::path::Path::new(name_or_path)),
+        }
+    }
+}
+
+/// The paper's Section 5 behavior on `model` (which needs the frames `l_sole`, `r_sole` and
+/// `r_palm`): joint limits on top, the COG over the feet centre, the right hand to the
+/// file's target, a symmetry posture, both feet as supports.
+pub fn paper_sec5(model: &Model, order: PaperOrder) -> Result<Behavior, SpecError> {
+    match order {
+        PaperOrder::Shared => parse(model, PAPER_EQ29, "paper-eq29"),
+        PaperOrder::CogFirst => parse(model, PAPER_EQ31, "paper-eq31"),
     }
 }
 
