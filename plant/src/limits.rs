@@ -17,7 +17,7 @@
 
 use crate::floor::Stop;
 use crate::response::{Dynamics, ImpulseResponse};
-use controller::model::{cholesky, Model};
+use controller::model::Model;
 use nalgebra::DMatrix;
 
 /// Per-joint counters, in the model's joint order (`model.joint_names`).
@@ -261,8 +261,8 @@ impl JointLimits {
         for a in 0..n {
             self.schur[(a, a)] += eps;
         }
-        if cholesky::dense_decompose(&mut self.schur, n) {
-            cholesky::dense_solve(&self.schur, n, &mut self.impulse[..n]);
+        if controller::linalg::dense_decompose(&mut self.schur, n) {
+            controller::linalg::dense_solve(&self.schur, n, &mut self.impulse[..n]);
         } else {
             self.impulse[..n].fill(0.0);
         }

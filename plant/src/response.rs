@@ -88,7 +88,7 @@ impl ImpulseResponse {
                 }
             }
             // The support solve of this substep factored the same matrix: this succeeds.
-            self.support_ready = cholesky::dense_decompose(&mut self.lambda_inv, m);
+            self.support_ready = controller::linalg::dense_decompose(&mut self.lambda_inv, m);
         }
         let mut col = self.columns.column_mut(j);
         col.fill(0.0);
@@ -100,7 +100,7 @@ impl ImpulseResponse {
             for (r, x) in y.iter_mut().enumerate() {
                 *x = self.ainv_jt[(self.v0 + j, r)];
             }
-            cholesky::dense_solve(&self.lambda_inv, m, y);
+            controller::linalg::dense_solve(&self.lambda_inv, m, y);
             for d in 0..nv {
                 let mut s = 0.0;
                 for (r, x) in y.iter().enumerate() {

@@ -442,7 +442,7 @@ impl Contact {
                 self.lam[(r, c)] = s;
             }
         }
-        let ok = cholesky::dense_decompose(&mut self.lam, m);
+        let ok = crate::linalg::dense_decompose(&mut self.lam, m);
         debug_assert!(
             ok,
             "supports checked independent when the behavior was built"
@@ -532,7 +532,7 @@ impl Contact {
         for i in 0..self.m {
             self.w[i] = (0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>() - self.drift[i];
         }
-        cholesky::dense_solve(&self.lam, self.m, &mut self.w);
+        crate::linalg::dense_solve(&self.lam, self.m, &mut self.w);
     }
 
     /// Column j of w_part ← the wrench change per unit of parts column j:
@@ -548,7 +548,7 @@ impl Contact {
         for (i, w) in w.iter_mut().enumerate() {
             *w = -(0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>();
         }
-        cholesky::dense_solve(&self.lam, m, w);
+        crate::linalg::dense_solve(&self.lam, m, w);
     }
 
     /// [`Contact::feasible`] with no scale free.

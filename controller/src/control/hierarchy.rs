@@ -18,16 +18,16 @@
 mod fading;
 
 use super::contact::Contact;
-use super::eigen::SymmetricEigen;
-use super::linalg::{
-    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, reflector, set_identity, times,
-    transpose,
-};
 use super::primitive::{Primitive, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{a_row, FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
-use crate::model::cholesky::{self, ger_kernel};
+use crate::linalg::eigen::SymmetricEigen;
+use crate::linalg::ger_kernel;
+use crate::linalg::{
+    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, reflector, set_identity, times,
+    transpose,
+};
 use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -620,7 +620,7 @@ fn level(
     for a in 0..k {
         ws.shifted[(a, a)] -= fade.hi;
     }
-    let full = cholesky::dense_decompose_pair(&mut ws.shifted, &mut ws.gram2, k) == [true; 2];
+    let full = crate::linalg::dense_decompose_pair(&mut ws.shifted, &mut ws.gram2, k) == [true; 2];
     // A last level of full column rank (Aᵀ A invertible) leaves nothing to damp.
     let damped = match damping {
         Some(v_a) if last && (left || !full) => {
@@ -719,19 +719,19 @@ fn full_rank_force(ws: &mut Workspace, m: usize, rc: usize, left: bool, damped: 
         // h = Aᵀ (A Aᵀ)⁻¹ S e.
         let z = &mut ws.z[..m];
         z.copy_from_slice(&ws.se[..m]);
-        cholesky::dense_solve(&ws.gram2, m, z);
+        crate::linalg::dense_solve(&ws.gram2, m, z);
         times_at(&ws.at, rc, z, h);
         if damped {
             for (i, zi) in z.iter_mut().enumerate() {
                 *zi = dot(col(&ws.at, i, rc), &ws.q[..rc]);
             }
-            cholesky::dense_solve(&ws.gram2, m, z);
+            crate::linalg::dense_solve(&ws.gram2, m, z);
             gemv_acc(-1.0, &ws.at, rc, z, &mut ws.q[..rc]);
         }
     } else {
         // A has full column rank: h = (Aᵀ A)⁻¹ Aᵀ S e, and nothing is left to damp.
         times_at(&ws.at, rc, &ws.se[..m], h);
-        cholesky::dense_solve(&ws.gram2, rc, h);
+        crate::linalg::dense_solve(&ws.gram2, rc, h);
     }
 }
 

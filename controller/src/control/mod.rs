@@ -3,11 +3,9 @@
 
 pub mod behavior;
 pub mod contact;
-pub mod eigen;
 pub mod gravity_pd;
 pub mod hierarchy;
 pub mod law;
-mod linalg;
 pub mod live;
 pub mod primitive;
 mod qp;

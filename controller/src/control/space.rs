@@ -11,8 +11,8 @@
 //!   c_k = J̇_k v (the base torque h cancels the rest), τ = U g;
 //! * floating base on supports: [`SupportSpace`](super::SupportSpace).
 
-use super::linalg::{col, col_mut, dot};
 use super::primitive::TaskRows;
+use crate::linalg::{col, col_mut, dot};
 use crate::model::{cholesky, Data, Model};
 use nalgebra::DMatrix;
 
@@ -79,7 +79,7 @@ pub(crate) fn a_row(
         }
         Some(ct) => {
             let ld = ct.nrows();
-            cholesky::gemv_into(s, &ct.as_slice()[first * ld..], ld, rc, &b[first..], a);
+            crate::linalg::gemv_into(s, &ct.as_slice()[first * ld..], ld, rc, &b[first..], a);
         }
     }
 }

@@ -16,11 +16,11 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
-use super::linalg::{axpy, col, col_mut, dot, gemv_into, lower_times, set_identity};
 use super::primitive::TaskRows;
 use super::space::{a_row, inverse_norm, scaled_rows_by_row, Reduced, Scaled};
-use crate::model::cholesky::{fma_dispatch, madd};
-use crate::model::{cholesky, kinematics, Data, FrameId, Model};
+use crate::linalg::{axpy, col, col_mut, dot, gemv_into, lower_times, set_identity};
+use crate::linalg::{fma_dispatch, madd};
+use crate::model::{kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, DVector};
 
 /// What a velocity is in v = K u: the free coordinate `i` (u_i), or dependent (row `p` of
@@ -296,7 +296,7 @@ impl SupportSpace {
                 axpy(kpj, &kp[j..], &mut col_mut(&mut self.ka, j, nc)[j..]);
             }
         }
-        if cholesky::dense_decompose_pair(&mut self.g22, &mut self.ka, nc) != [true; 2] {
+        if crate::linalg::dense_decompose_pair(&mut self.g22, &mut self.ka, nc) != [true; 2] {
             self.pinned = false;
             return;
         }
@@ -304,7 +304,7 @@ impl SupportSpace {
             let lj = &mut l[(nu + t) * ldl..(nu + t) * ldl + r];
             lj[nu + t..].copy_from_slice(&col(&self.g22, t, nc)[t..]);
         }
-        cholesky::dense_inverse_lower(&self.ka, nc, &mut self.ka_linv);
+        crate::linalg::dense_inverse_lower(&self.ka, nc, &mut self.ka_linv);
         for j in 0..nc {
             for i in j..nc {
                 let m = &self.ka_linv;
@@ -313,7 +313,7 @@ impl SupportSpace {
                 self.ka_inv[(j, i)] = x;
             }
         }
-        cholesky::dense_inverse_lower(&self.l, r, &mut self.linv);
+        crate::linalg::dense_inverse_lower(&self.l, r, &mut self.linv);
         for (i, n2) in self.linv_norm2[..r].iter_mut().enumerate() {
             let c = &col(&self.linv, i, r)[i..];
             *n2 = dot(c, c);
@@ -862,7 +862,7 @@ mod tests {
                 tree_row_body::<false>(&uk, terms, &krow, ld, &mut out[..n]);
                 assert!(close(&out) && out[n].is_nan(), "n = {n}, {terms:?}");
                 #[cfg(target_arch = "x86_64")]
-                if cholesky::has_avx2_fma() {
+                if crate::linalg::has_avx2_fma() {
                     out.fill(f64::NAN);
                     // SAFETY: the CPU has AVX2 and FMA, checked just above.
                     unsafe { tree_row_fma(&uk, terms, &krow, ld, &mut out[..n]) };

@@ -118,7 +118,7 @@ pub fn constrained_forward_dynamics(
             cd.lambda_inv[(r, c)] = s;
         }
     }
-    if !cholesky::dense_decompose(&mut cd.lambda_inv, m) {
+    if !crate::linalg::dense_decompose(&mut cd.lambda_inv, m) {
         return Err(ContactError::Singular);
     }
     // λ = Λ_c (γ − J̇_c v − J_c q̈_free)
@@ -129,7 +129,7 @@ pub fn constrained_forward_dynamics(
         }
         cd.wrench[r] = s;
     }
-    cholesky::dense_solve(&cd.lambda_inv, m, &mut cd.wrench.as_mut_slice()[..m]);
+    crate::linalg::dense_solve(&cd.lambda_inv, m, &mut cd.wrench.as_mut_slice()[..m]);
     // q̈ = q̈_free + A⁻¹ J_cᵀ λ
     for d in 0..nv {
         let mut s = cd.free[d];

@@ -23,10 +23,10 @@
 //! cycles with a fading row.
 
 use super::{damping_force, fill_spectrum, level, levels, Stack, Workspace};
-use crate::control::linalg::{axpy, col, col_mut, copy_block, times, transpose};
 use crate::control::primitive::TaskRows;
 use crate::control::space::{Reduced, Scaled};
 use crate::control::LevelReport;
+use crate::linalg::{axpy, col, col_mut, copy_block, times, transpose};
 use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 

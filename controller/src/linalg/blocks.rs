@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-pub(crate) use crate::model::cholesky::{axpy, dot, gemv_into, gemv_kernel};
+use super::kernels::{gemv_into, gemv_kernel};
 
 /// Column `c` of `m`, its first `rows` entries.
 #[inline]

@@ -9,8 +9,7 @@
 //! ([`SymmetricEigen::decompose_values`]): the reflectors and a log of the rotations, enough to
 //! apply Uᵀ and U to a few vectors at O(n²) each instead of O(n³) for U itself.
 
-use super::linalg::{dot, gemv_into, reflector};
-use crate::model::cholesky::{fma_dispatch, madd};
+use super::{dot, fma_dispatch, gemv_into, madd, reflector};
 use nalgebra::DMatrix;
 
 /// What the QR steps do with their rotations.
@@ -458,7 +457,7 @@ mod tests {
         syr2_columns::<false>(a.as_mut_slice(), ld, v.as_slice(), w.as_slice());
         assert!(close(&a), "portable");
         #[cfg(target_arch = "x86_64")]
-        if crate::model::cholesky::has_avx2_fma() {
+        if crate::linalg::has_avx2_fma() {
             let mut a = a0.clone();
             // SAFETY: the CPU has AVX2 and FMA, checked above.
             unsafe { syr2_kernel_fma(a.as_mut_slice(), ld, v.as_slice(), w.as_slice()) };
