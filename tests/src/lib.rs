@@ -8,7 +8,7 @@
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex, Once};
 use std::time::{Duration, Instant};
 
@@ -102,10 +102,10 @@ impl Drop for TestDomain {
     }
 }
 
-/// A child process whose stdout and stderr lines are collected; killed and reaped on drop.
+/// A child process whose stdout and stderr lines are collected; SIGKILLed and reaped on drop.
 pub struct Proc {
     pub name: String,
-    child: Child,
+    child: supervise::Child,
     lines: Arc<Mutex<Vec<String>>>,
     readers: Vec<std::thread::JoinHandle<()>>,
 }
@@ -138,16 +138,18 @@ impl Proc {
     /// Starts an arbitrary prepared command.
     pub fn spawn(name: &str, mut cmd: Command) -> Result<Proc> {
         cmd.env("IOX2_LOG_LEVEL", "Error")
-            .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        let mut child = cmd.spawn().with_context(|| format!("starting {name}"))?;
+        let mut child = supervise::Child::spawn(name, &mut cmd)
+            .with_context(|| format!("starting {name}"))?
+            .with_drop_grace(Duration::ZERO);
         let lines = Arc::new(Mutex::new(Vec::new()));
         let mut readers = Vec::new();
-        if let Some(out) = child.stdout.take() {
+        let (out, err) = child.take_pipes();
+        if let Some(out) = out {
             readers.push(collect(out, lines.clone()));
         }
-        if let Some(err) = child.stderr.take() {
+        if let Some(err) = err {
             readers.push(collect(err, lines.clone()));
         }
         Ok(Proc {
@@ -159,7 +161,7 @@ impl Proc {
     }
 
     pub fn pid(&self) -> i32 {
-        self.child.id() as i32
+        self.child.pid() as i32
     }
 
     /// Everything printed so far.
@@ -195,41 +197,26 @@ impl Proc {
 
     /// Sends a signal (libc number).
     pub fn signal(&self, sig: i32) -> Result<()> {
-        // SAFETY: plain kill(2) on our own child's pid.
-        if unsafe { libc::kill(self.pid(), sig) } != 0 {
-            bail!(
-                "kill({}, {sig}) failed: {}",
-                self.pid(),
-                std::io::Error::last_os_error()
-            );
-        }
-        Ok(())
+        self.child
+            .signal(sig)
+            .with_context(|| format!("kill({}, {sig}) failed", self.pid()))
     }
 
     /// Waits for the process to exit (bounded), then for its output to be fully read.
     pub fn wait_exit(&mut self, timeout: Duration) -> Result<ExitStatus> {
-        let start = Instant::now();
-        loop {
-            if let Some(status) = self.child.try_wait()? {
-                for r in self.readers.drain(..) {
-                    let _ = r.join();
-                }
-                return Ok(status);
-            }
-            if start.elapsed() > timeout {
-                bail!(
-                    "{} did not exit within {timeout:?}; output:\n{}",
-                    self.name,
-                    self.output()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
+        let status = match self.child.wait_timeout(timeout) {
+            Ok(status) => status,
+            Err(e) => bail!("{e}; output:\n{}", self.output()),
+        };
+        for r in self.readers.drain(..) {
+            let _ = r.join();
         }
+        Ok(status)
     }
 
     /// Whether the process has not exited yet.
     pub fn running(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
+        self.child.running()
     }
 
     /// SIGKILL and reap.
@@ -242,15 +229,6 @@ impl Proc {
     pub fn terminate(&mut self) -> Result<ExitStatus> {
         self.signal(libc::SIGTERM)?;
         self.wait_exit(Duration::from_secs(10))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-        }
-        let _ = self.child.wait();
     }
 }
 

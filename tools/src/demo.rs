@@ -19,7 +19,6 @@ use serde::Serialize;
 use shm_types::{service, Command, Diagnostics, State};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Args)]
@@ -111,53 +110,19 @@ struct Summary {
     plots: String,
 }
 
-/// A child process that is stopped (SIGINT, then SIGKILL after a grace period) when dropped.
-struct Proc {
-    name: &'static str,
-    child: Option<Child>,
-}
-
-impl Proc {
-    fn pid(&self) -> u32 {
-        self.child.as_ref().map_or(0, Child::id)
-    }
-
-    /// SIGINT and wait up to `grace`; SIGKILL after. True when it exited by itself.
-    fn stop(&mut self, grace: Duration) -> bool {
-        let Some(mut child) = self.child.take() else {
-            return true;
-        };
-        // SAFETY: kill(2) on our own child's pid; no memory is touched.
-        unsafe {
-            libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-        }
-        let t0 = Instant::now();
-        while t0.elapsed() < grace {
-            if let Ok(Some(_)) = child.try_wait() {
-                return true;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
+/// SIGINT and wait up to `grace`; SIGKILL after (said on stderr). True when it exited by
+/// itself.
+fn stop(child: &mut supervise::Child, grace: Duration) -> bool {
+    let exited = child
+        .stop(libc::SIGINT, grace)
+        .is_ok_and(|(_, by_itself)| by_itself);
+    if !exited {
         eprintln!(
             "wbc demo: {} did not stop within {grace:?}: killed",
-            self.name
+            child.name()
         );
-        let _ = child.kill();
-        let _ = child.wait();
-        false
     }
-
-    fn running(&mut self) -> bool {
-        self.child
-            .as_mut()
-            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.stop(Duration::from_secs(3));
-    }
+    exited
 }
 
 /// `name` next to the running `wbc`; built with cargo when run through `cargo run`.
@@ -190,21 +155,11 @@ fn sibling(name: &str) -> Result<PathBuf> {
     )
 }
 
-fn spawn(name: &'static str, path: &Path, args: &[String], log: &Path) -> Result<Proc> {
-    let file =
-        std::fs::File::create(log).with_context(|| format!("cannot write {}", log.display()))?;
-    let child = std::process::Command::new(path)
-        .args(args)
-        .env("IOX2_LOG_LEVEL", "Error")
-        .stdin(Stdio::null())
-        .stdout(file.try_clone()?)
-        .stderr(file)
-        .spawn()
-        .with_context(|| format!("cannot start {}", path.display()))?;
-    Ok(Proc {
-        name,
-        child: Some(child),
-    })
+fn spawn(name: &str, path: &Path, args: &[String], log: &Path) -> Result<supervise::Child> {
+    let mut cmd = std::process::Command::new(path);
+    cmd.args(args).env("IOX2_LOG_LEVEL", "Error");
+    supervise::Child::spawn_logged(name, &mut cmd, log)
+        .with_context(|| format!("cannot start {}", path.display()))
 }
 
 fn rt_args(a: &DemoArgs, cpu: Option<usize>) -> Vec<String> {
@@ -469,9 +424,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
     // Controller first (it sends a final safe command), then the plant (holds damping),
     // then the recorder (it flushes what it has).
     let grace = Duration::from_secs(5);
-    let exited = [controller.stop(grace), plant.stop(grace)];
+    let exited = [stop(&mut controller, grace), stop(&mut plant, grace)];
     std::thread::sleep(Duration::from_millis(200));
-    let rec_exited = recorder.stop(grace);
+    let rec_exited = stop(&mut recorder, grace);
     s.children_exited = exited.iter().all(|&e| e) && rec_exited;
     drop((states, commands, diags, node, client));
     if a.domain.is_none() {

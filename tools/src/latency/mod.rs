@@ -21,7 +21,7 @@ use controller::rt::signal::{install_termination_handler, stop_requested};
 use report::Report;
 use serde_json::json;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Flags of `wbc latency`.
@@ -253,21 +253,8 @@ fn supervise(label: &str, total: Duration, mut done: impl FnMut() -> bool) -> bo
 }
 
 /// Ask a child to stop (SIGINT, so it writes what it measured), wait up to `grace`, then kill.
-fn stop_child(child: &mut Child, grace: Duration) -> Result<std::process::ExitStatus> {
-    if let Ok(Some(status)) = child.try_wait() {
-        return Ok(status);
-    }
-    // SAFETY: signalling our own child by pid.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
-    let until = Instant::now() + grace;
-    while Instant::now() < until {
-        if let Some(status) = child.try_wait()? {
-            return Ok(status);
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.kill()?;
-    Ok(child.wait()?)
+fn stop_child(child: &mut supervise::Child, grace: Duration) -> Result<std::process::ExitStatus> {
+    Ok(child.stop(libc::SIGINT, grace)?.0)
 }
 
 /// Resident set size of process `pid` in KiB (from /proc/PID/status).
@@ -378,10 +365,9 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
         cmd.arg(format!("--fifo={prio}"));
     }
     cmd.args(args.rt(None).passthrough_flags());
-    let mut pong = cmd
-        .stdout(Stdio::null())
-        .stderr(log_file(&args.out, "pingpong-pong.err")?)
-        .spawn()
+    cmd.stdout(Stdio::null())
+        .stderr(log_file(&args.out, "pingpong-pong.err")?);
+    let mut pong = supervise::Child::spawn("pingpong-pong", &mut cmd)
         .context("cannot start the floor's pong process")?;
     let rt = args.rt(args.cpu_plant);
     let (period_ns, duration_ns) = (args.period_ns(), args.floor_duration().as_nanos() as u64);
@@ -392,7 +378,7 @@ fn measure_pingpong(args: &LatencyArgs, domain: &str, report: &mut Report) -> Re
             floor::ping(&Domain::new(&name)?, &rt, period_ns, duration_ns, None)
         })
         .context("cannot start the ping thread")?;
-    let mut rss = RssWatch::new(pong.id());
+    let mut rss = RssWatch::new(pong.pid());
     // The ping ends by itself at the duration (or on Ctrl-C); allow it the connect time.
     supervise(
         "floor: iceoryx2 ping-pong",
@@ -458,10 +444,9 @@ fn measure_cyclictest(args: &LatencyArgs, report: &mut Report) -> Result<()> {
     report
         .commands
         .insert("cyclictest".into(), format!("{cmd:?}").replace('"', ""));
-    let mut child = cmd
-        .stdout(log_file(&args.out, "cyclictest")?)
-        .stderr(log_file(&args.out, "cyclictest.err")?)
-        .spawn()
+    cmd.stdout(log_file(&args.out, "cyclictest")?)
+        .stderr(log_file(&args.out, "cyclictest.err")?);
+    let mut child = supervise::Child::spawn("cyclictest", &mut cmd)
         .with_context(|| format!("cannot run {}", exe.display()))?;
     let mut finished = None;
     supervise(

@@ -39,12 +39,11 @@ pub fn measure(args: &LatencyArgs, domain: &str, report: &mut Report) -> Result<
         report
             .commands
             .insert(role.into(), format!("{cmd:?}").replace('"', ""));
-        let child = cmd
-            .stdout(log_file(&args.out, role)?)
-            .stderr(log_file(&args.out, &format!("{role}.err"))?)
-            .spawn()
+        cmd.stdout(log_file(&args.out, role)?)
+            .stderr(log_file(&args.out, &format!("{role}.err"))?);
+        let child = supervise::Child::spawn(role, &mut cmd)
             .with_context(|| format!("cannot start {}", exe.display()))?;
-        let rss = RssWatch::new(child.id());
+        let rss = RssWatch::new(child.pid());
         procs.push((role, child, stats_path, rss));
     }
     let mut early_exit = None;
