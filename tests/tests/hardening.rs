@@ -1,6 +1,7 @@
 //! End-to-end regressions of the adversarial campaign (issue 20): absurd flags, a device
 //! loaded as a behavior, the exit counts after a peer's death, and a seeded campaign of
 //! process faults on either side. Time bounds are liveness limits, not assertions on speed.
+//! One file over 600 lines: the campaign's tests share its fault helpers and stay together.
 
 use anyhow::{bail, Result};
 use e2e::{binary, summary_value, Proc, TestDomain, PATIENCE};
