@@ -1,6 +1,6 @@
 //! One supervisor for the child processes of `wbc` and the end-to-end tests: a named child
 //! started from a prepared command (or with its output into a log file), asked to stop with
-//! a signal and killed after a grace, and stopped the same way when dropped.
+//! a signal and killed after a grace, and stopped with SIGTERM (then SIGKILL) when dropped.
 
 use std::io;
 use std::path::{Path, PathBuf};
