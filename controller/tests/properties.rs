@@ -5,6 +5,8 @@
 //! free motion, the contact solve satisfies its constraints, and invalid configurations are
 //! rejected.
 
+// Over 600 lines: one identity per test, on every test model.
+
 mod common;
 
 use common::{max_abs, max_diff, test_models, Rng};

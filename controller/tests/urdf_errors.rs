@@ -2,6 +2,8 @@
 //! valid corner cases (massless frames, point masses welded by fixed joints) are accepted
 //! and fixed links become frames at the composed joint origins.
 
+// Over 600 lines: one malformed or corner-case URDF per test.
+
 use controller::model::{kinematics, BaseKind, Data, Model, ModelError, ModelWarning, Se3};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 

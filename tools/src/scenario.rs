@@ -4,6 +4,8 @@
 //! centre; a symmetry posture; joint limits on top. Writes a per-cycle CSV, Fig. 4/5-style
 //! PNG plots, a filmstrip, `summary.json`, and prints a table.
 
+// Over 600 lines: the three scenarios share their lockstep run, summary, CSV and report code.
+
 use crate::plot::{filmstrip, Figure, Pose, STICK_FRAMES};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};

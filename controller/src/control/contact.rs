@@ -22,6 +22,8 @@
 //!    exact. A level gives way by its motion only: the torque that holds its task still
 //!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
 
+// Over 600 lines: the contact step's two levers and the QP rows they share, on one workspace, and the cone's test.
+
 use super::qp::Qp;
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, Vector3};

@@ -15,6 +15,8 @@
 //! with (·)⁺_w the faded inverse of Eq. 23. The torque of level k is τ_k = P⁺ g_k; the fixed
 //! base adds h.
 
+// Over 600 lines: the recursion of Eq. 15–23 in one piece: the level solve, its two force paths and the update of C share one workspace (the blend of fading rows is hierarchy/fading.rs).
+
 mod fading;
 
 use super::contact::Contact;

@@ -16,6 +16,8 @@
 //! M = U N_s A⁻¹ N_sᵀ Uᵀ, factored; null(P) holds the internal-force torques (6 in double
 //! support), and τ = P⁺ g = K_a (K_aᵀ K_a)⁻¹ L g is the torque without them.
 
+// Over 600 lines: one reduction: its update, rows, torques and the unit-row fast path beside the rows it must equal, and their tests.
+
 use super::primitive::TaskRows;
 use super::space::{a_row, inverse_norm, scaled_rows_by_row, Reduced, Scaled};
 use crate::linalg::{axpy, col, col_mut, dot, gemv_into, lower_times, set_identity};

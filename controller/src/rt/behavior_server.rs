@@ -9,6 +9,8 @@
 //! Goal, gain and enable changes allocate nothing in the loop; a move rebuilds the
 //! hierarchy's workspace there (once, at the change).
 
+// Over 600 lines: the worker that serves `wbc ctl` and the checks of every request kind, and their tests (160 lines).
+
 use super::input;
 use super::ipc::{self, Domain, Ipc, IpcError};
 use super::signal::stop_requested;

@@ -2,6 +2,8 @@
 //! go to the safe output when the state is missing, stale or invalid, and come back when
 //! good states return. The law is any [`Law`]; the loop knows nothing of it.
 
+// Over 600 lines: the loop with its driver-session handling and the foot watch, and their tests.
+
 use super::clock::{now_ns, sleep_until_ns};
 use super::ipc::{self, ControllerLink, DeadNodeMonitor, Domain, Ipc, IpcError};
 use super::signal::stop_requested;
