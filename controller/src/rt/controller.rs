@@ -431,6 +431,37 @@ impl Cycle<'_> {
     }
 }
 
+/// What [`Loop::wait`] brought: how many new states, when the loop woke and took them, and
+/// whether the driver missed the wake-up deadline meanwhile.
+struct Wake {
+    got: usize,
+    woke: u64,
+    taken: u64,
+    deadline_missed: bool,
+}
+
+/// The loop between turns: its ports, the cycle's workspace and what it knows of the driver.
+struct Loop<'a> {
+    link: &'a ControllerLink,
+    own: &'a Handshake,
+    cfg: &'a ControllerConfig,
+    model: &'a Model,
+    plausible: Plausibility,
+    c: Cycle<'a>,
+    start: u64,
+    driver: Option<Peer>,
+    last_handshake: u64,
+    last_state: u64,
+    last_stamp: u64,
+    have_state: bool,
+    last_answered: Option<(u64, u64)>,
+    dead_seen: u64,
+    hs: Handshake,
+    state: State,
+    /// Whether the last turn ran a cycle of the law; if not, the law is told (Law::idle).
+    law_ran: bool,
+}
+
 /// Runs the controller until SIGINT/SIGTERM (then sends a final safe command), a refused
 /// driver, or an iceoryx2 failure.
 pub fn run(
@@ -462,11 +493,33 @@ pub fn run(
             what: "attach to WaitSet",
             detail: format!("{e:?}"),
         })?;
+    // One blocking wait on the event: (interrupted, the driver missed the wake deadline).
+    let mut block = || -> Result<(bool, bool), IpcError> {
+        let mut missed = false;
+        let r = waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_missed_deadline(&guard) {
+                        missed = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                POLL,
+            )
+            .map_err(|e| IpcError::Transfer {
+                what: "WaitSet wait",
+                detail: format!("{e:?}"),
+            })?;
+        let interrupted = matches!(
+            r,
+            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+        );
+        Ok((interrupted, missed))
+    };
 
     let na = model.joint_names.len();
     let (lower, upper): (Vec<f64>, Vec<f64>) =
         model.limits.iter().map(|l| (l.lower, l.upper)).unzip();
-    let plausible = Plausibility::with_joint_limits(&lower, &upper);
     let mut c = Cycle {
         model,
         data: Data::new(model),
@@ -482,41 +535,98 @@ pub fn run(
     c.cmd.session = session;
     c.cmd.dof = na as u32;
     c.cmd.mode = mode::SAFE;
-
     let start = now_ns();
-    let mut driver: Option<Peer> = None;
-    let mut last_handshake = start;
-    let mut last_state = start;
-    let mut last_stamp = 0;
-    let mut have_state = false;
-    let mut last_answered: Option<(u64, u64)> = None;
-    let mut dead_seen = monitor.cleaned();
-    let mut hs = Handshake::ZERO;
-    let mut state = State::ZERO;
-    // Whether the last turn ran a cycle of the law; if not, the law is told (Law::idle).
-    let mut law_ran = true;
-
+    let mut lp = Loop {
+        link: &link,
+        own: &own,
+        cfg,
+        model,
+        plausible: Plausibility::with_joint_limits(&lower, &upper),
+        c,
+        start,
+        driver: None,
+        last_handshake: start,
+        last_state: start,
+        last_stamp: 0,
+        have_state: false,
+        last_answered: None,
+        dead_seen: monitor.cleaned(),
+        hs: Handshake::ZERO,
+        state: State::ZERO,
+        law_ran: true,
+    };
     while !stop_requested() {
-        if !law_ran {
-            law.idle(model);
+        lp.turn(law, &monitor, &mut block, &diag_tx)?;
+    }
+    send_safe(&link, &mut lp.c)?;
+    eprintln!("{WHO}: stopping: sent a final safe command");
+    Ok(lp.c.stats)
+}
+
+impl Loop<'_> {
+    /// One turn, in its named steps: the handshakes, the wait for a state, the watch over
+    /// the peers, the state's classification, the law, the answer.
+    fn turn(
+        &mut self,
+        law: &mut dyn Law,
+        monitor: &DeadNodeMonitor,
+        block: &mut dyn FnMut() -> Result<(bool, bool), IpcError>,
+        diag_tx: &Publisher<Ipc, Diagnostics, ()>,
+    ) -> Result<(), ControllerError> {
+        if !self.law_ran {
+            law.idle(self.model);
         }
-        law_ran = false;
-        if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
-            driver = Some(p);
-            law.set_period(p.period_ns as f64 * 1e-9);
-            c.stats.drivers += 1;
-            last_state = now_ns();
-            have_state = false;
+        self.law_ran = false;
+        self.handshakes(law)?;
+        let Some(wake) = self.wait(block)? else {
+            return Ok(());
+        };
+        self.watch(law, monitor, &wake)?;
+        let Some(peer) = self.classify(&wake)? else {
+            return Ok(());
+        };
+        let age = wake.taken.saturating_sub(self.state.stamp_ns);
+        let verdict = self.compute(law, peer, wake.taken, age);
+        self.answer(law, peer, verdict, &wake, age, diag_tx)
+    }
+
+    /// Accepts a new driver (telling the law its period), re-publishes our handshake,
+    /// gives up when no driver came in time.
+    fn handshakes(&mut self, law: &mut dyn Law) -> Result<(), ControllerError> {
+        if self.accept(law)? {
+            self.last_state = now_ns();
         }
         let now = now_ns();
-        if driver.is_none() && now - start > cfg.handshake_timeout.as_nanos() as u64 {
-            return Err(ControllerError::NoDriver(cfg.handshake_timeout));
+        if self.driver.is_none() && now - self.start > self.cfg.handshake_timeout.as_nanos() as u64
+        {
+            return Err(ControllerError::NoDriver(self.cfg.handshake_timeout));
         }
-        if now - last_handshake > HANDSHAKE_EVERY_NS {
-            link.publish_handshake(&own)?;
-            last_handshake = now;
+        if now - self.last_handshake > HANDSHAKE_EVERY_NS {
+            self.link.publish_handshake(self.own)?;
+            self.last_handshake = now;
         }
+        Ok(())
+    }
 
+    /// Reads handshakes; true when a new driver was accepted.
+    fn accept(&mut self, law: &mut dyn Law) -> Result<bool, ControllerError> {
+        let Some(p) = poll_handshakes(self.link, self.own, self.cfg, self.driver, &mut self.hs)?
+        else {
+            return Ok(false);
+        };
+        self.driver = Some(p);
+        law.set_period(p.period_ns as f64 * 1e-9);
+        self.c.stats.drivers += 1;
+        self.have_state = false;
+        Ok(true)
+    }
+
+    /// Waits for the next state: on the clock then spinning (hybrid, while the driver keeps
+    /// its schedule), on the event, or spinning; `None` when the wait was interrupted.
+    fn wait(
+        &mut self,
+        block: &mut dyn FnMut() -> Result<(bool, bool), IpcError>,
+    ) -> Result<Option<Wake>, ControllerError> {
         let mut deadline_missed = false;
         let mut woke = None;
         let mut early = 0;
@@ -524,9 +634,9 @@ pub fn run(
         // the next state is due and busy-poll from there until a period past it. A state
         // that did not come by then (a stalled or restarted driver) sends the loop back to
         // the event until states flow again.
-        let hybrid = match (cfg.hybrid_ns, driver) {
-            (Some(margin), Some(d)) if have_state && !d.lockstep => {
-                let due = last_stamp + d.period_ns;
+        let hybrid = match (self.cfg.hybrid_ns, self.driver) {
+            (Some(margin), Some(d)) if self.have_state && !d.lockstep => {
+                let due = self.last_stamp + d.period_ns;
                 (now_ns() < due + d.period_ns).then_some((margin, due, d.period_ns))
             }
             _ => None,
@@ -534,130 +644,155 @@ pub fn run(
         if let Some((margin, due, period)) = hybrid {
             // The event's wake-ups are not waited on: drop the last cycle's, off the
             // critical path (before the sleep).
-            link.drain_wakeups()?;
+            self.link.drain_wakeups()?;
             let wake_at = due.saturating_sub(margin);
             if now_ns() < wake_at {
                 sleep_until_ns(wake_at);
             }
             let give_up = due + period;
             loop {
-                early = link.receive_latest(&mut state)?;
+                early = self.link.receive_latest(&mut self.state)?;
                 if early > 0 || now_ns() >= give_up || stop_requested() {
                     break;
                 }
                 std::hint::spin_loop();
             }
             woke = Some(now_ns());
-        } else if !cfg.spin {
-            let r = waitset
-                .wait_and_process_once_with_timeout(
-                    |id| {
-                        if id.has_missed_deadline(&guard) {
-                            deadline_missed = true;
-                        }
-                        CallbackProgression::Continue
-                    },
-                    POLL,
-                )
-                .map_err(|e| IpcError::Transfer {
-                    what: "WaitSet wait",
-                    detail: format!("{e:?}"),
-                })?;
+        } else if !self.cfg.spin {
+            let (interrupted, missed) = block()?;
+            deadline_missed = missed;
             woke = Some(now_ns());
-            if matches!(
-                r,
-                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-            ) {
-                continue;
+            if interrupted {
+                return Ok(None);
             }
-            link.drain_wakeups()?;
+            self.link.drain_wakeups()?;
         }
-        let got = early + link.receive_latest(&mut state)?;
+        let got = early + self.link.receive_latest(&mut self.state)?;
         let taken = now_ns();
-        let woke = woke.unwrap_or(taken);
+        Ok(Some(Wake {
+            got,
+            woke: woke.unwrap_or(taken),
+            taken,
+            deadline_missed,
+        }))
+    }
 
-        if monitor.cleaned() != dead_seen {
-            dead_seen = monitor.cleaned();
+    /// A dead driver sends the output safe; a restarted driver's first state may overtake
+    /// its handshake, which is then read now rather than the state dropped.
+    fn watch(
+        &mut self,
+        law: &mut dyn Law,
+        monitor: &DeadNodeMonitor,
+        wake: &Wake,
+    ) -> Result<(), ControllerError> {
+        if monitor.cleaned() != self.dead_seen {
+            self.dead_seen = monitor.cleaned();
             // Only the driver's death: a recorder or `wbc ctl` may die without a glitch.
             // Its ports are gone once the monitor has cleaned it up.
-            if c.safe.is_none() && driver.is_some() && link.peer_publishers() == 0 {
-                c.go_safe(SafeReason::PeerDied, None);
-                send_safe(&link, &mut c)?;
+            if self.c.safe.is_none() && self.driver.is_some() && self.link.peer_publishers() == 0 {
+                self.c.go_safe(SafeReason::PeerDied, None);
+                send_safe(self.link, &mut self.c)?;
             }
         }
-        if got > 0 && driver.is_none_or(|d| d.session != state.session) {
-            // A (re)started driver's first state can overtake our reading of its
-            // handshake: read handshakes now rather than drop the state.
-            if let Some(p) = poll_handshakes(&link, &own, cfg, driver, &mut hs)? {
-                driver = Some(p);
-                law.set_period(p.period_ns as f64 * 1e-9);
-                c.stats.drivers += 1;
-                have_state = false;
-            }
+        if wake.got > 0 && self.driver.is_none_or(|d| d.session != self.state.session) {
+            self.accept(law)?;
         }
-        let Some(peer) = driver else { continue };
-        if got == 0 || state.session != peer.session {
+        Ok(())
+    }
+
+    /// The accepted driver if a new state of its session is to be answered by the law;
+    /// otherwise handles the silence (missing state, missed deadline) or the re-sent state.
+    fn classify(&mut self, wake: &Wake) -> Result<Option<Peer>, ControllerError> {
+        let Some(peer) = self.driver else {
+            return Ok(None);
+        };
+        if wake.got == 0 || self.state.session != peer.session {
             // Before the first state of a driver, silence is not a failure, nor from a
             // lockstep driver (it has no clock; its next state comes when it comes).
-            deadline_missed &= have_state && !peer.lockstep;
-            let gap = taken.saturating_sub(last_state);
-            let missing = have_state && gap > peer.missing_ns && !peer.lockstep;
-            if c.safe.is_none() && (deadline_missed || missing) {
+            let deadline_missed = wake.deadline_missed && self.have_state && !peer.lockstep;
+            let gap = wake.taken.saturating_sub(self.last_state);
+            let missing = self.have_state && gap > peer.missing_ns && !peer.lockstep;
+            if self.c.safe.is_none() && (deadline_missed || missing) {
                 let reason = if deadline_missed {
                     SafeReason::WakeDeadline
                 } else {
                     SafeReason::Missing(gap)
                 };
-                c.go_safe(reason, None);
-                send_safe(&link, &mut c)?;
+                self.c.go_safe(reason, None);
+                send_safe(self.link, &mut self.c)?;
             }
-            continue;
+            return Ok(None);
         }
-        last_state = taken;
-        last_stamp = state.stamp_ns;
-        have_state = true;
-        let shutdown = state.status & status::SHUTTING_DOWN != 0;
-        if last_answered == Some((state.session, state.seq)) && !shutdown {
+        self.last_state = wake.taken;
+        self.last_stamp = self.state.stamp_ns;
+        self.have_state = true;
+        let shutdown = self.state.status & status::SHUTTING_DOWN != 0;
+        if self.last_answered == Some((self.state.session, self.state.seq)) && !shutdown {
             // A lockstep driver re-sent the state: answer it again, do not run the law twice.
-            c.stats.repeats += 1;
-            c.cmd.stamp_ns = now_ns();
-            link.send(&c.cmd)?;
-            continue;
+            self.c.stats.repeats += 1;
+            self.c.cmd.stamp_ns = now_ns();
+            self.link.send(&self.c.cmd)?;
+            return Ok(None);
         }
+        Ok(Some(peer))
+    }
 
-        let age = taken.saturating_sub(state.stamp_ns);
-        let verdict = if shutdown {
+    /// The state checked (shutdown, validity, plausibility, age) and, if good, the law run.
+    fn compute(
+        &mut self,
+        law: &mut dyn Law,
+        peer: Peer,
+        taken: u64,
+        age: u64,
+    ) -> Result<(), SafeReason> {
+        let (state, c) = (&self.state, &mut self.c);
+        if state.status & status::SHUTTING_DOWN != 0 {
             c.stats.shutdown += 1;
-            Err(SafeReason::Shutdown)
-        } else if let Err(e) = state
+            return Err(SafeReason::Shutdown);
+        }
+        if let Err(e) = state
             .validate(peer.dof)
-            .and_then(|()| state.check_plausible(&plausible, taken, model.is_floating()))
+            .and_then(|()| state.check_plausible(&self.plausible, taken, self.model.is_floating()))
         {
             c.stats.invalid += 1;
-            Err(SafeReason::Invalid(e))
-        } else if !peer.lockstep && age > peer.stale_ns {
+            return Err(SafeReason::Invalid(e));
+        }
+        if !peer.lockstep && age > peer.stale_ns {
             c.stats.stale += 1;
-            Err(SafeReason::Stale(age))
-        } else {
-            c.load(&state);
-            if c.feet.observe(&state) {
-                law.set_supports_lost(&c.feet.lost);
-                eprintln!(
-                    "{WHO}: feet out of contact (left, right): {:?}; their planned wrench is held at zero",
-                    c.feet.lost
-                );
-            }
-            let Cycle {
-                model,
-                data,
-                q,
-                v,
-                tau,
-                ..
-            } = &mut c;
-            law_ran = true;
-            law.update(model, data, q, v, tau).map_err(SafeReason::Law)
-        };
+            return Err(SafeReason::Stale(age));
+        }
+        c.load(state);
+        if c.feet.observe(state) {
+            law.set_supports_lost(&c.feet.lost);
+            eprintln!(
+                "{WHO}: feet out of contact (left, right): {:?}; their planned wrench is held at zero",
+                c.feet.lost
+            );
+        }
+        let Cycle {
+            model,
+            data,
+            q,
+            v,
+            tau,
+            ..
+        } = c;
+        self.law_ran = true;
+        law.update(model, data, q, v, tau).map_err(SafeReason::Law)
+    }
+
+    /// Command[k] sent (normal or safe), the cycle counted and timed, the diagnostics
+    /// published (best effort).
+    fn answer(
+        &mut self,
+        law: &mut dyn Law,
+        peer: Peer,
+        verdict: Result<(), SafeReason>,
+        wake: &Wake,
+        age: u64,
+        diag_tx: &Publisher<Ipc, Diagnostics, ()>,
+    ) -> Result<(), ControllerError> {
+        let (state, c) = (&self.state, &mut self.c);
         match verdict {
             Ok(()) => {
                 c.go_normal(state.seq);
@@ -674,21 +809,21 @@ pub fn run(
         c.stats.cycles += 1;
         c.cmd.seq = state.seq;
         c.cmd.state_stamp_ns = state.stamp_ns;
-        c.cmd.state_received_ns = taken;
+        c.cmd.state_received_ns = wake.taken;
         let done = now_ns();
         c.cmd.stamp_ns = done;
-        link.send(&c.cmd)?;
+        self.link.send(&c.cmd)?;
         c.stats
-            .sequence(state.session, state.seq, woke, peer.period_ns);
-        last_answered = Some((state.session, state.seq));
-        c.stats.compute.record(done - taken);
+            .sequence(state.session, state.seq, wake.woke, peer.period_ns);
+        self.last_answered = Some((state.session, state.seq));
+        c.stats.compute.record(done - wake.taken);
         c.stats.state_age.record(age);
         c.stats
             .wake_lateness
-            .record(woke.saturating_sub(state.stamp_ns));
+            .record(wake.woke.saturating_sub(state.stamp_ns));
 
         c.diag.seq = state.seq;
-        c.diag.compute_ns = done - taken;
+        c.diag.compute_ns = done - wake.taken;
         c.diag.state_age_ns = age;
         c.diag.mode = c.cmd.mode;
         law.diagnostics(&mut c.diag);
@@ -697,11 +832,8 @@ pub fn run(
         if let Ok(sample) = diag_tx.loan_uninit() {
             let _ = sample.write_payload(c.diag).send();
         }
+        Ok(())
     }
-
-    send_safe(&link, &mut c)?;
-    eprintln!("{WHO}: stopping: sent a final safe command");
-    Ok(c.stats)
 }
 
 /// Publishes an unprompted safe command, echoing the last state answered.
