@@ -62,7 +62,7 @@ fn feet_center_goal_latches_between_the_soles() {
     ));
     b.hierarchy.update(&model, &data, &q, &v);
     let p = &b.hierarchy.primitives[cog];
-    assert_eq!(p.goal_source, GoalSource::Given);
+    assert!(p.latched);
     let l = kinematics::frame_placement(&model, &data, model.frame_id("l_sole").unwrap()).trans;
     let r = kinematics::frame_placement(&model, &data, model.frame_id("r_sole").unwrap()).trans;
     assert!((p.goal[0] - 0.5 * (l.x + r.x)).abs() < 1e-12);

@@ -452,7 +452,7 @@ fn noop_changes_leave_the_torques_bit_identical() {
 }
 
 /// Issue 20 item 7: the blend window is counted in cycles of the period the driver
-/// announces (`Law::set_period`, called by the loop at the handshake), not of the one the
+/// announces (`Law::activate`, called by the loop at the handshake), not of the one the
 /// law was built with: a law built for 1 ms and told 2 ms blends exactly as one built for
 /// 2 ms, and differently from one left at 1 ms.
 #[test]
@@ -463,7 +463,7 @@ fn the_blend_window_follows_the_drivers_period() {
         b.blend = 0.05;
         let mut law = WholeBody::new(&sim.model, b, built);
         if let Some(p) = told {
-            law.set_period(p);
+            law.activate(p);
         }
         let mut ctl = Data::new(&sim.model);
         let mut out = Vec::new();
@@ -482,7 +482,7 @@ fn the_blend_window_follows_the_drivers_period() {
     let two_ms = run(2e-3, None);
     assert!(
         two_ms == run(1e-3, Some(2e-3)),
-        "set_period(2 ms) differs from 2 ms"
+        "activate(2 ms) differs from 2 ms"
     );
     assert!(
         two_ms != run(1e-3, None),
@@ -491,9 +491,49 @@ fn the_blend_window_follows_the_drivers_period() {
     // Nonsense periods are ignored.
     let one_ms = run(1e-3, None);
     for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert!(
-            one_ms == run(1e-3, Some(bad)),
-            "set_period({bad}) was taken"
-        );
+        assert!(one_ms == run(1e-3, Some(bad)), "activate({bad}) was taken");
     }
+}
+
+/// A new driver session (`Law::activate`) takes the goals held where they are (`current`)
+/// again from its first state; without one they stay where the first session left them.
+#[test]
+fn activation_takes_current_goals_again() {
+    let model = builtin::arm7();
+    let mut data = Data::new(&model);
+    let posture_goal = |law: &WholeBody| {
+        let h = &law.behavior.hierarchy;
+        h.primitives
+            .iter()
+            .find(|p| p.name == "posture")
+            .unwrap()
+            .goal
+            .clone()
+    };
+    let mut law = WholeBody::new(
+        &model,
+        Behavior::builtin_or_file(&model, "hold").unwrap(),
+        DT,
+    );
+    let mut tau = vec![0.0; 7];
+    let v = DVector::zeros(7);
+    let mut step = |law: &mut WholeBody, q: &[f64]| {
+        let q = DVector::from_column_slice(q);
+        dynamics::compute_all_terms(&model, &mut data, q.as_slice(), v.as_slice());
+        law.update(&model, &mut data, &q, &v, &mut tau).unwrap();
+    };
+    let q1 = [0.1, -0.5, 0.2, -2.0, 0.1, 1.5, 0.3];
+    let q2 = [-0.2, 0.3, -0.1, -1.2, 0.4, 2.0, -0.5];
+    law.activate(DT);
+    step(&mut law, &q1);
+    assert_eq!(posture_goal(&law), q1.to_vec());
+    step(&mut law, &q2);
+    assert_eq!(posture_goal(&law), q1.to_vec(), "latched once per session");
+    law.activate(DT);
+    step(&mut law, &q2);
+    assert_eq!(
+        posture_goal(&law),
+        q2.to_vec(),
+        "a new session holds where it starts"
+    );
 }

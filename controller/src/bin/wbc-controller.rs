@@ -116,7 +116,7 @@ fn real_main() -> anyhow::Result<()> {
             behavior.hierarchy.levels.len()
         );
         // The blend window is counted in cycles of the expected period until the driver's
-        // handshake gives the real one (Law::set_period).
+        // handshake gives the real one (Law::activate).
         let period = if args.period_us > 0 {
             args.period_us as f64 * 1e-6
         } else {

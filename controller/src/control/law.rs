@@ -33,10 +33,12 @@ pub trait Law {
     /// allocate.
     fn diagnostics(&mut self, _out: &mut shm_types::Diagnostics) {}
 
-    /// The period (s) the driver announced in its handshake; the loop calls it whenever it
-    /// accepts a driver, before that driver's first cycle. Laws that count time in cycles
-    /// (blend windows) take it from here. Must not allocate.
-    fn set_period(&mut self, _period: f64) {}
+    /// A driver session begins (ros2_control's `on_activate`): the loop calls it whenever
+    /// it accepts a driver, before that driver's first cycle, with the period (s) the driver
+    /// announced. Laws that count time in cycles (blend windows) take the period from here;
+    /// what a law takes from the state (goals held where they are) it takes again from the
+    /// new session's first state. Must not allocate.
+    fn activate(&mut self, _period: f64) {}
 
     /// Which supports (in the behavior's order, = [`shm_types::State::feet`]) the driver
     /// reports out of contact; the loop calls it when that changes. Must not allocate.

@@ -196,7 +196,8 @@ impl WholeBody {
                 for &g in goal.iter() {
                     check(primitive, "goal", g, false)?;
                 }
-                let noop = same(&p.goal, goal) && matches!(p.goal_source, super::GoalSource::Given);
+                let noop = same(&p.goal, goal)
+                    && (p.latched || matches!(p.goal_source, super::GoalSource::Given));
                 p.goal.copy_from_slice(goal);
                 p.goal_source = super::GoalSource::Given;
                 !noop
@@ -350,9 +351,14 @@ impl Law for WholeBody {
     }
 
     /// The blend window is counted in cycles of the driver's period.
-    fn set_period(&mut self, period: f64) {
+    /// The period, and goals taken from the state (`current`, `feet_center`) taken again
+    /// from the new session's first state.
+    fn activate(&mut self, period: f64) {
         if period.is_finite() && period > 0.0 {
             self.period = period;
+        }
+        for p in &mut self.behavior.hierarchy.primitives {
+            p.latched = false;
         }
     }
 

@@ -53,8 +53,11 @@ pub struct Primitive {
     pub enabled: bool,
     /// Goal: a point (3 or 2 values), a rotation matrix row-major (9), or joint positions (n_a).
     pub goal: Vec<f64>,
-    /// Until latched, a goal from the state rather than [`Primitive::goal`].
+    /// Where the goal comes from: unless `Given`, from the state at the first evaluation
+    /// (of each driver session: `latched` is cleared by the law's activation).
     pub goal_source: GoalSource,
+    /// The goal has been taken from the state (for a source other than `Given`).
+    pub latched: bool,
     /// JLC: which joints have a row this cycle (engaged at least in part).
     pub active: Vec<bool>,
 }
@@ -162,6 +165,7 @@ impl Primitive {
             enabled: true,
             goal,
             goal_source: GoalSource::Given,
+            latched: false,
             active: vec![false; model.joint_names.len()],
         }
     }
@@ -177,8 +181,12 @@ impl Primitive {
         }
     }
 
-    /// Replace a state-dependent goal by its value now (no allocation: the goal has its length).
+    /// Replace a state-dependent goal by its value now, once (no allocation: the goal has
+    /// its length).
     fn latch_goal(&mut self, model: &Model, data: &Data, q: &[f64]) {
+        if self.latched {
+            return;
+        }
         let base_q = model.nq - model.joint_names.len();
         match (&self.goal_source, &self.kind) {
             (GoalSource::Given, _) => return,
@@ -212,7 +220,7 @@ impl Primitive {
             }
             (GoalSource::Current, PrimitiveKind::JointLimits { .. }) => {}
         }
-        self.goal_source = GoalSource::Given;
+        self.latched = true;
     }
 
     /// Most rows the primitive can produce.

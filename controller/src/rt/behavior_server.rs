@@ -201,8 +201,8 @@ impl Law for Served {
         self.law.diagnostics(out);
     }
 
-    fn set_period(&mut self, period: f64) {
-        self.law.set_period(period);
+    fn activate(&mut self, period: f64) {
+        self.law.activate(period);
     }
 
     fn set_supports_lost(&mut self, lost: &[bool]) {
@@ -232,7 +232,7 @@ fn describe_change(c: &Change) -> &'static str {
 fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result {
     let b = &law.behavior;
     let h = &b.hierarchy;
-    // The period is the driver's, from its handshake (Law::set_period).
+    // The period is the driver's, from its handshake (Law::activate).
     writeln!(
         out,
         "behavior '{}': {} levels, blend {} s ({} cycles at the period {} us), torque limits {}, {} cycles, {} changes",

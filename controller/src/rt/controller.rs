@@ -615,7 +615,7 @@ impl Loop<'_> {
             return Ok(false);
         };
         self.driver = Some(p);
-        law.set_period(p.period_ns as f64 * 1e-9);
+        law.activate(p.period_ns as f64 * 1e-9);
         self.c.stats.drivers += 1;
         self.have_state = false;
         Ok(true)
