@@ -381,7 +381,7 @@ pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::configuration;
+    use crate::linalg::SplitMix64;
 
     type Factor<'a> = &'a dyn Fn(&mut [f64]) -> bool;
     type Pair<'a> = &'a dyn Fn(&mut [f64], &mut [f64]) -> [bool; 2];
@@ -395,7 +395,7 @@ mod tests {
     /// not writing above the diagonal (there it starts as NaN and stays so).
     #[test]
     fn dense_factor_and_inverse_both_paths() {
-        let mut rng = configuration::SplitMix64::new(11);
+        let mut rng = SplitMix64::new(11);
         for n in 1..=19 {
             let ld = n + 1;
             let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
@@ -449,7 +449,7 @@ mod tests {
     /// one adds to y, the other overwrites it (y starts as NaN there).
     #[test]
     fn gemv_both_paths() {
-        let mut rng = crate::model::configuration::SplitMix64::new(5);
+        let mut rng = SplitMix64::new(5);
         let ld = 20;
         let a: Vec<f64> = (0..ld * 9).map(|_| rng.uniform() - 0.5).collect();
         let x: Vec<f64> = (0..9).map(|_| rng.uniform() - 0.5).collect();
@@ -493,7 +493,7 @@ mod tests {
     /// Both bodies of ger_kernel against a plain sum.
     #[test]
     fn ger_both_paths() {
-        let mut rng = crate::model::configuration::SplitMix64::new(6);
+        let mut rng = SplitMix64::new(6);
         let ld = 13;
         let a0: Vec<f64> = (0..ld * 5).map(|_| rng.uniform() - 0.5).collect();
         let x: Vec<f64> = (0..11).map(|_| rng.uniform() - 0.5).collect();
@@ -521,7 +521,7 @@ mod tests {
     /// positive definite is reported without stopping the other.
     #[test]
     fn dense_factor_pair() {
-        let mut rng = configuration::SplitMix64::new(6);
+        let mut rng = SplitMix64::new(6);
         let n = 9;
         let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
         let spd = &b * b.transpose() + DMatrix::identity(n, n);
@@ -548,7 +548,7 @@ mod tests {
     /// factors, and a matrix that is not positive definite is refused.
     #[test]
     fn dense_factor_and_solves() {
-        let mut rng = configuration::SplitMix64::new(5);
+        let mut rng = SplitMix64::new(5);
         let (n, ld) = (7, 9);
         let b = DMatrix::from_fn(n, n, |_, _| rng.uniform() - 0.5);
         let spd = &b * b.transpose() + DMatrix::identity(n, n);
