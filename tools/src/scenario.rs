@@ -13,7 +13,7 @@ use controller::control::behavior::PaperOrder;
 use controller::control::law::Law;
 use controller::control::spec::paper_sec5;
 use controller::control::{PrimitiveKind, WholeBody};
-use controller::model::{builtin, kinematics, BaseKind, Data, Model};
+use controller::model::{builtin, kinematics, BaseKind, Data, FrameId, Model};
 use nalgebra::{DVector, Vector3};
 use plant::{GroundArgs, Plant, PlantConfig};
 use serde::Serialize;
@@ -402,49 +402,317 @@ fn paper(a: PaperArgs) -> Result<()> {
     Ok(())
 }
 
+/// The paper behavior set up for one run: the law and what the run reads of it.
+struct Run {
+    law: WholeBody,
+    name: String,
+    hand_frame: FrameId,
+    target: Vector3<f64>,
+    cog: usize,
+    jlc: usize,
+    /// Each level's primitives, joined by '+'.
+    levels: Vec<String>,
+}
+
+impl Run {
+    fn new(model: &Model, order: PaperOrder, a: &PaperArgs) -> Result<Self> {
+        let mut behavior = paper_sec5(model, order)?;
+        let h = &mut behavior.hierarchy;
+        if !a.cones {
+            h.contact = None;
+        }
+        let hand = h
+            .find("hand")
+            .context("the paper behavior has a 'hand' primitive")?;
+        let cog = h
+            .find("cog")
+            .context("the paper behavior has a 'cog' primitive")?;
+        let jlc = h
+            .find("jlc")
+            .context("the paper behavior has a 'jlc' primitive")?;
+        if let Some(t) = &a.target {
+            h.primitives[hand].goal.copy_from_slice(t);
+        }
+        let hand_frame = match h.primitives[hand].kind {
+            PrimitiveKind::FramePosition { frame } => frame,
+            _ => bail!("the 'hand' primitive is not a frame position"),
+        };
+        let target = Vector3::from_column_slice(&h.primitives[hand].goal);
+        let levels = h
+            .levels
+            .iter()
+            .map(|l| {
+                l.iter()
+                    .map(|&p| h.primitives[p].name.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            })
+            .collect();
+        let name = behavior.name.clone();
+        Ok(Run {
+            law: WholeBody::new(model, behavior, a.dt),
+            name,
+            hand_frame,
+            target,
+            cog,
+            jlc,
+            levels,
+        })
+    }
+
+    /// The per-cycle CSV's header: time, COG error, hand, each level's rank, q, τ, the
+    /// plant's flags and the contact step (when on).
+    fn header(&self, model: &Model) -> Result<String> {
+        let mut header = String::from(
+            "t_s,cog_err_x_m,cog_err_y_m,hand_x_m,hand_y_m,hand_z_m,hand_dist_m,jlc_rows",
+        );
+        for l in &self.levels {
+            write!(header, ",rank_{l}")?;
+        }
+        for j in &model.joint_names {
+            write!(header, ",q_{j}_rad")?;
+        }
+        for j in &model.joint_names {
+            write!(header, ",tau_{j}_Nm")?;
+        }
+        header.push_str(",support_flags,hard_stops,compute_us");
+        if self.law.hierarchy().contact.is_some() {
+            header.push_str(
+                ",contact_internal,contact_infeasible,contact_min_normal_n,contact_min_cop_m",
+            );
+            for l in &self.levels {
+                write!(header, ",contact_scale_{l}")?;
+            }
+        }
+        Ok(header)
+    }
+}
+
+/// What a run gathers cycle by cycle for its summary and plots.
+struct Tally {
+    trace: Trace,
+    first_engaged: Vec<f64>,
+    closest: Vec<f64>,
+    infeasible: Vec<u64>,
+    compute: Vec<f64>,
+    cog_max: [f64; 2],
+    nan: bool,
+    limited: u64,
+    clipped: u64,
+    hand_start: f64,
+    cog_final: [f64; 2],
+    hand_final: f64,
+    min_cop: f64,
+    diverged: Option<f64>,
+    tau_prev: Vec<f64>,
+    step_max: Vec<f64>,
+    /// The largest torque step after 50 ms: size, joint, time.
+    step_at: (f64, usize, f64),
+}
+
+impl Tally {
+    fn new(na: usize, levels: usize, cycles: u64) -> Self {
+        Tally {
+            trace: Trace::default(),
+            first_engaged: vec![f64::NAN; na],
+            closest: vec![f64::INFINITY; na],
+            infeasible: vec![0; levels],
+            compute: Vec::with_capacity(cycles as usize),
+            cog_max: [0.0; 2],
+            nan: false,
+            limited: 0,
+            clipped: 0,
+            hand_start: f64::NAN,
+            cog_final: [0.0; 2],
+            hand_final: 0.0,
+            min_cop: f64::INFINITY,
+            diverged: None,
+            tau_prev: vec![0.0; na],
+            step_max: vec![0.0; na],
+            step_at: (0.0, 0, 0.0),
+        }
+    }
+
+    /// Each joint's torque change since the last cycle, counted from 50 ms on.
+    fn torque_step(&mut self, t: f64, tau: &[f64]) {
+        if t >= 0.05 {
+            for (j, (a, b)) in tau.iter().zip(&self.tau_prev).enumerate() {
+                let d = (a - b).abs();
+                self.step_max[j] = self.step_max[j].max(d);
+                if d > self.step_at.0 {
+                    self.step_at = (d, j, t);
+                }
+            }
+        }
+        self.tau_prev.copy_from_slice(tau);
+    }
+
+    /// The law's view this cycle: COG error and hand distance (first, largest, last), the
+    /// levels' feasibility, torque limits, joint limits engaged and their closest approach.
+    #[allow(clippy::too_many_arguments)]
+    fn observe(
+        &mut self,
+        model: &Model,
+        run: &Run,
+        k: u64,
+        t: f64,
+        q: &DVector<f64>,
+        cog_err: [f64; 2],
+        dist: f64,
+    ) {
+        let h = run.law.hierarchy();
+        if k == 0 {
+            self.hand_start = dist;
+        }
+        for (m, e) in self.cog_max.iter_mut().zip(cog_err) {
+            *m = m.max(e.abs());
+        }
+        self.cog_final = cog_err;
+        self.hand_final = dist;
+        for (l, r) in h.reports.iter().enumerate() {
+            self.infeasible[l] += r.infeasible as u64;
+        }
+        self.limited += (h.saturation.joints_over > 0) as u64;
+        self.clipped += h.saturation.clipped as u64;
+        let jlc = &h.primitives[run.jlc];
+        let base_q = model.nq - model.joint_names.len();
+        for j in 0..model.joint_names.len() {
+            if jlc.active[j] && self.first_engaged[j].is_nan() {
+                self.first_engaged[j] = t;
+            }
+            let l = model.limits[j];
+            let x = q[base_q + j];
+            self.closest[j] = self.closest[j].min(x - l.lower).min(l.upper - x);
+        }
+    }
+
+    fn summary(mut self, model: &Model, tag: &str, run: Run, plant: &Plant) -> RunSummary {
+        let counters = plant.joint_counters();
+        let mut supports = SupportSummary::default();
+        for s in plant.supports() {
+            let c = s.counters();
+            supports.unilateral_cycles += c.unilateral;
+            supports.cop_outside_cycles += c.cop_outside;
+            supports.friction_cycles += c.friction;
+        }
+        self.compute.sort_by(f64::total_cmp);
+        let first = &self.first_engaged;
+        let engaged = (0..model.joint_names.len())
+            .filter(|&j| !first[j].is_nan())
+            .map(|j| Engaged {
+                joint: model.joint_names[j].clone(),
+                first_s: first[j],
+                lower: model.limits[j].lower,
+                upper: model.limits[j].upper,
+                closest_to_limit: self.closest[j],
+            })
+            .collect();
+        let compute = &self.compute;
+        RunSummary {
+            hierarchy: tag.to_string(),
+            behavior: run.name,
+            cycles: plant.cycle(),
+            simulated_s: plant.time(),
+            cog_error_max_x_m: self.cog_max[0],
+            cog_error_max_y_m: self.cog_max[1],
+            cog_error_final_x_m: self.cog_final[0],
+            cog_error_final_y_m: self.cog_final[1],
+            hand_distance_start_m: self.hand_start,
+            hand_distance_final_m: self.hand_final,
+            max_torque_step_nm: self.step_at.0,
+            max_torque_step_joint: model.joint_names[self.step_at.1].clone(),
+            max_torque_step_at_s: self.step_at.2,
+            max_torque_step_per_joint_nm: self.step_max,
+            joint_limits_engaged: engaged,
+            contact: ContactSummary::of(plant, self.min_cop, self.diverged),
+            hard_limit_contacts: counters.total_hard_stops(),
+            hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
+            torque_limited_cycles: self.limited,
+            torque_clipped_cycles: self.clipped,
+            infeasible_cycles: run.levels.into_iter().zip(self.infeasible).collect(),
+            support_flags: supports,
+            max_support_drift_m: plant.max_support_drift(),
+            compute_us_median: compute.get(compute.len() / 2).copied().unwrap_or(0.0),
+            compute_us_max: compute.last().copied().unwrap_or(0.0),
+            nan: self.nan,
+        }
+    }
+}
+
+/// One CSV row, after the plant's step (its flags and hard stops are this cycle's).
+#[allow(clippy::too_many_arguments)]
+fn csv_row(
+    row: &mut String,
+    run: &Run,
+    plant: &Plant,
+    t: f64,
+    q: &DVector<f64>,
+    tau: &[f64],
+    cog_err: [f64; 2],
+    hand: Vector3<f64>,
+    dist: f64,
+    compute_us: f64,
+) -> std::fmt::Result {
+    let h = run.law.hierarchy();
+    let na = tau.len();
+    let base_q = q.len() - na;
+    row.clear();
+    write!(
+        row,
+        "{t:.4},{:.6e},{:.6e},{:.6},{:.6},{:.6},{:.6},{}",
+        cog_err[0], cog_err[1], hand.x, hand.y, hand.z, dist, h.reports[0].rows
+    )?;
+    for r in &h.reports {
+        write!(row, ",{}", r.rank)?;
+    }
+    for j in 0..na {
+        write!(row, ",{:.6}", q[base_q + j])?;
+    }
+    for x in tau {
+        write!(row, ",{x:.4}")?;
+    }
+    write!(
+        row,
+        ",{},{},{:.1}",
+        plant.any_support_flag() as u8,
+        plant.joint_counters().total_hard_stops(),
+        compute_us
+    )?;
+    if let Some(c) = &h.contact {
+        let r = &c.report;
+        let fz = r
+            .soles
+            .iter()
+            .map(|s| s.normal)
+            .fold(f64::INFINITY, f64::min);
+        let cop = r
+            .soles
+            .iter()
+            .map(|s| s.cop_margin)
+            .fold(f64::INFINITY, f64::min);
+        write!(
+            row,
+            ",{},{},{fz:.2},{cop:.4}",
+            r.internal as u8, r.infeasible as u8
+        )?;
+        for s in &r.scale[1..=run.levels.len()] {
+            write!(row, ",{s:.4}")?;
+        }
+    }
+    Ok(())
+}
+
+/// One hierarchy of the paper scenario in lockstep with the plant: set up, the CSV header,
+/// then each cycle the law, the tally, the plant's step and the CSV row; the summary.
 fn run_one(
     model: &Model,
     tag: &str,
     order: PaperOrder,
     a: &PaperArgs,
 ) -> Result<(RunSummary, Trace, Vector3<f64>)> {
-    let mut behavior = paper_sec5(model, order)?;
-    let h = &mut behavior.hierarchy;
-    if !a.cones {
-        h.contact = None;
-    }
-    let hand_i = h
-        .find("hand")
-        .context("the paper behavior has a 'hand' primitive")?;
-    let cog_i = h
-        .find("cog")
-        .context("the paper behavior has a 'cog' primitive")?;
-    let jlc_i = h
-        .find("jlc")
-        .context("the paper behavior has a 'jlc' primitive")?;
-    if let Some(t) = &a.target {
-        h.primitives[hand_i].goal.copy_from_slice(t);
-    }
-    let hand_frame = match h.primitives[hand_i].kind {
-        PrimitiveKind::FramePosition { frame } => frame,
-        _ => bail!("the 'hand' primitive is not a frame position"),
-    };
-    let target = Vector3::from_column_slice(&h.primitives[hand_i].goal);
-    let level_names: Vec<String> = h
-        .levels
-        .iter()
-        .map(|l| {
-            l.iter()
-                .map(|&p| h.primitives[p].name.as_str())
-                .collect::<Vec<_>>()
-                .join("+")
-        })
-        .collect();
-    let name = behavior.name.clone();
-    let mut law = WholeBody::new(model, behavior, a.dt);
+    let mut run = Run::new(model, order, a)?;
     let mut plant = standing_plant(model, a.dt, &a.ground)?;
     let na = model.joint_names.len();
-    let base_q = model.nq - na;
     let mut data = Data::new(model);
     let mut tau = vec![0.0; na];
     let mut q = DVector::zeros(model.nq);
@@ -455,96 +723,31 @@ fn run_one(
         std::fs::File::create(&csv_path)
             .with_context(|| format!("cannot write {}", csv_path.display()))?,
     );
-    let mut header =
-        String::from("t_s,cog_err_x_m,cog_err_y_m,hand_x_m,hand_y_m,hand_z_m,hand_dist_m,jlc_rows");
-    for l in &level_names {
-        write!(header, ",rank_{l}")?;
-    }
-    for j in &model.joint_names {
-        write!(header, ",q_{j}_rad")?;
-    }
-    for j in &model.joint_names {
-        write!(header, ",tau_{j}_Nm")?;
-    }
-    header.push_str(",support_flags,hard_stops,compute_us");
-    if law.hierarchy().contact.is_some() {
-        header.push_str(
-            ",contact_internal,contact_infeasible,contact_min_normal_n,contact_min_cop_m",
-        );
-        for l in &level_names {
-            write!(header, ",contact_scale_{l}")?;
-        }
-    }
-    writeln!(csv, "{header}")?;
-
-    let mut trace = Trace::default();
-    let mut first_engaged = vec![f64::NAN; na];
-    let mut closest = vec![f64::INFINITY; na];
-    let mut infeasible = vec![0u64; level_names.len()];
-    let mut compute = Vec::with_capacity(cycles as usize);
-    let (mut cog_max, mut nan) = ([0.0f64; 2], false);
-    let (mut limited, mut clipped) = (0u64, 0u64);
-    let mut hand_start = f64::NAN;
-    let mut cog_final = [0.0; 2];
-    let mut hand_final = 0.0;
+    writeln!(csv, "{}", run.header(model)?)?;
+    let mut tally = Tally::new(na, run.levels.len(), cycles);
     let mut row = String::new();
-    let mut min_cop = f64::INFINITY;
-    let mut diverged = None;
-    let mut tau_prev = vec![0.0; na];
-    let mut step_max = vec![0.0f64; na];
-    let mut step_at = (0.0f64, 0usize, 0.0f64);
     let stride = ((0.01 / a.dt).round() as usize).max(1);
     let progress = (cycles / 10).max(1);
     for k in 0..cycles {
         q.copy_from_slice(plant.measured_q());
         v.copy_from_slice(plant.measured_v());
         let t0 = Instant::now();
-        let ok = law.update(model, &mut data, &q, &v, &mut tau);
-        compute.push(t0.elapsed().as_secs_f64() * 1e6);
+        let ok = run.law.update(model, &mut data, &q, &v, &mut tau);
+        tally.compute.push(t0.elapsed().as_secs_f64() * 1e6);
         if let Err(e) = ok {
-            nan = true;
+            tally.nan = true;
             eprintln!("{tag}: cycle {k}: {e}; the run stops here");
             break;
         }
         let t = plant.time();
-        if t >= 0.05 {
-            for (j, (a, b)) in tau.iter().zip(&tau_prev).enumerate() {
-                let d = (a - b).abs();
-                step_max[j] = step_max[j].max(d);
-                if d > step_at.0 {
-                    step_at = (d, j, t);
-                }
-            }
-        }
-        tau_prev.copy_from_slice(&tau);
-        let h = law.hierarchy();
-        let cog_goal = &h.primitives[cog_i].goal;
+        tally.torque_step(t, &tau);
+        let cog_goal = &run.law.hierarchy().primitives[run.cog].goal;
         let cog_err = [cog_goal[0] - data.com[0], cog_goal[1] - data.com[1]];
-        let hand = kinematics::frame_placement(model, &data, hand_frame).trans;
-        let dist = (target - hand).norm();
-        if k == 0 {
-            hand_start = dist;
-        }
-        for i in 0..2 {
-            cog_max[i] = cog_max[i].max(cog_err[i].abs());
-        }
-        cog_final = cog_err;
-        hand_final = dist;
-        for (l, r) in h.reports.iter().enumerate() {
-            infeasible[l] += r.infeasible as u64;
-        }
-        limited += (h.saturation.joints_over > 0) as u64;
-        clipped += h.saturation.clipped as u64;
-        let jlc = &h.primitives[jlc_i];
-        for j in 0..na {
-            if jlc.active[j] && first_engaged[j].is_nan() {
-                first_engaged[j] = t;
-            }
-            let l = model.limits[j];
-            let x = q[base_q + j];
-            closest[j] = closest[j].min(x - l.lower).min(l.upper - x);
-        }
+        let hand = kinematics::frame_placement(model, &data, run.hand_frame).trans;
+        let dist = (run.target - hand).norm();
+        tally.observe(model, &run, k, t, &q, cog_err, dist);
         if k % stride as u64 == 0 {
+            let trace = &mut tally.trace;
             trace.t.push(t);
             trace.cog_err[0].push(cog_err[0]);
             trace.cog_err[1].push(cog_err[1]);
@@ -553,54 +756,14 @@ fn run_one(
         }
         if let Err(e) = plant.step(&tau) {
             eprintln!("\n{tag}: {e}; counted as a fall");
-            diverged = Some(t);
+            tally.diverged = Some(t);
             break;
         }
-        min_cop = min_cop.min(cop_margin(&plant));
-        // CSV row (after the step: flags and hard stops of this cycle).
-        row.clear();
-        write!(
-            row,
-            "{t:.4},{:.6e},{:.6e},{:.6},{:.6},{:.6},{:.6},{}",
-            cog_err[0], cog_err[1], hand.x, hand.y, hand.z, dist, h.reports[0].rows
+        tally.min_cop = tally.min_cop.min(cop_margin(&plant));
+        let compute_us = tally.compute[tally.compute.len() - 1];
+        csv_row(
+            &mut row, &run, &plant, t, &q, &tau, cog_err, hand, dist, compute_us,
         )?;
-        for r in &h.reports {
-            write!(row, ",{}", r.rank)?;
-        }
-        for j in 0..na {
-            write!(row, ",{:.6}", q[base_q + j])?;
-        }
-        for x in &tau {
-            write!(row, ",{x:.4}")?;
-        }
-        write!(
-            row,
-            ",{},{},{:.1}",
-            plant.any_support_flag() as u8,
-            plant.joint_counters().total_hard_stops(),
-            compute[compute.len() - 1]
-        )?;
-        if let Some(c) = &h.contact {
-            let r = &c.report;
-            let fz = r
-                .soles
-                .iter()
-                .map(|s| s.normal)
-                .fold(f64::INFINITY, f64::min);
-            let cop = r
-                .soles
-                .iter()
-                .map(|s| s.cop_margin)
-                .fold(f64::INFINITY, f64::min);
-            write!(
-                row,
-                ",{},{},{fz:.2},{cop:.4}",
-                r.internal as u8, r.infeasible as u8
-            )?;
-            for s in &r.scale[1..=level_names.len()] {
-                write!(row, ",{s:.4}")?;
-            }
-        }
         writeln!(csv, "{row}")?;
         if (k + 1) % progress == 0 {
             eprint!(
@@ -615,54 +778,8 @@ fn run_one(
     }
     eprintln!();
     csv.flush()?;
-    let counters = plant.joint_counters();
-    let mut supports = SupportSummary::default();
-    for s in plant.supports() {
-        let c = s.counters();
-        supports.unilateral_cycles += c.unilateral;
-        supports.cop_outside_cycles += c.cop_outside;
-        supports.friction_cycles += c.friction;
-    }
-    compute.sort_by(f64::total_cmp);
-    let engaged = (0..na)
-        .filter(|&j| !first_engaged[j].is_nan())
-        .map(|j| Engaged {
-            joint: model.joint_names[j].clone(),
-            first_s: first_engaged[j],
-            lower: model.limits[j].lower,
-            upper: model.limits[j].upper,
-            closest_to_limit: closest[j],
-        })
-        .collect();
-    let summary = RunSummary {
-        hierarchy: tag.to_string(),
-        behavior: name,
-        cycles: plant.cycle(),
-        simulated_s: plant.time(),
-        cog_error_max_x_m: cog_max[0],
-        cog_error_max_y_m: cog_max[1],
-        cog_error_final_x_m: cog_final[0],
-        cog_error_final_y_m: cog_final[1],
-        hand_distance_start_m: hand_start,
-        hand_distance_final_m: hand_final,
-        max_torque_step_nm: step_at.0,
-        max_torque_step_joint: model.joint_names[step_at.1].clone(),
-        max_torque_step_at_s: step_at.2,
-        max_torque_step_per_joint_nm: step_max,
-        joint_limits_engaged: engaged,
-        contact: ContactSummary::of(&plant, min_cop, diverged),
-        hard_limit_contacts: counters.total_hard_stops(),
-        hard_limit_max_penetration: counters.max_overshoot.iter().copied().fold(0.0, f64::max),
-        torque_limited_cycles: limited,
-        torque_clipped_cycles: clipped,
-        infeasible_cycles: level_names.into_iter().zip(infeasible).collect(),
-        support_flags: supports,
-        max_support_drift_m: plant.max_support_drift(),
-        compute_us_median: compute.get(compute.len() / 2).copied().unwrap_or(0.0),
-        compute_us_max: compute.last().copied().unwrap_or(0.0),
-        nan,
-    };
-    Ok((summary, trace, target))
+    let (target, trace) = (run.target, std::mem::take(&mut tally.trace));
+    Ok((tally.summary(model, tag, run, &plant), trace, target))
 }
 
 /// The plant of `ground` at step `dt`, the humanoid at rest in its stance on the floor.
