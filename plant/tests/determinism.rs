@@ -2,17 +2,13 @@
 
 mod common;
 
-use common::{all_knobs, bits, crouch, pd_torque, static_torque};
+use common::{all_knobs, bits, crouch, held_humanoid, pd_torque};
 use controller::model::{builtin, BaseKind};
 use plant::Plant;
 
 /// Every cycle's true and measured state and support wrenches, as bits.
 fn run(seed: u64) -> Vec<Vec<u64>> {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, all_knobs(seed)).unwrap();
-    let q0 = crouch(&model);
-    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
-    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let (_, mut plant, q0, tau0) = held_humanoid(all_knobs(seed));
     let mut tau = vec![0.0; plant.na()];
     let mut trace = Vec::new();
     for _ in 0..300 {

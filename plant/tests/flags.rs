@@ -4,17 +4,12 @@
 
 mod common;
 
-use common::{crouch, pd_torque, static_torque};
-use controller::model::{builtin, BaseKind};
-use plant::{Plant, PlantConfig};
+use common::{held_humanoid, pd_torque};
+use plant::PlantConfig;
 
 #[test]
 fn a_sideways_push_is_flagged_and_counted() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
-    let q0 = crouch(&model);
-    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
-    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let (model, mut plant, q0, tau0) = held_humanoid(PlantConfig::default());
     let mut tau = vec![0.0; plant.na()];
     for _ in 0..200 {
         pd_torque(&plant, &tau0, &q0, &mut tau);

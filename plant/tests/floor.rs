@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{bits, crouch, pd_torque, static_torque};
+use common::{bits, held_humanoid, pd_torque};
 use controller::model::{builtin, BaseKind, Model, GRAVITY};
 use nalgebra::Vector3;
 use plant::{FloorConfig, Ground, Plant, PlantConfig};
@@ -185,11 +185,7 @@ fn the_passive_humanoid_collapses_and_is_reported_fallen() {
 /// nor chatter, and the floor carries the weight.
 #[test]
 fn the_held_humanoid_stands_without_creep_or_chatter() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
-    let q0 = crouch(&model);
-    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
-    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let (model, mut plant, q0, tau0) = held_humanoid(PlantConfig::default());
     let mut tau = vec![0.0; plant.na()];
     let weight = model.total_mass * GRAVITY;
     for _ in 0..10_000 {
@@ -229,11 +225,7 @@ fn the_held_humanoid_stands_without_creep_or_chatter() {
 /// step no Gauss–Seidel sweep runs.
 #[test]
 fn the_held_humanoid_is_solved_without_sweeping() {
-    let model = builtin::humanoid(BaseKind::Floating);
-    let mut plant = Plant::new(&model, PlantConfig::default()).unwrap();
-    let q0 = crouch(&model);
-    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
-    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    let (_, mut plant, q0, tau0) = held_humanoid(PlantConfig::default());
     let mut tau = vec![0.0; plant.na()];
     let mut swept = 0;
     for k in 0..2000 {

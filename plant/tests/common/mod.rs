@@ -12,6 +12,17 @@ pub fn weightless_arm() -> (Model, Vec<f64>) {
     (model, mid)
 }
 
+/// The built-in humanoid in a plant of `config`, at rest in [`crouch`] on its feet, with
+/// that pose and its [`static_torque`] on both soles.
+pub fn held_humanoid(config: plant::PlantConfig) -> (Model, plant::Plant, Vec<f64>, Vec<f64>) {
+    let model = controller::model::builtin::humanoid(controller::model::BaseKind::Floating);
+    let mut plant = plant::Plant::new(&model, config).unwrap();
+    let q0 = crouch(&model);
+    plant.reset(&q0, &vec![0.0; model.nv]).unwrap();
+    let tau0 = static_torque(&model, &q0, &["l_sole", "r_sole"]);
+    (model, plant, q0, tau0)
+}
+
 /// A standing pose with bent knees and flat feet on z = 0 (hip, knee and ankle pitch
 /// axes are −y, +y, −y), every joint strictly inside its limits.
 pub fn crouch(model: &Model) -> Vec<f64> {
