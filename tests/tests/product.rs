@@ -9,6 +9,15 @@ use std::time::Duration;
 
 const PATIENCE: Duration = Duration::from_secs(60);
 
+/// The demo runs in real time: the other test's plant and controller on the same two cores
+/// would starve it (missed commands, then the plant's hold-and-damp), so the tests of this
+/// file take turns.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn turn() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn scratch(test: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("wbc-{test}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -22,6 +31,7 @@ fn alive(pid: u32) -> bool {
 
 #[test]
 fn demo_runs_the_loop_and_leaves_nothing_behind() {
+    let _turn = turn();
     let domain = TestDomain::new("demo");
     let out = scratch("demo");
     let run = Command::new(binary("wbc").unwrap())
@@ -207,6 +217,7 @@ fn live_changes_step(blend: f64) -> f64 {
 
 #[test]
 fn ctl_changes_the_running_hierarchy_with_a_bounded_torque_step() {
+    let _turn = turn();
     let blended = live_changes_step(0.05);
     let abrupt = live_changes_step(0.0);
     println!(
