@@ -298,7 +298,8 @@ REACH = [
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--goal", nargs=3, type=float, help="right-hand goal (m, world)")
+    ap.add_argument("--goal", nargs=3, type=float, action="append",
+                    help="right-hand goal (m, world); repeated: each goal, both hierarchies, as --reach")
     ap.add_argument("--behavior", default="paper_eq31", help="file in controller/behaviors")
     ap.add_argument("--seconds", type=float, default=4.0, help="simulated time of one run (s)")
     ap.add_argument("--reach", action="store_true",
@@ -310,13 +311,14 @@ def main():
     ap.add_argument("--record", metavar="DIR",
                     help="also record the loop with `wbc record` (state, command, diagnostics CSV)")
     a = ap.parse_args()
-    if not a.reach:
-        summary = run(a.behavior, a.goal, a.seconds, a.controller, a.record)
+    goals = [(f"goal{i}", g) for i, g in enumerate(a.goal or [])]
+    if not a.reach and len(goals) <= 1:
+        summary = run(a.behavior, goals[0][1] if goals else None, a.seconds, a.controller, a.record)
         print(json.dumps(summary, indent=1))
         runs = summary
     else:
         runs = []
-        for name, goal in REACH:
+        for name, goal in goals if len(goals) > 1 else REACH:
             if a.targets and name not in a.targets.split(","):
                 continue
             for behavior in ("paper_eq29", "paper_eq31"):
