@@ -28,17 +28,33 @@ enum ControlCommand {
         /// tools/pinocchio/side_by_side.sh): print its summed model update beside ours.
         #[arg(long, value_name = "FILE")]
         pinocchio: Option<std::path::PathBuf>,
+        /// Which workload to time: `recorded` (the paper scenario's states), `stress`
+        /// (states far outside the contact cones) or `all`.
+        #[arg(long, value_enum, default_value_t = Workload::All)]
+        set: Workload,
     },
+}
+
+/// The bench's workloads (see [`bench`]).
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum Workload {
+    Recorded,
+    Stress,
+    All,
 }
 
 pub fn run(args: ControlArgs) -> Result<()> {
     match args.command {
-        ControlCommand::Bench { cycles, pinocchio } => {
+        ControlCommand::Bench {
+            cycles,
+            pinocchio,
+            set,
+        } => {
             let pin = pinocchio
                 .as_ref()
                 .map(crate::model_cmd::read_pinocchio)
                 .transpose()?;
-            bench(cycles.max(10), pin.as_deref())
+            bench(cycles.max(10), pin.as_deref(), set)
         }
     }
 }
@@ -72,7 +88,7 @@ fn pinocchio_update(pin: &[(String, f64)]) -> Result<f64> {
     Ok(sum * 1e-3)
 }
 
-fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
+fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Result<()> {
     let pin_update = pin.map(pinocchio_update).transpose()?;
     let model = builtin::humanoid(BaseKind::Floating);
     let mut data = Data::new(&model);
@@ -123,7 +139,11 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>) -> Result<()> {
         ("recorded", PaperOrder::Shared, &rec29),
         ("stress", PaperOrder::CogFirst, &stress),
         ("stress", PaperOrder::Shared, &stress),
-    ] {
+    ]
+    .into_iter()
+    .filter(|(set, _, _)| {
+        workload == Workload::All || (workload == Workload::Recorded) == (*set == "recorded")
+    }) {
         {
             let order_name = format!("{set}, {order:?}");
             let target = [hand.x + 0.3, hand.y, hand.z - 0.4];

@@ -25,6 +25,7 @@
 // Over 600 lines: the contact step's two levers and the QP rows they share, on one workspace, and the cone's test.
 
 use super::qp::Qp;
+use crate::linalg::{col, col_mut, dot};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, Vector3};
 
@@ -150,7 +151,8 @@ pub struct Contact {
     ni: usize,
     js: DMatrix<f64>,
     drift: Vec<f64>,
-    ainv_jt: DMatrix<f64>,
+    /// Y = U⁻¹ J_sᵀ (nv × m; A = U Uᵀ, [`cholesky`]): Λ_s⁻¹ = Yᵀ Y and J_s A⁻¹ x = Yᵀ U⁻¹ x.
+    y: DMatrix<f64>,
     lam: DMatrix<f64>,
     /// τ_z per unit of each internal direction, na × ni.
     t_int: DMatrix<f64>,
@@ -202,7 +204,7 @@ impl Contact {
             ni,
             js: DMatrix::zeros(m, nv),
             drift: vec![0.0; m],
-            ainv_jt: DMatrix::zeros(nv, m),
+            y: DMatrix::zeros(nv, m),
             lam: DMatrix::zeros(m, m),
             t_int: DMatrix::zeros(na, ni),
             local,
@@ -430,18 +432,15 @@ impl Contact {
             self.drift[6 * s + 3..6 * s + 6].copy_from_slice(d.ang.as_slice());
         }
         for r in 0..m {
-            let col = &mut self.ainv_jt.as_mut_slice()[r * nv..(r + 1) * nv];
-            for (d, x) in col.iter_mut().enumerate() {
+            let y = col_mut(&mut self.y, r, nv);
+            for (d, x) in y.iter_mut().enumerate() {
                 *x = self.js[(r, d)];
             }
-            cholesky::solve(model, &data.chol_u, col);
+            cholesky::solve_u(model, &data.chol_u, y);
         }
         for r in 0..m {
             for c in 0..=r {
-                let s = (0..nv)
-                    .map(|d| self.js[(r, d)] * self.ainv_jt[(d, c)])
-                    .sum();
-                self.lam[(r, c)] = s;
+                self.lam[(r, c)] = dot(col(&self.y, r, nv), col(&self.y, c, nv));
             }
         }
         let ok = crate::linalg::dense_decompose(&mut self.lam, m);
@@ -530,9 +529,9 @@ impl Contact {
         for d in 0..nv {
             x[d] = data.nle[d] - if d >= base { torque[d - base] } else { 0.0 };
         }
-        cholesky::solve(model, &data.chol_u, x);
+        cholesky::solve_u(model, &data.chol_u, x);
         for i in 0..self.m {
-            self.w[i] = (0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>() - self.drift[i];
+            self.w[i] = dot(col(&self.y, i, nv), x) - self.drift[i];
         }
         crate::linalg::dense_solve(&self.lam, self.m, &mut self.w);
     }
@@ -544,11 +543,11 @@ impl Contact {
         let x = &mut self.scratch;
         x[..base].fill(0.0);
         x[base..].copy_from_slice(parts.column(j).as_slice());
-        cholesky::solve(model, &data.chol_u, x);
+        cholesky::solve_u(model, &data.chol_u, x);
         let m = self.m;
         let w = &mut self.w_part.as_mut_slice()[j * m..(j + 1) * m];
         for (i, w) in w.iter_mut().enumerate() {
-            *w = -(0..nv).map(|d| self.js[(i, d)] * x[d]).sum::<f64>();
+            *w = -dot(col(&self.y, i, nv), x);
         }
         crate::linalg::dense_solve(&self.lam, m, w);
     }
