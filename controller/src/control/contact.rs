@@ -25,7 +25,7 @@
 // Over 600 lines: the contact step's two levers and the QP rows they share, on one workspace, and the cone's test.
 
 use super::qp::Qp;
-use crate::linalg::{col, col_mut, dot};
+use crate::linalg::{col, col_mut, dot, times};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
 use nalgebra::{DMatrix, Vector3};
 
@@ -160,8 +160,11 @@ pub struct Contact {
     /// wrench coordinates this cycle (all soles, ROWS each, m columns).
     local: Vec<[[f64; 6]; ROWS]>,
     world: DMatrix<f64>,
+    /// The cone rows times each internal direction and each part's wrench change.
+    world_basis: DMatrix<f64>,
+    world_part: DMatrix<f64>,
     bound: Vec<f64>,
-    /// The QP: constraint rows on the internal amounts, right-hand sides.
+    /// The QP: constraints on the internal amounts (one per column), right-hand sides.
     a: DMatrix<f64>,
     b: Vec<f64>,
     qp: Qp,
@@ -209,8 +212,10 @@ impl Contact {
             t_int: DMatrix::zeros(na, ni),
             local,
             world: DMatrix::zeros(ROWS * m / 6, m),
+            world_basis: DMatrix::zeros(ROWS * m / 6, ni),
+            world_part: DMatrix::zeros(ROWS * m / 6, parts),
             bound: vec![0.0; ROWS * m / 6],
-            a: DMatrix::zeros(rows, ni + parts + 1),
+            a: DMatrix::zeros(ni + parts + 1, rows),
             b: vec![0.0; rows],
             qp: Qp::new(ni + parts + 1),
             w: vec![0.0; m],
@@ -247,8 +252,9 @@ impl Contact {
         self.report.scale = vec![1.0; parts];
         self.start_scale = vec![1.0; parts];
         self.w_part = DMatrix::zeros(self.m, parts);
-        self.a = DMatrix::zeros(qp_rows(self.soles.len(), na, parts), ni + parts + 1);
-        self.b = vec![0.0; self.a.nrows()];
+        self.a = DMatrix::zeros(ni + parts + 1, qp_rows(self.soles.len(), na, parts));
+        self.b = vec![0.0; self.a.ncols()];
+        self.world_part = DMatrix::zeros(self.world.nrows(), parts);
         self.qp = Qp::new(ni + parts + 1);
     }
 
@@ -327,6 +333,7 @@ impl Contact {
         for k in 1..np {
             self.part_wrench(model, data, parts, k);
         }
+        rows_times(&self.world, &self.w_part, &mut self.world_part);
         self.start_torque.copy_from_slice(torque);
         self.start_scale.copy_from_slice(&self.report.scale);
         self.start_w.copy_from_slice(&self.w);
@@ -512,6 +519,7 @@ impl Contact {
                 found += 1;
             }
         }
+        rows_times(&self.world, &self.basis, &mut self.world_basis);
         // τ_z = −J_aᵀ Δw per direction.
         for c in 0..self.ni {
             for j in 0..nv - base {
@@ -592,7 +600,7 @@ impl Contact {
                 let mut norm = 0.0;
                 for c in 0..n {
                     let v = coef(c);
-                    a[(rows, c)] = v;
+                    a[(c, rows)] = v;
                     norm += v * v;
                 }
                 let norm = norm.sqrt();
@@ -601,7 +609,7 @@ impl Contact {
                     return rhs <= TOL;
                 }
                 for c in 0..n {
-                    a[(rows, c)] /= norm;
+                    a[(c, rows)] /= norm;
                 }
                 b[rows] = rhs / norm;
                 rows += 1;
@@ -612,22 +620,24 @@ impl Contact {
         let scale = &self.report.scale;
         let fixed = |c: usize| c < ni + free && scale[k + c - ni] == 0.0;
         let ok = 'rows: {
-            let (world, basis, wp, t) = (&self.world, &self.basis, &self.w_part, &self.t_int);
+            let (world, wb, wp, t) = (
+                &self.world,
+                &self.world_basis,
+                &self.world_part,
+                &self.t_int,
+            );
             for i in 0..world.nrows() {
                 let slack: f64 = (0..m).map(|c| world[(i, c)] * self.w[c]).sum::<f64>();
                 let coef = |c: usize| {
                     if Some(c) == relax {
-                        return 1.0 / RELAX_WEIGHT;
-                    }
-                    if c >= ni && fixed(c) {
-                        return 0.0;
-                    }
-                    let (col, w) = if c < ni {
-                        (basis.column(c), 1.0)
+                        1.0 / RELAX_WEIGHT
+                    } else if c < ni {
+                        wb[(i, c)]
+                    } else if fixed(c) {
+                        0.0
                     } else {
-                        (wp.column(k + c - ni), weight(k + c - ni, k))
-                    };
-                    (0..m).map(|r| world[(i, r)] * col[r]).sum::<f64>() / w
+                        wp[(i, k + c - ni)] / weight(k + c - ni, k)
+                    }
                 };
                 if !push(&mut self.a, &mut self.b, &coef, self.bound[i] - slack) {
                     break 'rows false;
@@ -783,6 +793,14 @@ fn cone_rows(spec: &ContactSpec, sole: &Sole) -> [[f64; 6]; ROWS] {
         }
     }
     rows
+}
+
+/// out ← a b, column by column (no temporary: nalgebra's product would allocate).
+fn rows_times(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    let (rows, inner) = (a.nrows(), b.nrows());
+    for c in 0..b.ncols() {
+        times(1.0, a, rows, col(b, c, inner), col_mut(out, c, rows));
+    }
 }
 
 #[cfg(test)]

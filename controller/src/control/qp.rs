@@ -6,6 +6,7 @@
 //! the exact optimum in a finite number of steps, or proves the set empty. Preallocated:
 //! no allocation per solve.
 
+use crate::linalg::{axpy, copy_block, dot};
 use nalgebra::DMatrix;
 
 /// Why a solve gave no point.
@@ -26,9 +27,10 @@ pub struct Qp {
     /// The active constraints and their multipliers.
     active: Vec<usize>,
     u: Vec<f64>,
-    /// NᵀN of the active normals, its Cholesky factor, Nᵀa_p and r.
+    /// NᵀN of the active normals, a copy for its Cholesky factor, Nᵀa_p and r.
+    gram: DMatrix<f64>,
     ntn: DMatrix<f64>,
-    rhs: Vec<f64>,
+    nta: Vec<f64>,
     r: Vec<f64>,
     z: Vec<f64>,
 }
@@ -40,8 +42,9 @@ impl Qp {
             y: vec![0.0; n],
             active: Vec::with_capacity(n),
             u: Vec::with_capacity(n),
+            gram: DMatrix::zeros(n, n),
             ntn: DMatrix::zeros(n, n),
-            rhs: vec![0.0; n],
+            nta: vec![0.0; n],
             r: vec![0.0; n],
             z: vec![0.0; n],
         }
@@ -56,9 +59,9 @@ impl Qp {
         self.n = n;
     }
 
-    /// min ½|y|² s.t. row_i(a) · y ≥ b_i for i < m; `a` holds one constraint per row (n
-    /// used columns), rows of unit norm so that `tol` is a distance. On success `self.y`
-    /// is the solution and every constraint holds to `tol`.
+    /// min ½|y|² s.t. a_i · y ≥ b_i for i < m, with a_i column i of `a` (its first n
+    /// entries: one constraint per column, contiguous), of unit norm so that `tol` is a
+    /// distance. On success `self.y` is the solution and every constraint holds to `tol`.
     pub fn solve(
         &mut self,
         a: &DMatrix<f64>,
@@ -66,11 +69,12 @@ impl Qp {
         m: usize,
         tol: f64,
     ) -> Result<(), QpError> {
-        let n = self.n;
+        let (n, ld) = (self.n, a.nrows());
+        let row = |i: usize| &a.as_slice()[i * ld..i * ld + n];
         self.y.fill(0.0);
         self.active.clear();
         self.u.clear();
-        let slack = |y: &[f64], i: usize| (0..n).map(|c| a[(i, c)] * y[c]).sum::<f64>() - b[i];
+        let slack = |y: &[f64], i: usize| dot(row(i), &y[..n]) - b[i];
         for _ in 0..(4 * m + 8 * n + 16) {
             // The most violated constraint.
             // (A violation counts beyond tol relative to the row's scale and the point's,
@@ -88,26 +92,22 @@ impl Qp {
             if p == usize::MAX {
                 return Ok(());
             }
+            // Nᵀ a_p, kept in step with the active set (the Gram NᵀN is kept as it grows).
+            for (j, &i) in self.active.iter().enumerate() {
+                self.nta[j] = dot(row(i), row(p));
+            }
             let mut up = 0.0;
             // Steps until p joins the active set (or the problem is shown infeasible).
             loop {
                 let q = self.active.len();
                 // r = (NᵀN)⁻¹ Nᵀ a_p, z = a_p − N r.
-                for (j, &i) in self.active.iter().enumerate() {
-                    for (k, &l) in self.active.iter().enumerate() {
-                        self.ntn[(j, k)] = (0..n).map(|c| a[(i, c)] * a[(l, c)]).sum();
-                    }
-                    self.rhs[j] = (0..n).map(|c| a[(i, c)] * a[(p, c)]).sum();
-                }
-                if !spd_solve(&mut self.ntn, q, &self.rhs[..q], &mut self.r[..q]) {
+                copy_block(&self.gram, &mut self.ntn, q, q);
+                if !spd_solve(&mut self.ntn, q, &self.nta[..q], &mut self.r[..q]) {
                     return Err(QpError::Stalled);
                 }
-                for c in 0..n {
-                    let mut zc = a[(p, c)];
-                    for (j, &i) in self.active.iter().enumerate() {
-                        zc -= a[(i, c)] * self.r[j];
-                    }
-                    self.z[c] = zc;
+                self.z[..n].copy_from_slice(row(p));
+                for (j, &i) in self.active.iter().enumerate() {
+                    axpy(-self.r[j], row(i), &mut self.z[..n]);
                 }
                 // Partial step: the first active multiplier to reach zero.
                 let mut t2 = f64::INFINITY;
@@ -121,7 +121,7 @@ impl Qp {
                         }
                     }
                 }
-                let zz: f64 = self.z.iter().map(|z| z * z).sum();
+                let zz = dot(&self.z[..n], &self.z[..n]);
                 // Unit rows: z below 1e-6 in length means a_p lies in the active span, and so
                 // does a step beyond 1e10 (a nearly dependent row: taken, it cycles).
                 let t1 = match -slack(&self.y, p) / zz {
@@ -133,24 +133,45 @@ impl Qp {
                     return Err(QpError::Infeasible);
                 }
                 if t1.is_finite() {
-                    for c in 0..n {
-                        self.y[c] += t * self.z[c];
-                    }
+                    axpy(t, &self.z[..n], &mut self.y[..n]);
                 }
                 for j in 0..q {
                     self.u[j] -= t * self.r[j];
                 }
                 up += t;
                 if t == t1 {
+                    for j in 0..q {
+                        self.gram[(q, j)] = self.nta[j];
+                        self.gram[(j, q)] = self.nta[j];
+                    }
+                    self.gram[(q, q)] = dot(row(p), row(p));
                     self.active.push(p);
                     self.u.push(up);
                     break;
                 }
-                self.active.remove(drop);
-                self.u.remove(drop);
+                self.drop_active(drop);
             }
         }
         Err(QpError::Stalled)
+    }
+
+    /// Active constraint `j` leaves: its multiplier, its Nᵀa_p entry and its row and column
+    /// of the Gram.
+    fn drop_active(&mut self, j: usize) {
+        let q = self.active.len();
+        self.active.remove(j);
+        self.u.remove(j);
+        self.nta.copy_within(j + 1..q, j);
+        for c in 0..q {
+            for r in j..q - 1 {
+                self.gram[(r, c)] = self.gram[(r + 1, c)];
+            }
+        }
+        for c in j..q - 1 {
+            for r in 0..q - 1 {
+                self.gram[(r, c)] = self.gram[(r, c + 1)];
+            }
+        }
     }
 }
 
@@ -211,13 +232,14 @@ mod tests {
         let mut qp = Qp::new(n);
         let (mut solved, mut infeasible) = (0, 0);
         for _ in 0..400 {
-            let mut a = DMatrix::zeros(m, n);
+            // One constraint per column (the layout `solve` takes).
+            let mut a = DMatrix::zeros(n, m);
             let mut b = vec![0.0; m];
             for i in 0..m {
                 let row: Vec<f64> = (0..n).map(|_| rnd()).collect();
                 let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
                 for c in 0..n {
-                    a[(i, c)] = row[c] / norm;
+                    a[(c, i)] = row[c] / norm;
                 }
                 b[i] = rnd();
             }
@@ -233,7 +255,7 @@ mod tests {
                 let mut g = DMatrix::zeros(k, k);
                 for (r, &i) in idx.iter().enumerate() {
                     for (c, &j) in idx.iter().enumerate() {
-                        g[(r, c)] = (0..n).map(|d| a[(i, d)] * a[(j, d)]).sum();
+                        g[(r, c)] = (0..n).map(|d| a[(d, i)] * a[(d, j)]).sum();
                     }
                 }
                 let rhs = nalgebra::DVector::from_iterator(k, idx.iter().map(|&i| b[i]));
@@ -252,12 +274,12 @@ mod tests {
                     .map(|d| {
                         idx.iter()
                             .zip(lam.iter())
-                            .map(|(&i, l)| a[(i, d)] * l)
+                            .map(|(&i, l)| a[(d, i)] * l)
                             .sum()
                     })
                     .collect();
                 let ok =
-                    (0..m).all(|i| (0..n).map(|d| a[(i, d)] * y[d]).sum::<f64>() >= b[i] - 1e-9);
+                    (0..m).all(|i| (0..n).map(|d| a[(d, i)] * y[d]).sum::<f64>() >= b[i] - 1e-9);
                 let f: f64 = y.iter().map(|x| x * x).sum();
                 if ok && best.as_ref().is_none_or(|(bf, _)| f < *bf) {
                     best = Some((f, y));
