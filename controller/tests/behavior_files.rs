@@ -192,6 +192,15 @@ fn mistakes_name_line_and_key() {
         line_of("horizontal = true"),
         &["horizontal"],
     );
+    let a_max = line_of("a_max = 1.0");
+    expect("a_max = 1.0", "a_max = 0.0", a_max, &["a_max", "positive"]);
+    // The joint limits are never bounded (their `kv` is the first; `a_max` goes after it).
+    expect(
+        "kv = 40.0",
+        "kv = 40.0\na_max = 1.0",
+        line_of("kv = 40.0") + 1,
+        &["a_max", "joint_limits"],
+    );
 }
 
 #[test]

@@ -70,20 +70,15 @@ fn joint_limits_engage_continuously() {
                 }
                 let hier = &mut behavior.hierarchy;
                 hier.limit_to_efforts(&model);
-                let (coarse, _) = worst_step(&model, hier, &path, 1e-2);
-                let (fine, at) = worst_step(&model, hier, &path, 2.5e-3);
+                // Steps of 0.6 and 0.15 mrad: coarser, the torso's bend near 0.15 rad (with
+                // the bounded hand reference, cones on) still shows as curvature (1.49 →
+                // 0.52 N·m at 2.4 / 0.6 mrad, then 0.131 → 0.033: Lipschitz).
+                let (coarse, _) = worst_step(&model, hier, &path, 2.5e-3);
+                let (fine, at) = worst_step(&model, hier, &path, 6.25e-4);
                 println!(
                     "{name} {order:?} cones {cones}: {coarse:.4} -> {fine:.4} N·m (at {:.4} rad)",
                     0.10 + 0.24 * at
                 );
-                if cones && name == "r_shoulder_pitch" {
-                    // Known gap: with eight joint limits fading here, lever 2's stages hand
-                    // over where the feasible scales are not reached by lowering the lower
-                    // parts (the first feasible stage jumps): a step that does not shrink.
-                    // Pinned, so that it cannot grow unseen (docs/continuity.md).
-                    assert!(fine < 5.0, "{name} {order:?}: {coarse} -> {fine} N·m");
-                    continue;
-                }
                 assert_lipschitz(&format!("{name} {order:?} cones {cones}"), coarse, fine);
             }
         }

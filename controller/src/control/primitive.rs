@@ -50,6 +50,12 @@ pub struct Primitive {
     pub name: String,
     pub kind: PrimitiveKind,
     pub gains: Gains,
+    /// Saturation of ‖ẍ_ref‖ (m/s² or rad/s², ∞: none, the paper's Eq. 27–28 as they are):
+    /// how hard the task may pull, so that a far goal starts as a bounded acceleration and
+    /// the rest of the body (and the contacts) are not jolted by the first cycles of Eq. 28's
+    /// kv·v_max. A Lipschitz map of the state: the torque stays continuous. Never applied to
+    /// the joint-limit constraint.
+    pub a_max: f64,
     pub enabled: bool,
     /// Goal: a point (3 or 2 values), a rotation matrix row-major (9), or joint positions (n_a).
     pub goal: Vec<f64>,
@@ -162,6 +168,7 @@ impl Primitive {
             name: name.to_string(),
             kind,
             gains,
+            a_max: f64::INFINITY,
             enabled: true,
             goal,
             goal_source: GoalSource::Given,
@@ -365,6 +372,13 @@ impl Primitive {
             let xdot = out.xddot_ref[k];
             out.xddot_ref[k] = -g.kv * (xdot - nu * ratio * out.error[k]);
         }
+        if self.a_max.is_finite() && !matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
+            let mut refs = out.xddot_ref.rows_mut(r0, n);
+            let norm = refs.norm();
+            if norm > self.a_max {
+                refs *= self.a_max / norm;
+            }
+        }
     }
 }
 
@@ -379,5 +393,42 @@ fn engagement(d: f64, activation: f64, buffer: f64) -> f64 {
     } else {
         let t = (activation + buffer - d) / buffer;
         t * t * (3.0 - 2.0 * t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{builtin, configuration, dynamics, BaseKind};
+
+    /// `a_max` scales ẍ_ref down to its bound along the same direction, and leaves it alone
+    /// below the bound; a far goal's Eq. 28 reference (kv·v_max = 6 m/s² here) is the case.
+    #[test]
+    fn a_max_bounds_the_reference_along_its_direction() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let v = vec![0.0; model.nv];
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let frame = model.frame_id("r_palm").expect("built-in frame");
+        let gains = Gains {
+            kp: 100.0,
+            kv: 20.0,
+            v_max: 0.3,
+        };
+        let mut rows = TaskRows::new(3, model.nv);
+        let kind = PrimitiveKind::FramePosition { frame };
+        let mut hand = Primitive::new(&model, "hand", kind, gains, vec![1.0, -1.0, 2.0]);
+        hand.evaluate(&model, &data, &q, &v, &mut rows);
+        let free = rows.xddot_ref.rows(0, 3).into_owned();
+        assert!((free.norm() - 6.0).abs() < 1e-9, "{free}");
+        for (a_max, expect) in [(1.0, 1.0), (10.0, 6.0)] {
+            hand.a_max = a_max;
+            rows.rows = 0;
+            hand.evaluate(&model, &data, &q, &v, &mut rows);
+            let bounded = rows.xddot_ref.rows(0, 3);
+            assert!((bounded.norm() - expect).abs() < 1e-9, "{bounded}");
+            assert!((bounded.dot(&free) / (bounded.norm() * free.norm()) - 1.0).abs() < 1e-12);
+        }
     }
 }

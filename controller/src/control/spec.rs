@@ -104,6 +104,7 @@ struct PrimitiveSpec {
     kp: Spanned<f64>,
     kv: Spanned<f64>,
     v_max: Option<Spanned<f64>>,
+    a_max: Option<Spanned<f64>>,
     #[serde(default)]
     enabled: Option<bool>,
     frame: Option<Spanned<String>>,
@@ -262,6 +263,12 @@ impl Reader<'_> {
         if !matches!(kind, PrimitiveKind::Cog { .. }) {
             unexpected("horizontal", p.horizontal.is_some())?;
         }
+        if let (PrimitiveKind::JointLimits { .. }, Some(a)) = (&kind, &p.a_max) {
+            return Err(self.error(
+                a.span(),
+                "`a_max` does not apply to `joint_limits`: the limits are never bounded",
+            ));
+        }
         let len = Primitive::goal_len(&kind, self.model);
         let mut source = GoalSource::Given;
         let goal = match &p.goal {
@@ -306,6 +313,9 @@ impl Reader<'_> {
         let mut prim = Primitive::new(self.model, p.name.get_ref(), kind, gains, goal);
         prim.goal_source = source;
         prim.enabled = p.enabled.unwrap_or(true);
+        if let Some(a) = &p.a_max {
+            prim.a_max = self.positive(a, "a_max")?;
+        }
         Ok(prim)
     }
 
