@@ -159,7 +159,9 @@ fn bad_arguments_are_one_error_line() {
     assert!(!Path::new("/proc/forbidden").exists());
 }
 
-/// Eq. 31 on the real floor (the default): stands, COG within 5 mm, no foot slips 1 mm.
+/// Eq. 31 on the real floor (the default): stands, COG within 5 mm, no foot slips 1 mm;
+/// both hierarchies change no joint's torque by more than 1 N·m in a 1 ms cycle after the
+/// first 50 ms (issue 22's bound).
 #[test]
 fn paper_sec5_stands_on_the_floor() {
     let (out, runs) = scenario("paper-floor", &["paper-sec5"]);
@@ -167,6 +169,8 @@ fn paper_sec5_stands_on_the_floor() {
         assert_eq!(r["contact_model"].as_str(), Some("floor"));
         assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
         assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_torque_step_nm"].as_f64().unwrap();
+        assert!(step <= 1.0, "torque step {step} N·m: {r}");
     }
     let eq31 = runs.iter().find(|r| r["hierarchy"] == "eq31").unwrap();
     for k in ["cog_error_max_x_m", "cog_error_max_y_m"] {
