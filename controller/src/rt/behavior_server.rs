@@ -342,14 +342,21 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
         for &p in level {
             let prim = &h.primitives[p];
             let g = prim.gains;
-            writeln!(
+            write!(
                 out,
-                "  {:<12} {:<18} kp {} kv {} v_max {}{} error {:.4}",
+                "  {:<12} {:<18} kp {} kv {} v_max {}",
                 prim.name,
                 kind_name(&prim.kind),
                 g.kp,
                 g.kv,
-                g.v_max,
+                g.v_max
+            )?;
+            if prim.a_max.is_finite() {
+                write!(out, " a_max {}", prim.a_max)?;
+            }
+            writeln!(
+                out,
+                "{} error {:.4}",
                 if prim.enabled { "" } else { " DISABLED" },
                 errors.get(p).copied().unwrap_or(0.0)
             )?;
