@@ -201,6 +201,34 @@ fn mistakes_name_line_and_key() {
         line_of("kv = 40.0") + 1,
         &["a_max", "joint_limits"],
     );
+    let reach = line_of("reach = 0.72");
+    expect("reach = 0.72", "reach = -0.7", reach, &["reach", "positive"]);
+    let from = line_of("reach_from =");
+    expect(
+        "reach_from = \"chest\"",
+        "reach_from = \"chets\"",
+        from,
+        &["chets", "no frame"],
+    );
+    expect(
+        "reach_from = \"chest\"",
+        "",
+        reach,
+        &["`reach` needs `reach_from`"],
+    );
+    expect(
+        "reach = 0.72",
+        "",
+        from,
+        &["`reach_from` needs `reach`"],
+    );
+    // Only a frame position has a goal point to bound (the error is at the COG's table).
+    expect(
+        "a_max = 1.0",
+        "a_max = 1.0\nreach = 0.5\nreach_from = \"chest\"",
+        line_of("name = \"cog\"") - 1,
+        &["`reach` applies to `frame_position` only", "cog"],
+    );
 }
 
 #[test]

@@ -3,7 +3,7 @@
 //! saturation of Eq. 27–28 on the potential of Eq. 25–26.
 
 use crate::model::{kinematics, Data, FrameId, Model};
-use nalgebra::{DMatrix, DVector, Matrix3, Rotation3};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
 
 /// Gains of the PD of Eq. 27–28.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -33,6 +33,29 @@ pub enum PrimitiveKind {
     Posture,
 }
 
+/// A ball around a frame (a shoulder) that bounds a frame-position goal: see
+/// [`Primitive::reach`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reach {
+    pub from: FrameId,
+    /// m.
+    pub radius: f64,
+}
+
+impl Reach {
+    /// `goal` pulled into the ball around `centre`: the nearest point of it (a projection,
+    /// 1-Lipschitz in both, so the reference stays a Lipschitz map of the state).
+    fn clamp(&self, centre: Vector3<f64>, goal: Vector3<f64>) -> Vector3<f64> {
+        let d = goal - centre;
+        let norm = d.norm();
+        if norm > self.radius {
+            centre + d * (self.radius / norm)
+        } else {
+            goal
+        }
+    }
+}
+
 /// Where a primitive's goal comes from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum GoalSource {
@@ -56,6 +79,10 @@ pub struct Primitive {
     /// kv·v_max. A Lipschitz map of the state: the torque stays continuous. Never applied to
     /// the joint-limit constraint.
     pub a_max: f64,
+    /// Frame position only: the goal as the task sees it is kept within this ball of the
+    /// frame's reach (not in the paper). A goal beyond it is pulled in along the line to
+    /// it, so that the chain stops bent instead of straightening at speed into its limits.
+    pub reach: Option<Reach>,
     pub enabled: bool,
     /// Goal: a point (3 or 2 values), a rotation matrix row-major (9), or joint positions (n_a).
     pub goal: Vec<f64>,
@@ -169,6 +196,7 @@ impl Primitive {
             kind,
             gains,
             a_max: f64::INFINITY,
+            reach: None,
             enabled: true,
             goal,
             goal_source: GoalSource::Given,
@@ -336,7 +364,15 @@ impl Primitive {
                     // ω-direction error: log(R_goal Rᵀ) in world axes.
                     Rotation3::from_matrix_unchecked(goal * x.rot.transpose()).scaled_axis()
                 } else {
-                    nalgebra::Vector3::new(self.goal[0], self.goal[1], self.goal[2]) - x.trans
+                    let goal = Vector3::new(self.goal[0], self.goal[1], self.goal[2]);
+                    let goal = match &self.reach {
+                        Some(reach) => {
+                            let centre = kinematics::frame_placement(model, data, reach.from);
+                            reach.clamp(centre.trans, goal)
+                        }
+                        None => goal,
+                    };
+                    goal - x.trans
                 };
                 let (off, d, s) = if angular {
                     (3, drift.ang, vel.ang)
@@ -429,6 +465,60 @@ mod tests {
             let bounded = rows.xddot_ref.rows(0, 3);
             assert!((bounded.norm() - expect).abs() < 1e-9, "{bounded}");
             assert!((bounded.dot(&free) / (bounded.norm() * free.norm()) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// `reach`: a goal beyond the ball around `from` is replaced by the ball's nearest point
+    /// (the error points there, at the ball's radius from the centre); a goal inside is left
+    /// as it is. The map is 1-Lipschitz: goals 1 mm apart stay within 1 mm.
+    #[test]
+    fn reach_pulls_a_far_goal_onto_the_ball() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let v = vec![0.0; model.nv];
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let (palm, chest) = (
+            model.frame_id("r_palm").expect("built-in frame"),
+            model.frame_id("chest").expect("built-in frame"),
+        );
+        let centre = kinematics::frame_placement(&model, &data, chest).trans;
+        let x = kinematics::frame_placement(&model, &data, palm).trans;
+        let gains = Gains {
+            kp: 100.0,
+            kv: 20.0,
+            v_max: 0.3,
+        };
+        let mut rows = TaskRows::new(3, model.nv);
+        let kind = PrimitiveKind::FramePosition { frame: palm };
+        let mut hand = Primitive::new(&model, "hand", kind, gains, vec![]);
+        hand.reach = Some(Reach {
+            from: chest,
+            radius: 0.7,
+        });
+        let far = centre + Vector3::new(1.5, -0.5, 0.3);
+        let near = centre + Vector3::new(0.2, -0.3, -0.1);
+        for (goal, expect) in [
+            (far, centre + (far - centre).normalize() * 0.7),
+            (near, near),
+        ] {
+            hand.goal = goal.as_slice().to_vec();
+            rows.rows = 0;
+            hand.evaluate(&model, &data, &q, &v, &mut rows);
+            let error = Vector3::new(rows.error[0], rows.error[1], rows.error[2]);
+            assert!((x + error - expect).norm() < 1e-12, "{error} {expect}");
+        }
+        let r = Reach {
+            from: chest,
+            radius: 0.7,
+        };
+        let mut rng = crate::linalg::SplitMix64::new(7);
+        for _ in 0..1000 {
+            let a = Vector3::from_fn(|_, _| 2.0 * rng.uniform() - 1.0);
+            let b = a + Vector3::from_fn(|_, _| 1e-3 * (2.0 * rng.uniform() - 1.0));
+            let (ca, cb) = (r.clamp(Vector3::zeros(), a), r.clamp(Vector3::zeros(), b));
+            assert!((ca - cb).norm() <= (a - b).norm() * (1.0 + 1e-12));
+            assert!(ca.norm() <= 0.7 + 1e-12);
         }
     }
 }

@@ -5,7 +5,7 @@
 use super::behavior::{Behavior, PaperOrder, BUILTIN, PAPER_EQ29, PAPER_EQ31};
 use super::contact::{Contact, ContactSpec, Sole};
 use super::hierarchy::{Fade, Hierarchy};
-use super::primitive::{Gains, GoalSource, Primitive, PrimitiveKind};
+use super::primitive::{Gains, GoalSource, Primitive, PrimitiveKind, Reach};
 use super::support::SupportSpace;
 use crate::model::Model;
 use nalgebra::{Rotation3, UnitQuaternion};
@@ -105,6 +105,8 @@ struct PrimitiveSpec {
     kv: Spanned<f64>,
     v_max: Option<Spanned<f64>>,
     a_max: Option<Spanned<f64>>,
+    reach: Option<Spanned<f64>>,
+    reach_from: Option<Spanned<String>>,
     #[serde(default)]
     enabled: Option<bool>,
     frame: Option<Spanned<String>>,
@@ -316,6 +318,32 @@ impl Reader<'_> {
         if let Some(a) = &p.a_max {
             prim.a_max = self.positive(a, "a_max")?;
         }
+        prim.reach = match (&p.reach, &p.reach_from) {
+            (None, None) => None,
+            (Some(radius), Some(from))
+                if matches!(prim.kind, PrimitiveKind::FramePosition { .. }) =>
+            {
+                Some(Reach {
+                    from: self.frame(from)?,
+                    radius: self.positive(radius, "reach")?,
+                })
+            }
+            (Some(_), Some(_)) => {
+                return Err(self.error(
+                    at,
+                    format!("`reach` applies to `frame_position` only, not to `{kind_name}`"),
+                ))
+            }
+            (Some(r), None) => {
+                return Err(self.error(
+                    r.span(),
+                    "`reach` needs `reach_from` (the frame it is measured from)",
+                ))
+            }
+            (None, Some(f)) => {
+                return Err(self.error(f.span(), "`reach_from` needs `reach` (the radius, m)"))
+            }
+        };
         Ok(prim)
     }
 

@@ -354,6 +354,10 @@ fn describe(law: &WholeBody, model: &Model, out: &mut Text) -> std::fmt::Result 
             if prim.a_max.is_finite() {
                 write!(out, " a_max {}", prim.a_max)?;
             }
+            if let Some(reach) = &prim.reach {
+                let from = &model.frames[reach.from].name;
+                write!(out, " reach {} from {from}", reach.radius)?;
+            }
             writeln!(
                 out,
                 "{} error {:.4}",
