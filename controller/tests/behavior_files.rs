@@ -202,7 +202,12 @@ fn mistakes_name_line_and_key() {
         &["a_max", "joint_limits"],
     );
     let reach = line_of("reach = 0.72");
-    expect("reach = 0.72", "reach = -0.7", reach, &["reach", "positive"]);
+    expect(
+        "reach = 0.72",
+        "reach = -0.7",
+        reach,
+        &["reach", "positive"],
+    );
     let from = line_of("reach_from =");
     expect(
         "reach_from = \"chest\"",
@@ -216,12 +221,7 @@ fn mistakes_name_line_and_key() {
         reach,
         &["`reach` needs `reach_from`"],
     );
-    expect(
-        "reach = 0.72",
-        "",
-        from,
-        &["`reach_from` needs `reach`"],
-    );
+    expect("reach = 0.72", "", from, &["`reach_from` needs `reach`"]);
     // Only a frame position has a goal point to bound (the error is at the COG's table).
     expect(
         "a_max = 1.0",

@@ -214,3 +214,26 @@ fn far_reaches_do_not_tip_the_robot() {
     assert!(out.join("eq31_final_poses.png").exists());
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Far beyond reach, to the right and in front (random targets that, before the paper files
+/// bounded the hand's goal with `reach`, spun the arm up: one fell, the others stepped the
+/// torque by 148–287 N·m and drove joints into their hard stops): the goal is pulled onto
+/// the ball around the chest, so the hand stops there gently.
+#[test]
+fn goals_far_out_of_reach_are_bounded_not_chased() {
+    let targets = ["0.47,-0.98,1.13", "0.4,-0.99,0.93", "0.86,-0.25,1.33"];
+    let mut args = vec!["reach"];
+    for t in &targets {
+        args.extend(["--target", t]);
+    }
+    let (out, runs) = scenario("bounded", &args);
+    assert_eq!(runs.len(), 2 * targets.len());
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_torque_step_nm"].as_f64().unwrap();
+        assert!(step <= 1.0, "largest step {step} N·m after 50 ms: {r}");
+        assert!(r["max_slip_m"].as_f64().unwrap() < 1e-3, "{r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
