@@ -140,6 +140,10 @@ fn live_changes_step(blend: f64) -> f64 {
     let (ok, text, _) = ctl(&domain, &["show"]);
     assert!(ok && text.contains("4 levels"), "{text}");
     assert!(text.contains("a_max 1"), "the file's a_max shown: {text}");
+    assert!(
+        text.contains("reach 0.72 from chest"),
+        "the file's reach shown: {text}"
+    );
     // 7 cm from where the hand stands: no joint limit engages.
     let (ok, text, err) = ctl(&domain, &["set-goal", "hand", "0.15,-0.2,0.85"]);
     assert!(ok, "{text}{err}");
