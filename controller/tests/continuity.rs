@@ -140,6 +140,9 @@ fn a_singular_six_d_task_is_crossed_continuously() {
         -0.1 - 0.3 * at
     );
     assert_lipschitz("6-D task through its singularity", coarse, fine);
+    // The posture below sees the fading direction whole or not at all (the hand-over
+    // blend): with it scaled by √(1 − w) instead, the step here was 5.7 N·m.
+    assert!(coarse < 1.0, "6-D task: {coarse} N·m per step");
 }
 
 /// Joint limits | tool position | posture on the arm, as a behavior file.

@@ -18,6 +18,7 @@
 // Over 600 lines: the recursion of Eq. 15–23 in one piece: the level solve, its two force paths and the update of C share one workspace (the blend of fading rows is hierarchy/fading.rs).
 
 mod fading;
+mod handover;
 
 use super::contact::Contact;
 use super::primitive::{Primitive, TaskRows};
@@ -95,6 +96,8 @@ pub struct Hierarchy {
     /// `parts` holds the motion split of [`Hierarchy::split_motion`] this cycle.
     split: bool,
     fading: fading::Fading,
+    /// Each level's blend over the directions it hands over.
+    handover: Vec<handover::Handover>,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -144,6 +147,8 @@ struct Workspace {
     /// The level's directions with a weight w > 0 (rc entries each) and their weights.
     v: DMatrix<f64>,
     w: Vec<f64>,
+    /// Their eigenvalues σ, and t = Aᵀ S e.
+    sigma: Vec<f64>,
     t: Vec<f64>,
     h: Vec<f64>,
     /// The last level's two vectors through its eigenbasis (a pair per entry) and scratch.
@@ -199,6 +204,9 @@ impl Hierarchy {
             contact: None,
             split: false,
             fading: fading::Fading::new(m, n, model.nv, contributions),
+            handover: (0..caps.len())
+                .map(|_| handover::Handover::new(n, contributions))
+                .collect(),
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -230,6 +238,7 @@ impl Hierarchy {
                 eig: SymmetricEigen::new(n),
                 v: DMatrix::zeros(n, n),
                 w: vec![0.0; n],
+                sigma: vec![0.0; n],
                 t: vec![0.0; n],
                 h: vec![0.0; n],
                 pairs: vec![[0.0; 2]; n],
@@ -336,6 +345,7 @@ impl Hierarchy {
             fade,
             damping: gain,
             fading,
+            handover,
             ..
         } = self;
         let space: &mut dyn Reduced = match support {
@@ -345,47 +355,20 @@ impl Hierarchy {
         let damp = parts.ncols() - 1;
         ws.fresh = true;
         ws.g_acc.fill(0.0);
-        // N_pᵀ v after the last level, in g: N_p P v_a (docs/architecture.md, "Residual
-        // damping"), into ws.damp.
-        // The last level projects v_a itself, and only when something is left to damp.
-        let last = tasks.iter().rposition(|t| t.rows > 0);
-        if let (Some(v_a), None) = (damping, last) {
-            space.project(model, data, v_a, &mut ws.damp.as_mut_slice()[..ws.r]);
-        }
-        // A level with rows fading in or out (joint limits near their zone) blends the
-        // hierarchies below it ([`fading`]); every other level is solved once.
-        let split = tasks.iter().position(|t| t.fading());
-        let solo = split.unwrap_or(tasks.len());
-        levels(
-            ws,
+        let mut s = Solve {
             space,
             model,
             data,
             tasks,
             reports,
-            *fade,
-            0..solo,
-            last,
+            fade: *fade,
+            gain: *gain,
+            last: tasks.iter().rposition(|t| t.rows > 0),
             damping,
-        );
-        match split {
-            Some(f) => fading.blend(
-                ws,
-                space,
-                model,
-                data,
-                Stack {
-                    tasks,
-                    reports,
-                    fade: *fade,
-                    gain: *gain,
-                },
-                f,
-                last,
-                damping,
-            ),
-            None => damping_force(ws, damping, *gain),
-        }
+            handover,
+        };
+        rest(ws, &mut s, Some(fading), 0);
+        let space = s.space;
         // Γ_k = P⁺ g_k for every level and the damping, in one pass.
         space.torques(model, data, &mut ws.forces, 1..damp + 1, parts);
     }
@@ -473,31 +456,40 @@ impl Hierarchy {
     }
 }
 
-/// The levels and what solves them, for [`fading`].
-struct Stack<'a> {
+/// The levels and what solves them, for [`rest`] and the blends.
+struct Solve<'a> {
+    space: &'a mut dyn Reduced,
+    model: &'a Model,
+    data: &'a Data,
     tasks: &'a [TaskRows],
     reports: &'a mut [LevelReport],
     fade: Fade,
     gain: f64,
+    /// The last level with rows.
+    last: Option<usize>,
+    /// The actuated velocities, when the residual null space is damped.
+    damping: Option<&'a [f64]>,
+    handover: &'a mut [handover::Handover],
 }
 
-/// Levels `range` in turn (see [`level`]): forces into their columns of `ws.forces`, their
-/// reports, and the Grams whose eigenvalues are owed kept for [`Hierarchy::spectra`].
-#[allow(clippy::too_many_arguments)]
-fn levels(
+/// Levels `from..` in turn (see [`level`]) and the residual damping: forces into their
+/// columns of `ws.forces`, their reports, and the Grams whose eigenvalues are owed kept for
+/// [`Hierarchy::spectra`]. The first level with rows fading in or out blends the
+/// hierarchies below it ([`fading`]; `fading` is `None` inside that blend), and a level
+/// handing a faded direction over blends those below it ([`handover`]).
+fn rest(
     ws: &mut Workspace,
-    space: &mut dyn Reduced,
-    model: &Model,
-    data: &Data,
-    tasks: &[TaskRows],
-    reports: &mut [LevelReport],
-    fade: Fade,
-    range: std::ops::Range<usize>,
-    last: Option<usize>,
-    damping: Option<&[f64]>,
+    s: &mut Solve<'_>,
+    mut fading: Option<&mut fading::Fading>,
+    from: usize,
 ) {
-    for l in range {
-        let (task, report) = (&tasks[l], &mut reports[l]);
+    let tasks = s.tasks;
+    for (l, task) in tasks.iter().enumerate().skip(from) {
+        if let (true, Some(f)) = (task.fading(), fading.as_deref_mut()) {
+            f.blend(ws, s, l);
+            return;
+        }
+        let report = &mut s.reports[l];
         report.rows = task.rows;
         report.fading = 0;
         ws.pending[l] = None;
@@ -508,24 +500,90 @@ fn levels(
             report.infeasible = false;
             continue;
         }
-        let last = Some(l) == last;
-        if let Some(k) = level(
+        let last = Some(l) == s.last;
+        let solved = level(
             ws,
-            space,
-            model,
-            data,
+            &mut *s.space,
+            s.model,
+            s.data,
             task,
             report,
-            fade,
+            s.fade,
             l + 1,
             last,
-            damping,
-        ) {
-            // The Gram changes places with the saved one (both n × n): no copy.
-            std::mem::swap(&mut ws.gram, &mut ws.saved[l]);
-            ws.pending[l] = Some(k);
+            s.damping,
+            true,
+        );
+        match solved {
+            Solved::Owed(k) => {
+                // The Gram changes places with the saved one (both n × n): no copy.
+                std::mem::swap(&mut ws.gram, &mut ws.saved[l]);
+                ws.pending[l] = Some(k);
+            }
+            Solved::Done => {}
+            Solved::Handover(kept) => {
+                handover::blend(ws, s, fading, l, kept);
+                return;
+            }
         }
     }
+    // The last level with rows is above: the damped velocity through what is left.
+    if let Some(v_a) = s.damping {
+        if s.last.is_none_or(|l| l < from) {
+            residual(ws, s, v_a);
+        }
+    }
+    damping_force(ws, s.damping, s.gain);
+}
+
+/// ws.damp ← C Cᵀ P v_a: the damped velocity through what the levels so far left (C = I
+/// when none had rows).
+fn residual(ws: &mut Workspace, s: &mut Solve<'_>, v_a: &[f64]) {
+    let (r, rc) = (ws.r, ws.rc);
+    s.space
+        .project(s.model, s.data, v_a, &mut ws.nu.as_mut_slice()[..r]);
+    if ws.fresh {
+        ws.damp.as_mut_slice()[..r].copy_from_slice(&ws.nu.as_slice()[..r]);
+        return;
+    }
+    transpose(&ws.c, r, rc, &mut ws.ct);
+    times(1.0, &ws.ct, rc, &ws.nu.as_slice()[..r], &mut ws.q[..rc]);
+    times(1.0, &ws.c, r, &ws.q[..rc], &mut ws.damp.as_mut_slice()[..r]);
+}
+
+/// S B and S (ẍ_ref − c) of levels `range` into `ws.cache`, as every hierarchy of a blend
+/// takes them ([`level`] reads them from there while `ws.cached`).
+fn cache_rows(ws: &mut Workspace, s: &mut Solve<'_>, range: std::ops::Range<usize>) {
+    let r = ws.r;
+    for l in range {
+        let (sb, se0) = &mut ws.cache[l];
+        if s.tasks[l].rows > 0 {
+            s.space.scaled_rows(
+                s.model,
+                s.data,
+                &s.tasks[l],
+                Scaled {
+                    ct: None,
+                    rc: r,
+                    g_acc: &ws.zeros[..r],
+                    bt: &mut ws.bt,
+                    at: sb,
+                    se: se0,
+                },
+            );
+        }
+    }
+}
+
+/// What [`level`] leaves to its caller.
+enum Solved {
+    /// Nothing.
+    Done,
+    /// The eigenvalues of its Gram (this size, in `ws.gram`), for the report.
+    Owed(usize),
+    /// This many directions with a weight (in `ws.v`, `ws.w`, `ws.sigma`; C not updated),
+    /// some of them fading: [`handover::blend`] solves the levels below.
+    Handover(usize),
 }
 
 /// The residual null space's damping force −d·ws.damp (no level above sees it) into the
@@ -573,7 +631,8 @@ fn level(
     out: usize,
     last: bool,
     damping: Option<&[f64]>,
-) -> Option<usize> {
+    hand_over: bool,
+) -> Solved {
     let (m, r) = (task.rows, ws.r);
     let rc = if ws.fresh { r } else { ws.rc };
     // B_k's rows, the row scales s_i = 1 / ‖B_i‖ (S Λ⁻¹ S is unit-free: metres and radians
@@ -670,10 +729,15 @@ fn level(
                 &mut ws.damp.as_mut_slice()[..r],
             );
         }
-        return full.then_some(k);
+        return owed(full, k);
     }
-    // C ← C (I − V W Vᵀ)^½ (Eq. 19): the directions taken in full leave C, the faded ones
-    // stay scaled by √(1 − w).
+    // A direction on its way out (0 < w < 1) is handed over to the levels below by a blend
+    // of the hierarchies with and without it ([`handover`]); in a part of a blend of rows,
+    // or with every direction in full or out, C ← C (I − V W Vᵀ)^½ (Eq. 19): the
+    // directions taken in full leave C, the faded ones stay scaled by √(1 − w).
+    if !full && hand_over && ws.w[..kept].iter().any(|&w| w < 1.0) {
+        return Solved::Handover(kept);
+    }
     if ws.fresh {
         set_identity(&mut ws.c, r);
         ws.fresh = false;
@@ -687,7 +751,15 @@ fn level(
         let keep = |a: usize| (1.0 - w[a]).max(0.0).sqrt();
         shrink(&mut ws.c, r, rc, &mut ws.v, kept, keep, &mut ws.y)
     };
-    full.then_some(k)
+    owed(full, k)
+}
+
+fn owed(full: bool, k: usize) -> Solved {
+    if full {
+        Solved::Owed(k)
+    } else {
+        Solved::Done
+    }
 }
 
 /// The report's eigenvalues from the `values` of the smaller Gram (the m − k missing ones
@@ -809,6 +881,7 @@ fn faded_force(
             axpy(-vq, v, &mut ws.q[..rc]);
         }
         ws.w[kept] = w;
+        ws.sigma[kept] = s;
         kept += 1;
     }
     kept

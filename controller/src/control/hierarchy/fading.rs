@@ -22,12 +22,10 @@
 //! levels down to r_i: only the levels below are solved again, k + 1 times, and only in
 //! cycles with a fading row.
 
-use super::{damping_force, fill_spectrum, level, levels, Stack, Workspace};
+use super::{cache_rows, fill_spectrum, level, rest, Solve, Solved, Workspace};
 use crate::control::primitive::TaskRows;
-use crate::control::space::{Reduced, Scaled};
 use crate::control::LevelReport;
-use crate::linalg::{axpy, col, col_mut, copy_block, times, transpose};
-use crate::model::{Data, Model};
+use crate::linalg::{axpy, col, col_mut, copy_block};
 use nalgebra::{DMatrix, DVector};
 
 /// What a blend needs, preallocated.
@@ -70,20 +68,9 @@ impl Fading {
     /// Level `f` (with fading rows) and every level below, blended (see the module), with
     /// the residual damping: their forces into `ws.forces`. The reports below are H_k's
     /// (every fading row in); level f's gathers the spectra of its parts.
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn blend(
-        &mut self,
-        ws: &mut Workspace,
-        space: &mut dyn Reduced,
-        model: &Model,
-        data: &Data,
-        stack: Stack<'_>,
-        f: usize,
-        last: Option<usize>,
-        damping: Option<&[f64]>,
-    ) {
-        let task = &stack.tasks[f];
-        let (m, r, below) = (task.rows, ws.r, stack.tasks.len());
+    pub(super) fn blend(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize) {
+        let task = &s.tasks[f];
+        let (m, r, below) = (task.rows, ws.r, s.tasks.len());
         let d = ws.forces.ncols() - 1;
         let h = |i: usize| task.activation[i];
         self.order.clear();
@@ -97,64 +84,31 @@ impl Fading {
         }
         let k = self.order.len();
         self.acc.fill(0.0);
-        let report = &mut stack.reports[f];
+        let report = &mut s.reports[f];
         (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, k);
         ws.pending[f] = None;
+        // The parts take their rows from `self.rows`, not from a cache (a blend above may
+        // have filled it).
+        let outer = ws.cached;
+        ws.cached = false;
         let mut done = 0;
         self.rows.rows = 0;
         for i in (0..m).filter(|&i| h(i) >= 1.0) {
             self.rows.push_row(task, i);
         }
         if self.rows.rows > 0 {
-            self.part(
-                ws,
-                space,
-                model,
-                data,
-                &mut stack.reports[f],
-                stack.fade,
-                f,
-                1.0,
-                &mut done,
-            );
+            self.part(ws, s, f, 1.0, &mut done);
         }
-        // The last level with rows, when it is below f (else the damping is found here).
-        let last = last.filter(|&l| l > f);
-        // The rows below as every hierarchy of the blend takes them: S B, S (ẍ_ref − c).
-        for l in f + 1..below {
-            let (sb, se0) = &mut ws.cache[l];
-            if stack.tasks[l].rows > 0 {
-                space.scaled_rows(
-                    model,
-                    data,
-                    &stack.tasks[l],
-                    Scaled {
-                        ct: None,
-                        rc: r,
-                        g_acc: &ws.zeros[..r],
-                        bt: &mut ws.bt,
-                        at: sb,
-                        se: se0,
-                    },
-                );
-            }
+        // The rows below as every hierarchy of the blend takes them.
+        if !outer {
+            cache_rows(ws, s, f + 1..below);
         }
         for i in 0..=k {
             let hi = if i == 0 { 1.0 } else { h(self.order[i - 1]) };
             if i > 0 {
                 self.rows.rows = 0;
                 self.rows.push_row(task, self.order[i - 1]);
-                self.part(
-                    ws,
-                    space,
-                    model,
-                    data,
-                    &mut stack.reports[f],
-                    stack.fade,
-                    f,
-                    hi,
-                    &mut done,
-                );
+                self.part(ws, s, f, hi, &mut done);
             }
             let weight = hi - if i < k { h(self.order[i]) } else { 0.0 };
             if weight <= 0.0 {
@@ -165,23 +119,8 @@ impl Fading {
                 self.save(ws);
             }
             ws.cached = true;
-            levels(
-                ws,
-                space,
-                model,
-                data,
-                stack.tasks,
-                stack.reports,
-                stack.fade,
-                f + 1..below,
-                last,
-                damping,
-            );
+            rest(ws, s, None, f + 1);
             ws.cached = false;
-            if let (None, Some(v_a)) = (last, damping) {
-                residual(ws, space, model, data, v_a);
-            }
-            damping_force(ws, damping, stack.gain);
             for c in f + 2..=d {
                 axpy(weight, col(&ws.forces, c, r), col_mut(&mut self.acc, c, r));
             }
@@ -189,44 +128,42 @@ impl Fading {
                 self.restore(ws);
             }
         }
+        ws.cached = outer;
         for c in f + 1..=d {
             col_mut(&mut ws.forces, c, r).copy_from_slice(col(&self.acc, c, r));
         }
-        let report = &mut stack.reports[f];
+        let report = &mut s.reports[f];
         self.spectrum[..m].copy_from_slice(&report.eigenvalues[..m]);
         fill_spectrum(report, &self.spectrum[..m], m);
     }
 
     /// The part in `self.rows` solved in full as a level (C and Σ g updated), its force
-    /// times `weight` into level f's column, its spectrum into `report` from row `done` on.
-    #[allow(clippy::too_many_arguments)]
+    /// times `weight` into level f's column, its spectrum into level f's report from row
+    /// `done` on.
     fn part(
         &mut self,
         ws: &mut Workspace,
-        space: &mut dyn Reduced,
-        model: &Model,
-        data: &Data,
-        report: &mut LevelReport,
-        fade: super::Fade,
+        s: &mut Solve<'_>,
         f: usize,
         weight: f64,
         done: &mut usize,
     ) {
         let rows = self.rows.rows;
         self.report.rows = rows;
-        let owed = level(
+        let solved = level(
             ws,
-            space,
-            model,
-            data,
+            &mut *s.space,
+            s.model,
+            s.data,
             &self.rows,
             &mut self.report,
-            fade,
+            s.fade,
             f + 1,
             false,
             None,
+            false,
         );
-        if let Some(k) = owed {
+        if let Solved::Owed(k) = solved {
             ws.eig.eigenvalues(&mut ws.gram, k);
             fill_spectrum(&mut self.report, &ws.eig.values[..k], rows);
         }
@@ -236,6 +173,7 @@ impl Fading {
             col(&ws.forces, f + 1, r),
             col_mut(&mut self.acc, f + 1, r),
         );
+        let report = &mut s.reports[f];
         report.rank += self.report.rank;
         report.infeasible |= self.report.infeasible;
         report.eigenvalues[*done..*done + rows].copy_from_slice(&self.report.eigenvalues[..rows]);
@@ -253,18 +191,4 @@ impl Fading {
         (ws.rc, ws.fresh) = (self.rc, self.fresh);
         ws.g_acc.copy_from(&self.g_acc);
     }
-}
-
-/// ws.damp ← C Cᵀ P v_a: the damped velocity through what the levels so far left (for a
-/// hierarchy whose last level is above the blend, which cannot leave it to that level).
-fn residual(ws: &mut Workspace, space: &mut dyn Reduced, model: &Model, data: &Data, v_a: &[f64]) {
-    let (r, rc) = (ws.r, ws.rc);
-    space.project(model, data, v_a, &mut ws.nu.as_mut_slice()[..r]);
-    if ws.fresh {
-        ws.damp.as_mut_slice()[..r].copy_from_slice(&ws.nu.as_slice()[..r]);
-        return;
-    }
-    transpose(&ws.c, r, rc, &mut ws.ct);
-    times(1.0, &ws.ct, rc, &ws.nu.as_slice()[..r], &mut ws.q[..rc]);
-    times(1.0, &ws.c, r, &ws.q[..rc], &mut ws.damp.as_mut_slice()[..r]);
 }
