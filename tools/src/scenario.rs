@@ -257,6 +257,11 @@ struct RunSummary {
     max_torque_step_at_s: f64,
     /// Per joint, in the model's order.
     max_torque_step_per_joint_nm: Vec<f64>,
+    /// The largest step of the torque before the contact step (the levels and the torque
+    /// limits only), N·m, and when (s): a step here and not above comes from the contact
+    /// step.
+    max_hierarchy_step_nm: f64,
+    max_hierarchy_step_at_s: f64,
     /// Joints that entered their activation zone: when first, and the closest approach to
     /// the hard limit (m or rad, negative = inside the limit).
     joint_limits_engaged: Vec<Engaged>,
@@ -508,6 +513,9 @@ struct Tally {
     step_max: Vec<f64>,
     /// The largest torque step after 50 ms: size, joint, time.
     step_at: (f64, usize, f64),
+    /// The same before the contact step: the last such torque, the largest step and when.
+    law_prev: Vec<f64>,
+    law_step: (f64, f64),
 }
 
 impl Tally {
@@ -530,12 +538,22 @@ impl Tally {
             tau_prev: vec![0.0; na],
             step_max: vec![0.0; na],
             step_at: (0.0, 0, 0.0),
+            law_prev: vec![0.0; na],
+            law_step: (0.0, 0.0),
         }
     }
 
-    /// Each joint's torque change since the last cycle, counted from 50 ms on.
-    fn torque_step(&mut self, t: f64, tau: &[f64]) {
+    /// Each joint's torque change since the last cycle, counted from 50 ms on; `law`: the
+    /// torque before the contact step.
+    fn torque_step(&mut self, t: f64, tau: &[f64], law: &[f64]) {
         if t >= 0.05 {
+            let d = law
+                .iter()
+                .zip(&self.law_prev)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            if d > self.law_step.0 {
+                self.law_step = (d, t);
+            }
             for (j, (a, b)) in tau.iter().zip(&self.tau_prev).enumerate() {
                 let d = (a - b).abs();
                 self.step_max[j] = self.step_max[j].max(d);
@@ -545,6 +563,7 @@ impl Tally {
             }
         }
         self.tau_prev.copy_from_slice(tau);
+        self.law_prev.copy_from_slice(law);
     }
 
     /// The law's view this cycle: COG error and hand distance (first, largest, last), the
@@ -623,6 +642,8 @@ impl Tally {
             max_torque_step_joint: model.joint_names[self.step_at.1].clone(),
             max_torque_step_at_s: self.step_at.2,
             max_torque_step_per_joint_nm: self.step_max,
+            max_hierarchy_step_nm: self.law_step.0,
+            max_hierarchy_step_at_s: self.law_step.1,
             joint_limits_engaged: engaged,
             contact: ContactSummary::of(plant, self.min_cop, self.diverged),
             hard_limit_contacts: counters.total_hard_stops(),
@@ -740,7 +761,8 @@ fn run_one(
             break;
         }
         let t = plant.time();
-        tally.torque_step(t, &tau);
+        let law = run.law.hierarchy().before_contact.as_slice();
+        tally.torque_step(t, &tau, law);
         let cog_goal = &run.law.hierarchy().primitives[run.cog].goal;
         let cog_err = [cog_goal[0] - data.com[0], cog_goal[1] - data.com[1]];
         let hand = kinematics::frame_placement(model, &data, run.hand_frame).trans;

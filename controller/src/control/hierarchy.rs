@@ -80,6 +80,8 @@ pub struct Hierarchy {
     pub reports: Vec<LevelReport>,
     /// The torque of the last update (n entries: every joint fixed base, actuated floating).
     pub torque: DVector<f64>,
+    /// The same before the contact step (the levels and the torque limits only).
+    pub before_contact: DVector<f64>,
     /// Its parts, one column each: the base torque (h for a fixed base, 0 on supports),
     /// Γ_k of every level top first (Eq. 20), and the residual null-space damping.
     pub parts: DMatrix<f64>,
@@ -96,8 +98,11 @@ pub struct Hierarchy {
     /// `parts` holds the motion split of [`Hierarchy::split_motion`] this cycle.
     split: bool,
     fading: fading::Fading,
-    /// Each level's blend over the directions it hands over.
+    /// Each level's blend over the directions it hands over, and whether it does: not a
+    /// level that can fade rows (joint limits), whose blended parts keep √(1 − w) (a
+    /// hand-over in its plain solve only would jump as its last row engages or leaves).
     handover: Vec<handover::Handover>,
+    hands_over: Vec<bool>,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -183,6 +188,14 @@ impl Hierarchy {
             .collect();
         let m = caps.iter().copied().max().unwrap_or(1);
         let contributions = levels.len() + 2;
+        let hands_over = levels
+            .iter()
+            .map(|l| {
+                !l.iter().any(|&p| {
+                    matches!(primitives[p].kind, super::PrimitiveKind::JointLimits { .. })
+                })
+            })
+            .collect();
         Hierarchy {
             tasks: caps.iter().map(|&c| TaskRows::new(c, model.nv)).collect(),
             reports: caps
@@ -197,6 +210,7 @@ impl Hierarchy {
             fade: Fade::default(),
             damping: 0.0,
             torque: DVector::zeros(n),
+            before_contact: DVector::zeros(n),
             parts: DMatrix::zeros(n, contributions),
             effort: Vec::new(),
             saturation: Saturation::new(contributions, n),
@@ -207,6 +221,7 @@ impl Hierarchy {
             handover: (0..caps.len())
                 .map(|_| handover::Handover::new(n, contributions))
                 .collect(),
+            hands_over,
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -327,6 +342,7 @@ impl Hierarchy {
                 &mut self.saturation,
             );
         }
+        self.before_contact.copy_from(&self.torque);
         self.contact_step(model, data);
         &self.torque
     }
@@ -346,6 +362,7 @@ impl Hierarchy {
             damping: gain,
             fading,
             handover,
+            hands_over,
             ..
         } = self;
         let space: &mut dyn Reduced = match support {
@@ -366,6 +383,7 @@ impl Hierarchy {
             last: tasks.iter().rposition(|t| t.rows > 0),
             damping,
             handover,
+            hands_over,
         };
         rest(ws, &mut s, Some(fading), 0);
         let space = s.space;
@@ -470,6 +488,7 @@ struct Solve<'a> {
     /// The actuated velocities, when the residual null space is damped.
     damping: Option<&'a [f64]>,
     handover: &'a mut [handover::Handover],
+    hands_over: &'a [bool],
 }
 
 /// Levels `from..` in turn (see [`level`]) and the residual damping: forces into their
@@ -512,7 +531,7 @@ fn rest(
             l + 1,
             last,
             s.damping,
-            true,
+            s.hands_over[l],
         );
         match solved {
             Solved::Owed(k) => {
