@@ -250,7 +250,7 @@ fn control_cycle_allocates_nothing() {
         dynamics::compute_all_terms(&model, &mut data, &states[0].0, &states[0].1);
         h.update(&model, &data, &states[0].0, &states[0].1);
         let mut levers = [0usize; 3];
-        let mut fading = 0usize;
+        let (mut fading, mut handing_over) = (0usize, 0usize);
         let n = count(|| {
             for (q, v) in &states {
                 dynamics::compute_all_terms(&model, &mut data, q, v);
@@ -260,6 +260,7 @@ fn control_cycle_allocates_nothing() {
                 levers[1] += r.scaled as usize;
                 levers[2] += r.infeasible as usize;
                 fading += h.reports[0].fading;
+                handing_over += h.reports.iter().map(|r| r.handing_over).sum::<usize>();
             }
         });
         assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
@@ -273,6 +274,8 @@ fn control_cycle_allocates_nothing() {
         // engaged and fading (the blend of hierarchies), were exercised.
         assert!(h.reports[0].rows > 0);
         assert!(fading > 0, "{order:?}: no joint-limit row faded");
+        // And levels handed fading directions over to the levels below.
+        assert!(handing_over > 0, "{order:?}: no direction handed over");
     }
 }
 

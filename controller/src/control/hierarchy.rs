@@ -52,6 +52,9 @@ pub struct LevelReport {
     /// Rows engaged in part (joint limits fading in or out, [`TaskRows::activation`]): the
     /// levels below were solved this many times more.
     pub fading: usize,
+    /// Directions whose eigenvalue is inside the fade band, handed over to the levels below
+    /// (hierarchy/handover.rs): they were solved this many times more.
+    pub handing_over: usize,
 }
 
 /// Thresholds of the smooth fade of Eq. 23 on the row-scaled eigenvalues σ of Λ⁻¹ (see
@@ -511,6 +514,7 @@ fn rest(
         let report = &mut s.reports[l];
         report.rows = task.rows;
         report.fading = 0;
+        report.handing_over = 0;
         ws.pending[l] = None;
         if task.rows == 0 {
             col_mut(&mut ws.forces, l + 1, ws.r).fill(0.0);

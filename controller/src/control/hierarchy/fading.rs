@@ -86,6 +86,7 @@ impl Fading {
         self.acc.fill(0.0);
         let report = &mut s.reports[f];
         (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, k);
+        report.handing_over = 0;
         ws.pending[f] = None;
         // The parts take their rows from `self.rows`, not from a cache (a blend above may
         // have filled it).

@@ -129,6 +129,7 @@ pub(super) fn blend(
         col_mut(&mut ho.acc, c, r).fill(0.0);
     }
     let p = kept - full;
+    s.reports[l].handing_over = p;
     for i in 0..=p {
         let wi = if i == 0 { 1.0 } else { ho.w[full + i - 1] };
         let weight = wi - if i < p { ho.w[full + i] } else { 0.0 };
