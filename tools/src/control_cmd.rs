@@ -166,7 +166,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
             let mut spectra = Vec::with_capacity(cycles);
             let mut reduction = Vec::with_capacity(cycles);
             let mut mix = [0usize; 4];
-            let mut fading = 0usize;
+            let (mut fading, mut handing) = (0usize, 0usize);
             for i in 0..cycles + 1000 {
                 let (q, v) = &states[i % states.len()];
                 let t0 = Instant::now();
@@ -176,6 +176,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
                 let t2 = Instant::now();
                 if i >= 1000 {
                     fading += h.reports.iter().map(|r| r.fading).sum::<usize>();
+                    handing += h.reports.iter().map(|r| r.handing_over).sum::<usize>();
                 }
                 if let (Some(c), true) = (&h.contact, i >= 1000) {
                     let r = &c.report;
@@ -241,9 +242,10 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
                 medians[2] / medians[0]
             );
             println!(
-                "  {order_name}: joint-limit rows fading in or out: {:.2} a cycle (each solves \
-                 the levels below once more)",
-                fading as f64 / cycles as f64
+                "  {order_name}: joint-limit rows fading in or out: {:.2} a cycle, directions \
+                 handed over: {:.2} a cycle (each solves the levels below once more)",
+                fading as f64 / cycles as f64,
+                handing as f64 / cycles as f64
             );
             let pc = |k: usize| 100.0 * mix[k] as f64 / cycles as f64;
             println!(

@@ -206,6 +206,7 @@ fn far_reaches_do_not_tip_the_robot() {
             "min_normal_force_n",
             "min_cop_margin_m",
             "max_slip_m",
+            "max_hierarchy_step_nm",
         ] {
             assert!(r[k].as_f64().is_some_and(f64::is_finite), "{k}: {r}");
         }
@@ -234,6 +235,23 @@ fn goals_far_out_of_reach_are_bounded_not_chased() {
         let step = r["max_torque_step_nm"].as_f64().unwrap();
         assert!(step <= 1.0, "largest step {step} N·m after 50 ms: {r}");
         assert!(r["max_slip_m"].as_f64().unwrap() < 1e-3, "{r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// Behind and high (`behind_high` of the built-in set): the COG+hand level loses a direction
+/// through its fade band as the arm reaches back. Handed over to the posture whole or not
+/// at all (hierarchy/handover.rs), the levels' torque, before the contact step, changes by
+/// at most 2.5 N·m a cycle; scaled by √(1 − w) it stepped 13.6 N·m.
+#[test]
+fn a_fading_direction_is_handed_over_smoothly() {
+    let (out, runs) = scenario("handover", &["reach", "--target", "-0.30,-0.10,1.50"]);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_hierarchy_step_nm"].as_f64().unwrap();
+        assert!(step <= 3.0, "the levels' largest step {step} N·m: {r}");
     }
     let _ = std::fs::remove_dir_all(out);
 }
