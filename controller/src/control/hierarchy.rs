@@ -9,10 +9,12 @@
 //! ```text
 //! S Λ_k⁻¹ S = A_k A_kᵀ                     (Eq. 16; its spectrum from the smaller Gram)
 //! g_k = C A_kᵀ (A_k A_kᵀ)⁺_w S e_k,  e_k = ẍ_ref − c_k − B_k Σ_{i<k} g_i   (Eq. 20–23)
-//! C ← C (I − V W Vᵀ)^½                      (Eq. 19; V, W: the level's directions, weights)
+//! C ← C (I − V Vᵀ)                          (Eq. 19; V: the level's directions)
 //! ```
 //!
-//! with (·)⁺_w the faded inverse of Eq. 23. The torque of level k is τ_k = P⁺ g_k; the fixed
+//! with (·)⁺_w the faded inverse of Eq. 23. A direction inside the fade band (0 < w < 1)
+//! is handed to the levels below by a blend of the hierarchies with and without it
+//! ([`handover`]), rows fading in or out by a blend with and without them ([`fading`]). The torque of level k is τ_k = P⁺ g_k; the fixed
 //! base adds h.
 
 // Over 600 lines: the recursion of Eq. 15–23 in one piece: the level solve, its two force paths and the update of C share one workspace (the blend of fading rows is hierarchy/fading.rs).
@@ -101,11 +103,8 @@ pub struct Hierarchy {
     /// `parts` holds the motion split of [`Hierarchy::split_motion`] this cycle.
     split: bool,
     fading: fading::Fading,
-    /// Each level's blend over the directions it hands over, and whether it does: not a
-    /// level that can fade rows (joint limits), whose blended parts keep √(1 − w) (a
-    /// hand-over in its plain solve only would jump as its last row engages or leaves).
+    /// Each level's blend over the directions it hands over.
     handover: Vec<handover::Handover>,
-    hands_over: Vec<bool>,
     fixed: FixedBase,
     ws: Workspace,
 }
@@ -191,14 +190,6 @@ impl Hierarchy {
             .collect();
         let m = caps.iter().copied().max().unwrap_or(1);
         let contributions = levels.len() + 2;
-        let hands_over = levels
-            .iter()
-            .map(|l| {
-                !l.iter().any(|&p| {
-                    matches!(primitives[p].kind, super::PrimitiveKind::JointLimits { .. })
-                })
-            })
-            .collect();
         Hierarchy {
             tasks: caps.iter().map(|&c| TaskRows::new(c, model.nv)).collect(),
             reports: caps
@@ -224,7 +215,6 @@ impl Hierarchy {
             handover: (0..caps.len())
                 .map(|_| handover::Handover::new(n, contributions))
                 .collect(),
-            hands_over,
             fixed: FixedBase::new(model),
             ws: Workspace {
                 n,
@@ -365,7 +355,6 @@ impl Hierarchy {
             damping: gain,
             fading,
             handover,
-            hands_over,
             ..
         } = self;
         let space: &mut dyn Reduced = match support {
@@ -386,7 +375,6 @@ impl Hierarchy {
             last: tasks.iter().rposition(|t| t.rows > 0),
             damping,
             handover,
-            hands_over,
         };
         rest(ws, &mut s, Some(fading), 0);
         let space = s.space;
@@ -491,7 +479,6 @@ struct Solve<'a> {
     /// The actuated velocities, when the residual null space is damped.
     damping: Option<&'a [f64]>,
     handover: &'a mut [handover::Handover],
-    hands_over: &'a [bool],
 }
 
 /// Levels `from..` in turn (see [`level`]) and the residual damping: forces into their
@@ -535,7 +522,6 @@ fn rest(
             l + 1,
             last,
             s.damping,
-            s.hands_over[l],
         );
         match solved {
             Solved::Owed(k) => {
@@ -654,7 +640,6 @@ fn level(
     out: usize,
     last: bool,
     damping: Option<&[f64]>,
-    hand_over: bool,
 ) -> Solved {
     let (m, r) = (task.rows, ws.r);
     let rc = if ws.fresh { r } else { ws.rc };
@@ -755,10 +740,9 @@ fn level(
         return owed(full, k);
     }
     // A direction on its way out (0 < w < 1) is handed over to the levels below by a blend
-    // of the hierarchies with and without it ([`handover`]); in a part of a blend of rows,
-    // or with every direction in full or out, C ← C (I − V W Vᵀ)^½ (Eq. 19): the
-    // directions taken in full leave C, the faded ones stay scaled by √(1 − w).
-    if !full && hand_over && ws.w[..kept].iter().any(|&w| w < 1.0) {
+    // of the hierarchies with and without it ([`handover`]); with every direction in full
+    // or out, C ← C (I − V W Vᵀ) (Eq. 19): the directions taken in full leave C.
+    if !full && ws.w[..kept].iter().any(|&w| w < 1.0) {
         return Solved::Handover(kept);
     }
     if ws.fresh {
@@ -768,11 +752,9 @@ fn level(
     ws.rc = if full && !left {
         0
     } else if full {
-        shrink(&mut ws.c, r, rc, &mut ws.at, m, |_| 0.0, &mut ws.y)
+        shrink(&mut ws.c, r, rc, &mut ws.at, m, &mut ws.y)
     } else {
-        let w = &ws.w;
-        let keep = |a: usize| (1.0 - w[a]).max(0.0).sqrt();
-        shrink(&mut ws.c, r, rc, &mut ws.v, kept, keep, &mut ws.y)
+        shrink(&mut ws.c, r, rc, &mut ws.v, kept, &mut ws.y)
     };
     owed(full, k)
 }
@@ -942,17 +924,15 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
 }
 
 /// C ← C H, H = H₀ ⋯ H_{k−1} the Householder reflectors of X = [x₀ … x_{k−1}] (rc × k,
-/// destroyed): C H's first k columns are C times an orthonormal basis of span X (for an
-/// orthonormal X, ±C x_a itself), the others C times its complement. Column a < k stays,
-/// scaled by `keep(a)`, when that is positive; the complement stays whole. Returns the
-/// number of columns left (packed to the front).
+/// destroyed): C H's first k columns are C times an orthonormal basis of span X, the others
+/// C times its complement. The first k are dropped: C loses span X. Returns the number of
+/// columns left (packed to the front).
 fn shrink(
     c: &mut DMatrix<f64>,
     r: usize,
     rc: usize,
     x: &mut DMatrix<f64>,
     k: usize,
-    keep: impl Fn(usize) -> f64,
     y: &mut [f64],
 ) -> usize {
     let (ldx, ldc) = (x.nrows(), c.nrows());
@@ -976,17 +956,9 @@ fn shrink(
         gemv_into(-h2, &c.as_slice()[a * ldc..], ldc, r, u, y);
         ger_kernel(&mut c.as_mut_slice()[a * ldc..], ldc, y, u);
     }
-    for a in 0..k {
-        let s = keep(a);
-        if s > 0.0 && s != 1.0 {
-            for e in col_mut(c, a, r) {
-                *e *= s;
-            }
-        }
-    }
     // Pack: each dropped column takes the last column still kept (only C Cᵀ counts, not
     // the order of C's columns), so a level moves as many columns as it drops.
-    let dropped = |a: usize| a < k && keep(a) <= 0.0;
+    let dropped = |a: usize| a < k;
     let (mut a, mut len) = (0, rc);
     loop {
         while len > a && dropped(len - 1) {

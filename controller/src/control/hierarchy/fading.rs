@@ -20,8 +20,11 @@
 //! them pushes harder through a half-open direction (a projector weighted by √(1 − h)
 //! would let them, and the torque would then change steeply as h → 1). The H_i share their
 //! levels down to r_i: only the levels below are solved again, k + 1 times, and only in
-//! cycles with a fading row.
+//! cycles with a fading row. A part (the engaged rows or one fading row) with a direction
+//! in its fade band hands it over as a level does ([`handover`](super::handover)): the
+//! parts after it and the levels below run in each of its hierarchies.
 
+use super::handover::Handover;
 use super::{cache_rows, fill_spectrum, level, rest, Solve, Solved, Workspace};
 use crate::control::primitive::TaskRows;
 use crate::control::LevelReport;
@@ -43,6 +46,12 @@ pub(super) struct Fading {
     fresh: bool,
     g_acc: DVector<f64>,
     spectrum: Vec<f64>,
+    /// The engaged rows' count; each part's rank and feasibility (part 0: the engaged
+    /// rows, part i: the i-th fading row) and its blend over the directions it hands over.
+    engaged: usize,
+    part_rank: Vec<usize>,
+    part_infeasible: Vec<bool>,
+    handover: Vec<Handover>,
 }
 
 impl Fading {
@@ -62,6 +71,10 @@ impl Fading {
             fresh: true,
             g_acc: DVector::zeros(n),
             spectrum: vec![0.0; m],
+            engaged: 0,
+            part_rank: vec![0; m + 1],
+            part_infeasible: vec![false; m + 1],
+            handover: (0..=m).map(|_| Handover::new(n, 0)).collect(),
         }
     }
 
@@ -92,63 +105,48 @@ impl Fading {
         // have filled it).
         let outer = ws.cached;
         ws.cached = false;
-        let mut done = 0;
-        self.rows.rows = 0;
-        for i in (0..m).filter(|&i| h(i) >= 1.0) {
-            self.rows.push_row(task, i);
-        }
-        if self.rows.rows > 0 {
-            self.part(ws, s, f, 1.0, &mut done);
-        }
+        self.engaged = (0..m).filter(|&i| h(i) >= 1.0).count();
+        self.part_rank.fill(0);
+        self.part_infeasible.fill(false);
         // The rows below as every hierarchy of the blend takes them.
         if !outer {
             cache_rows(ws, s, f + 1..below);
         }
-        for i in 0..=k {
-            let hi = if i == 0 { 1.0 } else { h(self.order[i - 1]) };
-            if i > 0 {
-                self.rows.rows = 0;
-                self.rows.push_row(task, self.order[i - 1]);
-                self.part(ws, s, f, hi, &mut done);
-            }
-            let weight = hi - if i < k { h(self.order[i]) } else { 0.0 };
-            if weight <= 0.0 {
-                continue;
-            }
-            let shared = i < k;
-            if shared {
-                self.save(ws);
-            }
-            ws.cached = true;
-            rest(ws, s, None, f + 1);
-            ws.cached = false;
-            for c in f + 2..=d {
-                axpy(weight, col(&ws.forces, c, r), col_mut(&mut self.acc, c, r));
-            }
-            if shared {
-                self.restore(ws);
-            }
-        }
+        self.from(ws, s, f, 0, 1.0);
         ws.cached = outer;
         for c in f + 1..=d {
             col_mut(&mut ws.forces, c, r).copy_from_slice(col(&self.acc, c, r));
         }
         let report = &mut s.reports[f];
+        report.rank = self.part_rank[..=k].iter().sum();
+        report.infeasible = self.part_infeasible[..=k].iter().any(|&x| x);
         self.spectrum[..m].copy_from_slice(&report.eigenvalues[..m]);
         fill_spectrum(report, &self.spectrum[..m], m);
     }
 
-    /// The part in `self.rows` solved in full as a level (C and Σ g updated), its force
-    /// times `weight` into level f's column, its spectrum into level f's report from row
-    /// `done` on.
-    fn part(
-        &mut self,
-        ws: &mut Workspace,
-        s: &mut Solve<'_>,
-        f: usize,
-        weight: f64,
-        done: &mut usize,
-    ) {
+    /// Part `i` (0: the engaged rows; i ≥ 1: the fading row `order[i − 1]`) solved in full
+    /// as a level on the state the parts before it left, then the levels below with its
+    /// weight and the parts after it; every force into `self.acc` times `mult`. A part
+    /// handing fading directions over ([`handover`](super::handover)) runs the rest in
+    /// each of its hierarchies, `mult` times their weights.
+    fn from(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
+        let task = &s.tasks[f];
+        self.rows.rows = 0;
+        if i == 0 {
+            for j in (0..task.rows).filter(|&j| task.activation[j] >= 1.0) {
+                self.rows.push_row(task, j);
+            }
+        } else {
+            self.rows.push_row(task, self.order[i - 1]);
+        }
+        let hi = if i == 0 {
+            1.0
+        } else {
+            task.activation[self.order[i - 1]]
+        };
+        if self.rows.rows == 0 {
+            return self.after(ws, s, f, i, mult);
+        }
         let rows = self.rows.rows;
         self.report.rows = rows;
         let solved = level(
@@ -162,23 +160,67 @@ impl Fading {
             f + 1,
             false,
             None,
-            false,
         );
-        if let Solved::Owed(k) = solved {
-            ws.eig.eigenvalues(&mut ws.gram, k);
-            fill_spectrum(&mut self.report, &ws.eig.values[..k], rows);
+        if let Solved::Owed(n) = solved {
+            ws.eig.eigenvalues(&mut ws.gram, n);
+            fill_spectrum(&mut self.report, &ws.eig.values[..n], rows);
         }
         let r = ws.r;
         axpy(
-            weight,
+            hi * mult,
             col(&ws.forces, f + 1, r),
             col_mut(&mut self.acc, f + 1, r),
         );
-        let report = &mut s.reports[f];
-        report.rank += self.report.rank;
-        report.infeasible |= self.report.infeasible;
-        report.eigenvalues[*done..*done + rows].copy_from_slice(&self.report.eigenvalues[..rows]);
-        *done += rows;
+        self.part_rank[i] = self.report.rank;
+        self.part_infeasible[i] = self.report.infeasible;
+        let at = if i == 0 { 0 } else { self.engaged + i - 1 };
+        s.reports[f].eigenvalues[at..at + rows].copy_from_slice(&self.report.eigenvalues[..rows]);
+        let Solved::Handover(kept) = solved else {
+            return self.after(ws, s, f, i, mult);
+        };
+        let mut ho = std::mem::take(&mut self.handover[i]);
+        let p = ho.prepare(ws, f + 1, kept);
+        s.reports[f].handing_over += p;
+        for q in 0..=p {
+            let weight = ho.enter(ws, q);
+            if weight > 0.0 {
+                self.after(ws, s, f, i, mult * weight);
+            }
+        }
+        self.handover[i] = ho;
+    }
+
+    /// After part i: the levels below with the part's weight h_i − h_{i+1} and the parts
+    /// after it, on the state part i left (kept across the levels below).
+    fn after(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
+        let task = &s.tasks[f];
+        let k = self.order.len();
+        let h = |j: usize| task.activation[self.order[j]];
+        let hi = if i == 0 { 1.0 } else { h(i - 1) };
+        let weight = hi - if i < k { h(i) } else { 0.0 };
+        let (r, d) = (ws.r, ws.forces.ncols() - 1);
+        let shared = i < k;
+        if weight > 0.0 {
+            if shared {
+                self.save(ws);
+            }
+            ws.cached = true;
+            rest(ws, s, None, f + 1);
+            ws.cached = false;
+            for c in f + 2..=d {
+                axpy(
+                    mult * weight,
+                    col(&ws.forces, c, r),
+                    col_mut(&mut self.acc, c, r),
+                );
+            }
+            if shared {
+                self.restore(ws);
+            }
+        }
+        if shared {
+            self.from(ws, s, f, i + 1, mult);
+        }
     }
 
     fn save(&mut self, ws: &Workspace) {

@@ -37,6 +37,9 @@ pub(super) struct Handover {
     w: Vec<f64>,
     coef: Vec<f64>,
     order: Vec<usize>,
+    /// How many are full, and p, how many fading.
+    full: usize,
+    p: usize,
     /// The directions one hierarchy takes (destroyed by [`shrink`]), and their force.
     x: DMatrix<f64>,
     h: Vec<f64>,
@@ -63,11 +66,85 @@ impl Handover {
             w: vec![0.0; n],
             coef: vec![0.0; n],
             order: Vec::with_capacity(n),
+            full: 0,
+            p: 0,
             x: DMatrix::zeros(n, n),
             h: vec![0.0; n],
             g_above: DVector::zeros(n),
             acc: DMatrix::zeros(n, cols),
         }
+    }
+}
+
+impl Handover {
+    /// Keep what the hierarchies of the blend need from the level just solved into column
+    /// `out` of `ws.forces`, with `kept` weighted directions in `ws.v`, `ws.w`, `ws.sigma`
+    /// (some fading), C as the levels above left it. Returns p, the fading directions: the
+    /// hierarchies are H_0 … H_p ([`Handover::enter`]).
+    pub(super) fn prepare(&mut self, ws: &Workspace, out: usize, kept: usize) -> usize {
+        let r = ws.r;
+        let rc = if ws.fresh { r } else { ws.rc };
+        if ws.fresh {
+            set_identity(&mut self.c, r);
+        } else {
+            copy_block(&ws.c, &mut self.c, r, rc);
+        }
+        self.rc = rc;
+        // Full directions first, then the fading ones by weight, descending.
+        let w = &ws.w[..kept];
+        self.order.clear();
+        self.order.extend((0..kept).filter(|&a| w[a] >= 1.0));
+        self.full = self.order.len();
+        self.order.extend((0..kept).filter(|&a| w[a] < 1.0));
+        for i in self.full + 1..kept {
+            let mut j = i;
+            while j > self.full && w[self.order[j - 1]] < w[self.order[j]] {
+                self.order.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        for (b, &a) in self.order.iter().enumerate() {
+            let v = col(&ws.v, a, rc);
+            col_mut(&mut self.v, b, rc).copy_from_slice(v);
+            self.w[b] = w[a];
+            self.coef[b] = dot(v, &ws.t[..rc]) / ws.sigma[a];
+        }
+        let g_level = col(&ws.forces, out, r);
+        for ((a, g), x) in self.g_above.as_mut_slice()[..r]
+            .iter_mut()
+            .zip(&ws.g_acc.as_slice()[..r])
+            .zip(g_level)
+        {
+            *a = g - x;
+        }
+        self.p = kept - self.full;
+        self.p
+    }
+
+    /// The weight of H_i, w_i − w_{i+1}; when positive, C and Σ g are set to H_i's: the
+    /// level takes its full directions and the first i fading ones exactly.
+    pub(super) fn enter(&mut self, ws: &mut Workspace, i: usize) -> f64 {
+        let (full, p, r, rc) = (self.full, self.p, ws.r, self.rc);
+        let wi = if i == 0 { 1.0 } else { self.w[full + i - 1] };
+        let weight = wi - if i < p { self.w[full + i] } else { 0.0 };
+        if weight <= 0.0 {
+            return 0.0;
+        }
+        let taken = full + i;
+        let h = &mut self.h[..rc];
+        h.fill(0.0);
+        for b in 0..taken {
+            let v = col(&self.v, b, rc);
+            axpy(self.coef[b], v, h);
+            col_mut(&mut self.x, b, rc).copy_from_slice(v);
+        }
+        let g = &mut ws.g_acc.as_mut_slice()[..r];
+        times(1.0, &self.c, r, h, g);
+        axpy(1.0, &self.g_above.as_slice()[..r], g);
+        copy_block(&self.c, &mut ws.c, r, rc);
+        ws.fresh = false;
+        ws.rc = shrink(&mut ws.c, r, rc, &mut self.x, taken, &mut ws.y);
+        weight
     }
 }
 
@@ -84,73 +161,22 @@ pub(super) fn blend(
     kept: usize,
 ) {
     let mut ho = std::mem::take(&mut s.handover[l]);
-    let r = ws.r;
-    let rc = if ws.fresh { r } else { ws.rc };
-    if ws.fresh {
-        set_identity(&mut ho.c, r);
-    } else {
-        copy_block(&ws.c, &mut ho.c, r, rc);
-    }
-    ho.rc = rc;
-    // Full directions first, then the fading ones by weight, descending.
-    let w = &ws.w[..kept];
-    ho.order.clear();
-    ho.order.extend((0..kept).filter(|&a| w[a] >= 1.0));
-    let full = ho.order.len();
-    ho.order.extend((0..kept).filter(|&a| w[a] < 1.0));
-    for i in full + 1..kept {
-        let mut j = i;
-        while j > full && w[ho.order[j - 1]] < w[ho.order[j]] {
-            ho.order.swap(j - 1, j);
-            j -= 1;
-        }
-    }
-    for (b, &a) in ho.order.iter().enumerate() {
-        let v = col(&ws.v, a, rc);
-        col_mut(&mut ho.v, b, rc).copy_from_slice(v);
-        ho.w[b] = w[a];
-        ho.coef[b] = dot(v, &ws.t[..rc]) / ws.sigma[a];
-    }
-    let g_level = col(&ws.forces, l + 1, r);
-    for ((a, g), x) in ho.g_above.as_mut_slice()[..r]
-        .iter_mut()
-        .zip(&ws.g_acc.as_slice()[..r])
-        .zip(g_level)
-    {
-        *a = g - x;
-    }
+    let p = ho.prepare(ws, l + 1, kept);
+    s.reports[l].handing_over = p;
     let outer = ws.cached;
     if !outer {
         cache_rows(ws, s, l + 1..s.tasks.len());
         ws.cached = true;
     }
-    let d = ws.forces.ncols() - 1;
+    let (r, d) = (ws.r, ws.forces.ncols() - 1);
     for c in l + 2..=d {
         col_mut(&mut ho.acc, c, r).fill(0.0);
     }
-    let p = kept - full;
-    s.reports[l].handing_over = p;
     for i in 0..=p {
-        let wi = if i == 0 { 1.0 } else { ho.w[full + i - 1] };
-        let weight = wi - if i < p { ho.w[full + i] } else { 0.0 };
+        let weight = ho.enter(ws, i);
         if weight <= 0.0 {
             continue;
         }
-        // H_i: the level takes its first `taken` directions exactly.
-        let taken = full + i;
-        let h = &mut ho.h[..rc];
-        h.fill(0.0);
-        for b in 0..taken {
-            let v = col(&ho.v, b, rc);
-            axpy(ho.coef[b], v, h);
-            col_mut(&mut ho.x, b, rc).copy_from_slice(v);
-        }
-        let g = &mut ws.g_acc.as_mut_slice()[..r];
-        times(1.0, &ho.c, r, h, g);
-        axpy(1.0, &ho.g_above.as_slice()[..r], g);
-        copy_block(&ho.c, &mut ws.c, r, rc);
-        ws.fresh = false;
-        ws.rc = shrink(&mut ws.c, r, rc, &mut ho.x, taken, |_| 0.0, &mut ws.y);
         rest(ws, s, fading.as_deref_mut(), l + 1);
         for c in l + 2..=d {
             axpy(weight, col(&ws.forces, c, r), col_mut(&mut ho.acc, c, r));
