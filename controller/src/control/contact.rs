@@ -8,17 +8,17 @@
 //! (the ground's wrench on each foot, force then moment about the sole frame, world axes).
 //! Each must stay inside its sole's contact wrench cone (Caron, Pham & Nakamura, RSS 2015:
 //! f_z ≥ f_min, friction pyramid, centre of pressure inside the shrunk sole, yaw bound).
-//! Two levers, in this order:
+//! Two levers, in one QP:
 //!
 //! 1. Internal forces. A wrench change Δw with J_bᵀ Δw = 0 (J_b: the base columns of J_s)
 //!    is produced by τ_z = −J_aᵀ Δw and changes no acceleration (Uᵀτ_z + J_sᵀ Δw = 0):
-//!    6 directions in double support. The smallest |Δw| that puts every wrench inside its
-//!    cone, with the torques inside their limits, is a 6-variable QP ([`super::qp`]).
-//!    Strict priority and decoupling are untouched: q̈ is the same.
-//! 2. When no internal force suffices, the motion asks for an infeasible centroidal
-//!    wrench: the lowest contributions (the residual damping, then the lowest level's
-//!    motion, ...) are scaled down first, each as little as it must (bisection on its
-//!    scale, the QP as the test, torque limits and cones together); the levels above stay
+//!    6 directions in double support, priced ½|Δw|². Strict priority and decoupling are
+//!    untouched: q̈ is the same.
+//! 2. The parts' scales: the lowest contributions (the residual damping, then the lowest
+//!    level's motion, ...) may be scaled down, each at a linear price per unit of scale,
+//!    100× dearer per part upwards; an exact price, so a part keeps its scale while the
+//!    internal forces it spares are worth less, and the lowest give way first. The
+//!    torque limits are rows of the same QP ([`super::qp`]); the levels above stay
 //!    exact. A level gives way by its motion only: the torque that holds its task still
 //!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
 
@@ -133,10 +133,16 @@ fn qp_rows(soles: usize, na: usize, parts: usize) -> usize {
     ROWS * soles + 2 * na + 2 * parts + 1
 }
 
-/// How much more a change of a part's scale costs than a newton of internal force (lever 2:
-/// the least scaling first; where lever 2 takes over, its torque is off lever 1's by
-/// O(1/weight²)).
-const SCALE_WEIGHT: f64 = 1e4;
+/// The lowest part's (the residual damping's) price per unit of scale given up, N² (the
+/// internal forces cost ½|x|²). A part gives way where the internal forces it spares are
+/// worth more than its price: the lowest level (PRICE · PRICE_STEP = 10⁵ N²) roughly where
+/// the internal force times its motion's wrench change passes 10⁵ N² (1 kN against 100 N).
+/// High enough that every internal-force case of the property test stays lever 1's; lower
+/// prices smooth more and scale more (docs/continuity.md, "Both levers in one QP").
+const PRICE: f64 = 1e3;
+/// How much dearer each part is than the one below (10 let the hand give way so early that
+/// a reach fell).
+const PRICE_STEP: f64 = 100.0;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
 const TOL: f64 = 1e-9;
 
@@ -172,14 +178,12 @@ pub struct Contact {
     /// Wrench change per unit of each torque part, m × parts.
     w_part: DMatrix<f64>,
     x: Vec<f64>,
+    /// The prices' shift of the QP's unknowns ([`Contact::feasible_with`]).
+    y0: Vec<f64>,
     /// Supports the driver reports out of contact: their wrench is held at zero.
     lost: Vec<bool>,
     /// The cone rows get one more unknown, their common relaxation (the least violation).
     relax_var: bool,
-    /// Torque, part scales and wrenches as lever 2 found them (its last resort starts there).
-    start_torque: Vec<f64>,
-    start_scale: Vec<f64>,
-    start_w: Vec<f64>,
     /// nv scratch, and the orthonormal range of J_b (m × base).
     scratch: Vec<f64>,
     range: DMatrix<f64>,
@@ -221,10 +225,8 @@ impl Contact {
             w: vec![0.0; m],
             w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
+            y0: vec![0.0; ni + parts + 1],
             relax_var: false,
-            start_torque: vec![0.0; na],
-            start_scale: vec![1.0; parts],
-            start_w: vec![0.0; m],
             lost: vec![false; m / 6],
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
@@ -250,12 +252,12 @@ impl Contact {
     pub fn resize_parts(&mut self, parts: usize) {
         let (na, ni) = (self.t_int.nrows(), self.ni);
         self.report.scale = vec![1.0; parts];
-        self.start_scale = vec![1.0; parts];
         self.w_part = DMatrix::zeros(self.m, parts);
         self.a = DMatrix::zeros(ni + parts + 1, qp_rows(self.soles.len(), na, parts));
         self.b = vec![0.0; self.a.ncols()];
         self.world_part = DMatrix::zeros(self.world.nrows(), parts);
         self.qp = Qp::new(ni + parts + 1);
+        self.y0 = vec![0.0; ni + parts + 1];
     }
 
     /// Make the wrenches of `torque` (= Σ scale_k · parts column k) feasible: add internal
@@ -276,9 +278,10 @@ impl Contact {
         self.finish(model, data, effort, torque);
     }
 
-    /// Lever 1: the supports' dynamics this cycle and the wrenches of `torque`; whether
-    /// internal forces make them feasible (then [`Contact::finish`] adds them). `scale`:
-    /// the parts' scales so far, copied to the report.
+    /// The supports' dynamics this cycle and the wrenches of `torque`; whether every cone
+    /// row and torque limit holds as it is (then nothing is added; else
+    /// [`Contact::give_way`] chooses). `scale`: the parts' scales so far, copied to the
+    /// report.
     pub fn begin(
         &mut self,
         model: &Model,
@@ -307,18 +310,20 @@ impl Contact {
             return true;
         }
         self.internal_basis(model);
-        self.feasible(torque, effort)
+        false
     }
 
-    /// Lever 2, after [`Contact::begin`] failed: `torque` (= Σ report.scale_k · parts
-    /// column k) loses its lowest parts first, lexicographically: the lowest part's scale is
-    /// an unknown of the QP beside the internal forces (a scale change far dearer than a
-    /// newton of internal force: the least scaling that works, then the least force); if
-    /// not even scale 0 works, the part is dropped and the one above tried, and so on up.
-    /// Continuous: a part reaches scale 0 exactly where the one above starts to give way,
-    /// and lever 1's answer is the limit of a scale change going to 0. When no part alone
-    /// will do, every scale is freed at once from where lever 2 began, then the cone rows
-    /// relaxed (the least violation, reported infeasible).
+    /// Both levers in one QP, after [`Contact::begin`] found a row violated: internal
+    /// forces x (½|x|², N²) and a scale change Δs_j ∈ [−s_j, 0] of every part j ≥ 1 of
+    /// `torque` (= Σ report.scale_j · parts column j), each priced p_j |Δs_j| + ½ p_j Δs_j²
+    /// with p_j growing PRICE_STEP-fold per part upwards from the lowest (PRICE). A linear
+    /// price is exact: a part keeps its scale while the internal forces it would spare are
+    /// worth less than p_j, so where the internal forces needed stay moderate the answer is
+    /// lever 1's (q̈ untouched), and each part gives way only after the ones below could not
+    /// help at their price: lowest first. One strictly convex QP with no switch between
+    /// problems: the torque is continuous in the state where the feasible set has an
+    /// interior. When not even every part at scale 0 will do, the cone rows are relaxed
+    /// (the least violation, reported infeasible).
     pub fn give_way(
         &mut self,
         model: &Model,
@@ -328,51 +333,30 @@ impl Contact {
         torque: &mut [f64],
     ) {
         self.wrench(model, data, torque);
-        self.report.scaled = true;
         let np = parts.ncols();
         for k in 1..np {
             self.part_wrench(model, data, parts, k);
         }
         rows_times(&self.world, &self.w_part, &mut self.world_part);
-        self.start_torque.copy_from_slice(torque);
-        self.start_scale.copy_from_slice(&self.report.scale);
-        self.start_w.copy_from_slice(&self.w);
-        for k in (1..np).rev() {
-            let s = self.report.scale[k];
-            if s == 0.0 {
-                continue;
-            }
-            if self.feasible_with(torque, effort, parts, k) {
-                let d = self.scale_change(k, k);
-                self.report.scale[k] += d;
-                self.shift(torque, parts.column(k).as_slice(), k, d);
-                return;
-            }
-            self.report.scale[k] = 0.0;
-            self.shift(torque, parts.column(k).as_slice(), k, -s);
-        }
-        // No part alone (the ones below dropped) will do: every scale free at once from
-        // where lever 2 began, a higher part 10× dearer to move than the one below;
-        // failing that too, the cone rows relaxed by one more unknown δ ≥ 0 weighed far
-        // above them (RELAX_WEIGHT): the least violation, reported infeasible.
-        torque.copy_from_slice(&self.start_torque);
-        self.report.scale.copy_from_slice(&self.start_scale);
-        self.w.copy_from_slice(&self.start_w);
-        let mut found = self.feasible_with(torque, effort, parts, 1);
+        let mut found = self.feasible_with(torque, effort, parts);
         if !found {
             self.report.infeasible = true;
             self.relax_var = true;
-            found = self.feasible_with(torque, effort, parts, 1);
+            found = self.feasible_with(torque, effort, parts);
             self.relax_var = false;
         }
         if found {
             for j in 1..np {
-                let d = self.scale_change(j, 1);
-                self.report.scale[j] += d;
-                self.shift(torque, parts.column(j).as_slice(), j, d);
+                let d = self.scale_change(j);
+                if d < 0.0 {
+                    self.report.scaled = true;
+                    self.report.scale[j] += d;
+                    self.shift(torque, parts.column(j).as_slice(), j, d);
+                }
             }
         } else {
             // Not even the torque limits can be met with the cones relaxed: clip to them.
+            self.report.scaled = true;
             for (t, e) in torque.iter_mut().zip(effort) {
                 *t = t.clamp(-e, *e);
             }
@@ -417,10 +401,14 @@ impl Contact {
         }
     }
 
-    /// The scale change of part j found by [`Contact::feasible_with`] from stage k.
-    fn scale_change(&self, j: usize, k: usize) -> f64 {
+    /// The scale change of part j found by [`Contact::feasible_with`] (0 below round-off:
+    /// the part's bound held).
+    fn scale_change(&self, j: usize) -> f64 {
         let s = self.report.scale[j];
-        let d = self.qp.y[self.ni + j - k] / weight(j, k);
+        let d = self.qp.y[self.ni + j - 1] / weight(j, self.w_part.ncols());
+        if d > -1e-12 {
+            return 0.0;
+        }
         (s + d).clamp(0.0, s) - s
     }
 
@@ -560,37 +548,15 @@ impl Contact {
         crate::linalg::dense_solve(&self.lam, m, w);
     }
 
-    /// [`Contact::feasible`] with no scale free.
-    fn feasible(&mut self, torque: &[f64], effort: &[f64]) -> bool {
-        let np = self.w_part.ncols();
-        self.feasible_inner(torque, effort, None, np)
-    }
-
-    /// Whether internal forces and scales of parts k.. (each in [0, its scale]) satisfy
-    /// every cone row and torque limit; the QP's y holds x then the weighted scale changes.
-    fn feasible_with(
-        &mut self,
-        torque: &[f64],
-        effort: &[f64],
-        parts: &DMatrix<f64>,
-        k: usize,
-    ) -> bool {
-        self.feasible_inner(torque, effort, Some(parts), k)
-    }
-
-    /// Whether internal forces x (and, with `parts`, the scales of parts k..) exist with
-    /// every cone row and torque limit satisfied at (torque, self.w); on success `self.x`
-    /// holds the smallest x.
-    fn feasible_inner(
-        &mut self,
-        torque: &[f64],
-        effort: &[f64],
-        parts: Option<&DMatrix<f64>>,
-        k: usize,
-    ) -> bool {
+    /// The QP of [`Contact::give_way`]: whether internal forces and scale changes of the
+    /// parts 1.. (each in [−its scale, 0]) satisfy every cone row and torque limit at
+    /// (torque, self.w). Unknowns y = (x, ỹ, [δ̃]) with ỹ_j = W_j Δs_j, W_j = √p_j: the
+    /// price ½ỹ² + W_j |ỹ| is ½|y − y₀|² (y₀_j = W_j) up to a constant, so the QP is solved
+    /// in z = y − y₀ (A z ≥ b − A y₀). On success `self.x` holds x and `self.qp.y` holds y.
+    fn feasible_with(&mut self, torque: &[f64], effort: &[f64], parts: &DMatrix<f64>) -> bool {
         let (ni, m) = (self.ni, self.m);
         let np = self.w_part.ncols();
-        let free = if parts.is_some() { np - k } else { 0 };
+        let (free, k) = (np - 1, 1);
         let n = ni + free + self.relax_var as usize;
         let relax = self.relax_var.then_some(n - 1);
         let mut rows = 0;
@@ -636,7 +602,7 @@ impl Contact {
                     } else if fixed(c) {
                         0.0
                     } else {
-                        wp[(i, k + c - ni)] / weight(k + c - ni, k)
+                        wp[(i, k + c - ni)] / weight(k + c - ni, np)
                     }
                 };
                 if !push(&mut self.a, &mut self.b, &coef, self.bound[i] - slack) {
@@ -654,8 +620,7 @@ impl Contact {
                     } else if Some(c) == relax || fixed(c) {
                         0.0
                     } else {
-                        let p = parts.map_or(0.0, |p| p[(j, k + c - ni)]);
-                        p / weight(k + c - ni, k)
+                        parts[(j, k + c - ni)] / weight(k + c - ni, np)
                     }
                 };
                 if !push(&mut self.a, &mut self.b, &|c| -d(c), torque[j] - e)
@@ -671,7 +636,7 @@ impl Contact {
                     continue;
                 }
                 let unit = |c: usize| if c == ni + v { 1.0 } else { 0.0 };
-                let lo = -weight(j, k) * scale[j];
+                let lo = -weight(j, np) * scale[j];
                 if !push(&mut self.a, &mut self.b, &|c| -unit(c), 0.0)
                     || !push(&mut self.a, &mut self.b, &unit, lo)
                 {
@@ -696,9 +661,23 @@ impl Contact {
             self.qp.y.fill(0.0);
             return true;
         }
+        // The prices: y₀ on the free scales' unknowns, the rows shifted to z = y − y₀.
+        self.y0[..n].fill(0.0);
+        for v in 0..free {
+            if !fixed(ni + v) {
+                self.y0[ni + v] = weight(k + v, np);
+            }
+        }
+        for r in 0..rows {
+            let a = &self.a.as_slice()[r * self.a.nrows()..][..n];
+            self.b[r] -= dot(a, &self.y0[..n]);
+        }
         self.qp.set_unknowns(n);
         let ok = self.qp.solve(&self.a, &self.b, rows, TOL * 1e-3).is_ok();
         if ok {
+            for (y, y0) in self.qp.y[..n].iter_mut().zip(&self.y0) {
+                *y += y0;
+            }
             self.x.copy_from_slice(&self.qp.y[..ni]);
         } else {
             self.x.fill(0.0);
@@ -733,11 +712,10 @@ impl Contact {
     }
 }
 
-/// How much more a change of part j's scale costs than a newton of internal force, at stage
-/// k: SCALE_WEIGHT for part k, ten times less per part below (only the last resort frees
-/// more than one).
-fn weight(j: usize, k: usize) -> f64 {
-    SCALE_WEIGHT * 0.1f64.powi((j - k) as i32)
+/// W_j = √p_j for part j of `parts`: p = PRICE for the lowest part, PRICE_STEP times more
+/// per part upwards.
+fn weight(j: usize, parts: usize) -> f64 {
+    (PRICE * PRICE_STEP.powi((parts - 1 - j) as i32)).sqrt()
 }
 
 /// Remove from `u` its components along the orthonormal columns of `basis` (twice, for
