@@ -255,3 +255,21 @@ fn a_fading_direction_is_handed_over_smoothly() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Low, far and behind to the right (seed 101's worst for the contact step): the internal
+/// forces alone would run down a needle of the feasible set (x₂ 0.07 → −170 N in one cycle,
+/// a 92 N·m step when lever 1 and lever 2 were separate problems). With both levers in one
+/// QP, each part's scale at its price, the posture gives way instead: the torque, contact
+/// step included, changes by at most 10 N·m a cycle (8.4 measured), and nothing falls.
+#[test]
+fn the_contact_step_gives_way_before_a_needle() {
+    let (out, runs) = scenario("needle", &["reach", "--target", "-0.40,-0.89,0.30"]);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_torque_step_nm"].as_f64().unwrap();
+        assert!(step <= 10.0, "the largest torque step {step} N·m: {r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
