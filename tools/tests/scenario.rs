@@ -273,3 +273,19 @@ fn the_contact_step_gives_way_before_a_needle() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Far behind, high and to the right (seed 202's hardest): the arm ends with the shoulder's
+/// pitch and yaw in their zones, rows the inertia couples closely. The paper files' wider
+/// fade (`[fade]`, for the tasks) would fade one of those joint-limit directions out, and
+/// the hand then drove the shoulder into its stops (293–444 cycles); the joint-limit level
+/// keeps the default band, and no stop is touched.
+#[test]
+fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
+    let (out, runs) = scenario("stops", &["reach", "--target", "-0.76,-0.33,1.88"]);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -23,7 +23,7 @@ mod fading;
 mod handover;
 
 use super::contact::Contact;
-use super::primitive::{Primitive, TaskRows};
+use super::primitive::{Primitive, PrimitiveKind, TaskRows};
 use super::saturation::{saturate, Saturation};
 use super::space::{a_row, FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
@@ -344,6 +344,10 @@ impl Hierarchy {
     /// residual damping, mapped to torques in parts columns 1.. (the base column is left as
     /// it is). Needs the tasks evaluated and the coordinates updated this cycle.
     fn forces(&mut self, model: &Model, data: &Data, damping: Option<&[f64]>) {
+        let limits = self.levels.iter().position(|l| {
+            l.iter()
+                .any(|&p| matches!(self.primitives[p].kind, PrimitiveKind::JointLimits { .. }))
+        });
         let Hierarchy {
             support,
             fixed,
@@ -371,6 +375,7 @@ impl Hierarchy {
             tasks,
             reports,
             fade: *fade,
+            limits,
             gain: *gain,
             last: tasks.iter().rposition(|t| t.rows > 0),
             damping,
@@ -473,12 +478,27 @@ struct Solve<'a> {
     tasks: &'a [TaskRows],
     reports: &'a mut [LevelReport],
     fade: Fade,
+    /// The joint-limit level: it keeps the default fade ([`Solve::fade_of`]).
+    limits: Option<usize>,
     gain: f64,
     /// The last level with rows.
     last: Option<usize>,
     /// The actuated velocities, when the residual null space is damped.
     damping: Option<&'a [f64]>,
     handover: &'a mut [handover::Handover],
+}
+
+impl Solve<'_> {
+    /// Level l's fade: the behavior's, but the joint-limit level keeps the default band
+    /// (their rows are only faded where they are dependent, so a wider band for the tasks
+    /// never fades a limit into its hard stop).
+    fn fade_of(&self, l: usize) -> Fade {
+        if Some(l) == self.limits {
+            Fade::default()
+        } else {
+            self.fade
+        }
+    }
 }
 
 /// Levels `from..` in turn (see [`level`]) and the residual damping: forces into their
@@ -498,6 +518,7 @@ fn rest(
             f.blend(ws, s, l);
             return;
         }
+        let fade = s.fade_of(l);
         let report = &mut s.reports[l];
         report.rows = task.rows;
         report.fading = 0;
@@ -518,7 +539,7 @@ fn rest(
             s.data,
             task,
             report,
-            s.fade,
+            fade,
             l + 1,
             last,
             s.damping,

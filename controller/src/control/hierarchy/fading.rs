@@ -149,6 +149,7 @@ impl Fading {
         }
         let rows = self.rows.rows;
         self.report.rows = rows;
+        let fade = s.fade_of(f);
         let solved = level(
             ws,
             &mut *s.space,
@@ -156,7 +157,7 @@ impl Fading {
             s.data,
             &self.rows,
             &mut self.report,
-            s.fade,
+            fade,
             f + 1,
             false,
             None,
