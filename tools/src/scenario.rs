@@ -12,7 +12,7 @@ use clap::{Args, Subcommand};
 use controller::control::behavior::PaperOrder;
 use controller::control::law::Law;
 use controller::control::spec::paper_sec5;
-use controller::control::{PrimitiveKind, WholeBody};
+use controller::control::{Change, PrimitiveKind, WholeBody};
 use controller::model::{builtin, kinematics, BaseKind, Data, FrameId, Model};
 use nalgebra::{DVector, Vector3};
 use plant::{GroundArgs, Plant, PlantConfig};
@@ -55,6 +55,12 @@ struct ReachArgs {
     /// Right-hand targets in world coordinates, m, instead of the built-in set (repeat).
     #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
     target: Vec<[f64; 3]>,
+    /// Instead of one run per target: one run per hierarchy that starts towards the first
+    /// target and moves the hand's goal to the next every TOUR seconds, through the live
+    /// change `wbc ctl goal` makes (its blend included); `--duration` is then the time
+    /// after the last change.
+    #[arg(long, value_name = "SECONDS", value_parser = controller::rt::input::f64_in(1e-3, 1e4))]
+    tour: Option<f64>,
     #[command(flatten)]
     ground: GroundArgs,
 }
@@ -103,14 +109,32 @@ fn reach(a: ReachArgs) -> Result<()> {
             .map(|(i, t)| (format!("target{i}"), *t))
             .collect()
     };
+    // A tour: one run through every target in turn, the goal changed live.
+    let runs: Vec<(String, [f64; 3], Vec<(f64, [f64; 3])>, f64)> = match a.tour {
+        None => targets
+            .iter()
+            .map(|(n, t)| (n.clone(), *t, Vec::new(), a.duration))
+            .collect(),
+        Some(every) => {
+            let goals = targets
+                .iter()
+                .enumerate()
+                .skip(1)
+                .map(|(i, (_, t))| (i as f64 * every, *t))
+                .collect();
+            let total = every * (targets.len() - 1) as f64 + a.duration;
+            vec![("tour".to_string(), targets[0].1, goals, total)]
+        }
+    };
     let mut out = Vec::new();
     let mut finals = Vec::new();
-    for (name, t) in &targets {
+    for (name, t, goals, duration) in &runs {
         for (h, order) in [("eq29", PaperOrder::Shared), ("eq31", PaperOrder::CogFirst)] {
             let run = PaperArgs {
                 out: a.out.clone(),
-                duration: a.duration,
+                duration: *duration,
                 target: Some(*t),
+                goals: goals.clone(),
                 dt: a.dt,
                 ground: a.ground.clone(),
                 cones: true,
@@ -123,7 +147,7 @@ fn reach(a: ReachArgs) -> Result<()> {
             }
             out.push(ReachSummary {
                 target_name: name.clone(),
-                target: *t,
+                target: target.into(),
                 run: summary,
             });
         }
@@ -206,6 +230,9 @@ struct PaperArgs {
     /// low in front of the robot and beyond its reach).
     #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
     target: Option<[f64; 3]>,
+    /// Live goal changes of the hand: (time s, target), in order (`reach --tour`).
+    #[arg(skip)]
+    goals: Vec<(f64, [f64; 3])>,
     /// Control period and plant step, s.
     #[arg(long, default_value_t = 1e-3, value_parser = controller::rt::input::f64_in(1e-5, 1e-2))]
     dt: f64,
@@ -749,7 +776,18 @@ fn run_one(
     let mut row = String::new();
     let stride = ((0.01 / a.dt).round() as usize).max(1);
     let progress = (cycles / 10).max(1);
+    let mut goals = a.goals.iter().peekable();
     for k in 0..cycles {
+        if let Some((_, g)) = goals.next_if(|(at, _)| k as f64 * a.dt >= *at - 0.5 * a.dt) {
+            let mut change = Change::Goal {
+                primitive: "hand".into(),
+                goal: g.to_vec(),
+            };
+            run.law.apply(model, &mut change).with_context(|| {
+                format!("{tag}: the hand's goal change at {:.3} s", k as f64 * a.dt)
+            })?;
+            run.target = Vector3::from_column_slice(g);
+        }
         q.copy_from_slice(plant.measured_q());
         v.copy_from_slice(plant.measured_v());
         let t0 = Instant::now();

@@ -289,3 +289,21 @@ fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// The built-in targets as one tour, the hand's goal changed live every second (the path
+/// `wbc ctl goal` takes, its blend included), both hierarchies: nothing falls, no hard stop,
+/// and no goal change steps the torque by more than 1 N·m a cycle (0.75 measured).
+#[test]
+fn a_tour_of_live_goal_changes_keeps_the_robot_standing() {
+    let (out, runs) = scenario("tour", &["reach", "--tour", "1.0"]);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["target_name"].as_str(), Some("tour"));
+        assert_eq!(r["cycles"].as_u64(), Some(16000), "{r}");
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_torque_step_nm"].as_f64().unwrap();
+        assert!(step <= 1.0, "the largest torque step {step} N·m: {r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
