@@ -110,7 +110,7 @@ fn reach(a: ReachArgs) -> Result<()> {
             .collect()
     };
     // A tour: one run through every target in turn, the goal changed live.
-    let runs: Vec<(String, [f64; 3], Vec<(f64, [f64; 3])>, f64)> = match a.tour {
+    let runs: Vec<(String, [f64; 3], Goals, f64)> = match a.tour {
         None => targets
             .iter()
             .map(|(n, t)| (n.clone(), *t, Vec::new(), a.duration))
@@ -230,9 +230,9 @@ struct PaperArgs {
     /// low in front of the robot and beyond its reach).
     #[arg(long, value_parser = parse_point, value_name = "X,Y,Z", allow_hyphen_values = true)]
     target: Option<[f64; 3]>,
-    /// Live goal changes of the hand: (time s, target), in order (`reach --tour`).
+    /// Live goal changes of the hand, in order (`reach --tour`).
     #[arg(skip)]
-    goals: Vec<(f64, [f64; 3])>,
+    goals: Goals,
     /// Control period and plant step, s.
     #[arg(long, default_value_t = 1e-3, value_parser = controller::rt::input::f64_in(1e-5, 1e-2))]
     dt: f64,
@@ -243,6 +243,9 @@ struct PaperArgs {
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
     cones: bool,
 }
+
+/// Live goal changes of the hand: (time s, target).
+type Goals = Vec<(f64, [f64; 3])>;
 
 /// "x,y,z" → three finite numbers.
 pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
