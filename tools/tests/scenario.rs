@@ -307,3 +307,65 @@ fn a_tour_of_live_goal_changes_keeps_the_robot_standing() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Forty goals drawn at random (seed 202 of docs/continuity.md), many far outside the
+/// workspace, changed live every 0.5 s, both hierarchies: nothing falls and no hard stop is
+/// touched. Before the joints' limit rows also engaged by speed, the hand drove the right
+/// shoulder's pitch and yaw, lined up by its roll near −π/2, into a self-motion of 30
+/// rad/s that ended on the pitch's stop.
+#[test]
+fn a_tour_of_random_far_goals_touches_no_stop() {
+    let goals = [
+        "0.57,0.03,0.82",
+        "-0.44,0.08,1.94",
+        "-0.03,0.36,0.07",
+        "0.15,-0.68,0.99",
+        "0.30,0.37,1.05",
+        "0.76,-0.48,0.26",
+        "0.04,0.14,1.42",
+        "-0.73,-0.60,0.51",
+        "0.05,0.38,0.54",
+        "-0.72,0.44,1.74",
+        "0.59,-0.94,0.52",
+        "-0.48,0.46,0.25",
+        "-0.57,-0.65,1.58",
+        "-0.44,0.57,0.62",
+        "0.37,-0.69,0.58",
+        "0.76,0.60,0.48",
+        "-0.17,-0.91,0.39",
+        "-0.11,-0.17,1.15",
+        "-0.17,-0.75,1.11",
+        "-0.17,-0.45,1.95",
+        "0.26,-0.98,1.91",
+        "0.95,-0.38,1.96",
+        "-0.61,0.47,0.34",
+        "0.76,0.08,1.92",
+        "-0.26,0.05,1.88",
+        "-0.57,-0.70,1.11",
+        "-0.56,-0.91,0.03",
+        "-0.18,0.04,0.93",
+        "0.29,-0.96,0.20",
+        "0.22,-0.75,0.03",
+        "-0.69,0.04,1.92",
+        "0.09,-0.99,0.39",
+        "0.43,0.27,0.41",
+        "0.04,-0.94,1.08",
+        "0.56,-0.20,1.57",
+        "-0.38,0.07,0.94",
+        "0.29,-0.88,0.91",
+        "0.32,-0.63,1.11",
+        "-0.76,-0.33,1.88",
+        "0.36,-0.19,1.74",
+    ];
+    let mut args = vec!["reach", "--tour", "0.5", "--duration", "1"];
+    for g in &goals {
+        args.extend(["--target", g]);
+    }
+    let (out, runs) = scenario("random-tour", &args);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

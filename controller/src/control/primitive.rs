@@ -309,7 +309,17 @@ impl Primitive {
                     } else {
                         (l.upper - x, (l.upper - reach - x).min(0.0))
                     };
-                    let u = engagement(d, activation, buffer);
+                    // Also engaged by speed, from SPEED_FROM to SPEED_FULL of the joint's
+                    // velocity limit (a self-motion near a singularity can spin a joint
+                    // faster than any limit row at its position would catch).
+                    let speed = if l.velocity.is_finite() && l.velocity > 0.0 {
+                        let w = v[base_v + j].abs() / l.velocity;
+                        let b = SPEED_FULL - SPEED_FROM;
+                        engagement(SPEED_FULL - w, 0.0, b)
+                    } else {
+                        0.0
+                    };
+                    let u = engagement(d, activation, buffer).max(speed);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
                     if !self.active[j] {
                         continue;
@@ -418,6 +428,11 @@ impl Primitive {
     }
 }
 
+/// A joint's limit row also engages by its speed, between these fractions of its velocity
+/// limit.
+const SPEED_FROM: f64 = 0.6;
+const SPEED_FULL: f64 = 0.8;
+
 /// A joint limit's engagement at distance `d` from the limit: 1 within `activation`, 0 from
 /// `activation + buffer` on, a smoothstep between (continuous with its derivative; a step
 /// for a zero buffer).
@@ -465,6 +480,58 @@ mod tests {
             let bounded = rows.xddot_ref.rows(0, 3);
             assert!((bounded.norm() - expect).abs() < 1e-9, "{bounded}");
             assert!((bounded.dot(&free) / (bounded.norm() * free.norm()) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// A joint far from its limits gets a limit row by its speed alone: none below 0.6 of
+    /// its velocity limit, half engaged at 0.7, fully from 0.8, the row braking it (ẍ_ref
+    /// against q̇); the neutral pose keeps every joint out of the position zones here.
+    #[test]
+    fn a_fast_joint_engages_its_limit_row() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
+        let vmax = model.limits[j].velocity;
+        let gains = Gains {
+            kp: 400.0,
+            kv: 40.0,
+            v_max: 1.0,
+        };
+        let kind = PrimitiveKind::JointLimits {
+            activation: 0.12,
+            buffer: 0.2,
+        };
+        let mut jlc = Primitive::new(&model, "jlc", kind, gains, vec![]);
+        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
+        for (fraction, expect) in [
+            (0.0, None),
+            (0.55, None),
+            (0.7, Some(0.5)),
+            (0.9, Some(1.0)),
+        ] {
+            let mut v = vec![0.0; model.nv];
+            v[model.base_nv() + j] = fraction * vmax;
+            dynamics::compute_all_terms(&model, &mut data, &q, &v);
+            rows.rows = 0;
+            jlc.evaluate(&model, &data, &q, &v, &mut rows);
+            let row = (0..rows.rows).find(|&r| rows.unit[r] == Some(j));
+            match expect {
+                None => assert!(row.is_none(), "at {fraction}: a row"),
+                Some(u) => {
+                    let r = row.unwrap_or_else(|| panic!("at {fraction}: no row"));
+                    assert!(
+                        (rows.activation[r] - u).abs() < 1e-12,
+                        "{}",
+                        rows.activation[r]
+                    );
+                    assert!(
+                        rows.xddot_ref[r] < 0.0,
+                        "not braking: {}",
+                        rows.xddot_ref[r]
+                    );
+                }
+            }
         }
     }
 
