@@ -108,15 +108,16 @@ pub struct SoleReport {
 #[derive(Clone, Debug, Default)]
 pub struct ContactReport {
     pub soles: Vec<SoleReport>,
-    /// Internal forces were added (lever 1).
+    /// Internal forces were added.
     pub internal: bool,
     /// Scale of each torque part (`Hierarchy::parts` columns) left by the step; 1: exact.
     pub scale: Vec<f64>,
-    /// Some part was scaled (lever 2).
+    /// Some part was scaled.
     pub scaled: bool,
-    /// No scaling of any level made the wrenches feasible: every part but the first is at
-    /// zero and the internal forces bring the wrenches as close to their cones as they can
-    /// (some wrench is outside).
+    /// Not even every part at scale 0 made the wrenches feasible: the cone rows were
+    /// relaxed by one unknown priced far above everything else, so the internal forces and
+    /// the scales bring the wrenches as close to their cones as they can (some wrench is
+    /// outside).
     pub infeasible: bool,
 }
 
@@ -258,24 +259,6 @@ impl Contact {
         self.world_part = DMatrix::zeros(self.world.nrows(), parts);
         self.qp = Qp::new(ni + parts + 1);
         self.y0 = vec![0.0; ni + parts + 1];
-    }
-
-    /// Make the wrenches of `torque` (= Σ scale_k · parts column k) feasible: add internal
-    /// forces, else scale the lowest parts; `effort` (empty: none) bounds |τ|. `scale`: the
-    /// scales the torque limits left (1 each without them). Writes the report.
-    pub fn apply(
-        &mut self,
-        model: &Model,
-        data: &Data,
-        parts: &DMatrix<f64>,
-        scale: &[f64],
-        effort: &[f64],
-        torque: &mut [f64],
-    ) {
-        if !self.begin(model, data, scale, effort, torque) {
-            self.give_way(model, data, parts, effort, torque);
-        }
-        self.finish(model, data, effort, torque);
     }
 
     /// The supports' dynamics this cycle and the wrenches of `torque`; whether every cone

@@ -416,9 +416,9 @@ impl Hierarchy {
         }
     }
 
-    /// The contact step on `self.torque` (internal forces, else the lowest parts scaled:
-    /// [`Contact::apply`]); nothing without contact cones. Run by [`Hierarchy::control`],
-    /// and again by a caller that changed the torque since (a blend).
+    /// The contact step on `self.torque` (internal forces and the parts' scales in one QP:
+    /// [`Contact::begin`], [`Contact::give_way`]); nothing without contact cones. Run by
+    /// [`Hierarchy::control`], and again by a caller that changed the torque since (a blend).
     pub fn contact_step(&mut self, model: &Model, data: &Data) {
         let Some(mut c) = self.contact.take() else {
             return;
