@@ -369,3 +369,21 @@ fn a_tour_of_random_far_goals_touches_no_stop() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// The hand to the floor in front: nine joint-limit rows fade, five on the legs, dependent
+/// through the closed chain of the feet, and two of them (l_hip_roll, l_hip_pitch) trade
+/// places in the blend's order at 1.59 s. With both orders blended near such a tie the
+/// torque changes by at most 1 N·m a cycle (0.73 measured); with the order switched at once
+/// it stepped 2.95 N·m, and still 2.99 at a 4× shorter period (a discontinuity).
+#[test]
+fn dependent_joint_limit_rows_trade_places_smoothly() {
+    let (out, runs) = scenario("tie", &["reach", "--target", "0.3,-0.2,0.0"]);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        let step = r["max_torque_step_nm"].as_f64().unwrap();
+        assert!(step <= 1.0, "the largest torque step {step} N·m: {r}");
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

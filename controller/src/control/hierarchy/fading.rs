@@ -31,6 +31,18 @@ use crate::control::LevelReport;
 use crate::linalg::{axpy, col, col_mut, copy_block};
 use nalgebra::{DMatrix, DVector};
 
+/// Activations closer than this count as a near tie (both orders blended).
+const TIE: f64 = 0.01;
+/// A pair of rows counts as independent once each one's eigenvalue after the other is this
+/// many times the fade's top.
+const DEPENDENT: f64 = 10.0;
+
+/// 0 below 0, 1 above 1, a smoothstep between.
+fn smooth(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
 /// What a blend needs, preallocated.
 pub(super) struct Fading {
     /// The rows of one part of the fading level: the engaged ones, or one fading row.
@@ -45,6 +57,11 @@ pub(super) struct Fading {
     rc: usize,
     fresh: bool,
     g_acc: DVector<f64>,
+    /// The same at the blend's entry, kept across the first of two orders (a near tie).
+    entry_c: DMatrix<f64>,
+    entry_rc: usize,
+    entry_fresh: bool,
+    entry_g: DVector<f64>,
     spectrum: Vec<f64>,
     /// The engaged rows' count; each part's rank and feasibility (part 0: the engaged
     /// rows, part i: the i-th fading row) and its blend over the directions it hands over.
@@ -70,6 +87,10 @@ impl Fading {
             rc: 0,
             fresh: true,
             g_acc: DVector::zeros(n),
+            entry_c: DMatrix::zeros(n, n),
+            entry_rc: 0,
+            entry_fresh: true,
+            entry_g: DVector::zeros(n),
             spectrum: vec![0.0; m],
             engaged: 0,
             part_rank: vec![0; m + 1],
@@ -112,7 +133,42 @@ impl Fading {
         if !outer {
             cache_rows(ws, s, f + 1..below);
         }
+        // Two neighbours in the order with nearly equal activations: if one of them is not
+        // fully achieved after the other (dependent rows: the one placed first takes a
+        // shared direction), both orders, blended with equal halves at the tie, so that
+        // their trading places does not step the torque. Independent rows, both achieved,
+        // give the same torque in either order.
+        let tie = (1..k)
+            .map(|i| (i - 1, h(self.order[i - 1]) - h(self.order[i])))
+            .filter(|&(_, gap)| gap < TIE)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if tie.is_some() {
+            copy_block(&ws.c, &mut self.entry_c, ws.r, ws.rc);
+            (self.entry_rc, self.entry_fresh) = (ws.rc, ws.fresh);
+            self.entry_g.copy_from(&ws.g_acc);
+        }
         self.from(ws, s, f, 0, 1.0);
+        if let Some((i, gap)) = tie {
+            // The pair's rows are parts i + 1 and i + 2 (part 0: the engaged rows); how
+            // dependent they are: 1 while either one's eigenvalue after the rows before it
+            // is at the fade's top or below, 0 from DEPENDENT times the top up (a smoothstep
+            // between, so that the second order fades in continuously too).
+            let fade = s.fade_of(f);
+            let at = self.engaged + i;
+            let ev = &s.reports[f].eigenvalues;
+            let sigma = ev[at].min(ev[at + 1]);
+            let dependent = 1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi));
+            let beta = 0.5 * (1.0 - smooth(gap / TIE)) * dependent;
+            if beta > 0.0 {
+                self.acc *= 1.0 - beta;
+                copy_block(&self.entry_c, &mut ws.c, ws.r, self.entry_rc);
+                (ws.rc, ws.fresh) = (self.entry_rc, self.entry_fresh);
+                ws.g_acc.copy_from(&self.entry_g);
+                self.order.swap(i, i + 1);
+                self.from(ws, s, f, 0, beta);
+                self.order.swap(i, i + 1);
+            }
+        }
         ws.cached = outer;
         for c in f + 1..=d {
             col_mut(&mut ws.forces, c, r).copy_from_slice(col(&self.acc, c, r));
@@ -198,10 +254,11 @@ impl Fading {
         let k = self.order.len();
         let h = |j: usize| task.activation[self.order[j]];
         let hi = if i == 0 { 1.0 } else { h(i - 1) };
+        // Negative (by less than TIE) for the pair a near tie swapped.
         let weight = hi - if i < k { h(i) } else { 0.0 };
         let (r, d) = (ws.r, ws.forces.ncols() - 1);
         let shared = i < k;
-        if weight > 0.0 {
+        if weight != 0.0 {
             if shared {
                 self.save(ws);
             }
