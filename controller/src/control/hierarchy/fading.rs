@@ -14,7 +14,12 @@
 //! The weights sum to 1, and r_i is in hierarchies of total weight h_i. The torque is
 //! continuous as an activation goes to 0 (its hierarchies lose their weight), to 1 (H_{i−1}
 //! loses its weight and r_i joins the engaged rows: the same hierarchy) and as two rows
-//! trade places in the order (the hierarchy between them weighs 0). The levels above and
+//! trade places in the order (the hierarchy between them weighs 0) when both are achieved
+//! in either order. Dependent rows are not (the one placed first takes their shared
+//! direction), so near a tie (activations within TIE) of a dependent pair both orders are
+//! solved and blended, equal halves at the tie, by how close and how dependent the pair is
+//! (its eigenvalues after the rows before it against DEPENDENT times the fade's top).
+//! The levels above and
 //! the engaged rows hold exactly in every H_i, hence in the blend (accelerations are affine
 //! in g); the levels below get from each fading direction what it leaves them, and none of
 //! them pushes harder through a half-open direction (a projector weighted by √(1 − h)
