@@ -27,6 +27,23 @@ fn scenario(name: &str, args: &[&str]) -> (PathBuf, Vec<serde_json::Value>) {
     (out, summary.as_array().unwrap().clone())
 }
 
+/// A reach scenario, both hierarchies: neither falls nor touches a hard stop, and with
+/// `step` = (summary field, N·m) that largest one-cycle torque step stays within it.
+fn reach_stands(name: &str, args: &[&str], step: Option<(&str, f64)>) -> Vec<serde_json::Value> {
+    let (out, runs) = scenario(name, args);
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
+        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
+        if let Some((key, max)) = step {
+            let s = r[key].as_f64().unwrap();
+            assert!(s <= max, "{key} {s} N·m, more than {max}: {r}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(out);
+    runs
+}
+
 #[test]
 fn a_passive_humanoid_collapses_on_the_floor() {
     let (out, runs) = scenario("passive", &["passive", "--duration", "2"]);
@@ -245,15 +262,8 @@ fn goals_far_out_of_reach_are_bounded_not_chased() {
 /// at most 2.5 N·m a cycle; scaled by √(1 − w) it stepped 13.6 N·m.
 #[test]
 fn a_fading_direction_is_handed_over_smoothly() {
-    let (out, runs) = scenario("handover", &["reach", "--target", "-0.30,-0.10,1.50"]);
-    assert_eq!(runs.len(), 2);
-    for r in &runs {
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-        let step = r["max_hierarchy_step_nm"].as_f64().unwrap();
-        assert!(step <= 3.0, "the levels' largest step {step} N·m: {r}");
-    }
-    let _ = std::fs::remove_dir_all(out);
+    let args = ["reach", "--target", "-0.30,-0.10,1.50"];
+    reach_stands("handover", &args, Some(("max_hierarchy_step_nm", 3.0)));
 }
 
 /// Low, far and behind to the right (seed 101's worst for the contact step): the internal
@@ -263,15 +273,8 @@ fn a_fading_direction_is_handed_over_smoothly() {
 /// step included, changes by at most 10 N·m a cycle (8.4 measured), and nothing falls.
 #[test]
 fn the_contact_step_gives_way_before_a_needle() {
-    let (out, runs) = scenario("needle", &["reach", "--target", "-0.40,-0.89,0.30"]);
-    assert_eq!(runs.len(), 2);
-    for r in &runs {
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-        let step = r["max_torque_step_nm"].as_f64().unwrap();
-        assert!(step <= 10.0, "the largest torque step {step} N·m: {r}");
-    }
-    let _ = std::fs::remove_dir_all(out);
+    let args = ["reach", "--target", "-0.40,-0.89,0.30"];
+    reach_stands("needle", &args, Some(("max_torque_step_nm", 10.0)));
 }
 
 /// Far behind, high and to the right (seed 202's hardest): the arm ends with the shoulder's
@@ -281,13 +284,7 @@ fn the_contact_step_gives_way_before_a_needle() {
 /// keeps the default band, and no stop is touched.
 #[test]
 fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
-    let (out, runs) = scenario("stops", &["reach", "--target", "-0.76,-0.33,1.88"]);
-    assert_eq!(runs.len(), 2);
-    for r in &runs {
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-    }
-    let _ = std::fs::remove_dir_all(out);
+    reach_stands("stops", &["reach", "--target", "-0.76,-0.33,1.88"], None);
 }
 
 /// The built-in targets as one tour, the hand's goal changed live every second (the path
@@ -295,17 +292,15 @@ fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
 /// and no goal change steps the torque by more than 1 N·m a cycle (0.75 measured).
 #[test]
 fn a_tour_of_live_goal_changes_keeps_the_robot_standing() {
-    let (out, runs) = scenario("tour", &["reach", "--tour", "1.0"]);
-    assert_eq!(runs.len(), 2);
+    let runs = reach_stands(
+        "tour",
+        &["reach", "--tour", "1.0"],
+        Some(("max_torque_step_nm", 1.0)),
+    );
     for r in &runs {
         assert_eq!(r["target_name"].as_str(), Some("tour"));
         assert_eq!(r["cycles"].as_u64(), Some(16000), "{r}");
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-        let step = r["max_torque_step_nm"].as_f64().unwrap();
-        assert!(step <= 1.0, "the largest torque step {step} N·m: {r}");
     }
-    let _ = std::fs::remove_dir_all(out);
 }
 
 /// Forty goals drawn at random (seed 202 of docs/continuity.md), many far outside the
@@ -361,13 +356,7 @@ fn a_tour_of_random_far_goals_touches_no_stop() {
     for g in &goals {
         args.extend(["--target", g]);
     }
-    let (out, runs) = scenario("random-tour", &args);
-    assert_eq!(runs.len(), 2);
-    for r in &runs {
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-    }
-    let _ = std::fs::remove_dir_all(out);
+    reach_stands("random-tour", &args, None);
 }
 
 /// The hand to the floor in front: nine joint-limit rows fade, five on the legs, dependent
@@ -377,13 +366,6 @@ fn a_tour_of_random_far_goals_touches_no_stop() {
 /// it stepped 2.95 N·m, and still 2.99 at a 4× shorter period (a discontinuity).
 #[test]
 fn dependent_joint_limit_rows_trade_places_smoothly() {
-    let (out, runs) = scenario("tie", &["reach", "--target", "0.3,-0.2,0.0"]);
-    assert_eq!(runs.len(), 2);
-    for r in &runs {
-        assert_eq!(r["fell"].as_bool(), Some(false), "{r}");
-        assert_eq!(r["hard_limit_contacts"].as_u64(), Some(0), "{r}");
-        let step = r["max_torque_step_nm"].as_f64().unwrap();
-        assert!(step <= 1.0, "the largest torque step {step} N·m: {r}");
-    }
-    let _ = std::fs::remove_dir_all(out);
+    let args = ["reach", "--target", "0.3,-0.2,0.0"];
+    reach_stands("tie", &args, Some(("max_torque_step_nm", 1.0)));
 }
