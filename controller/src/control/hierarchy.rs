@@ -25,13 +25,13 @@ mod handover;
 use super::contact::Contact;
 use super::primitive::{Primitive, PrimitiveKind, TaskRows};
 use super::saturation::{saturate, Saturation};
-use super::space::{a_row, FixedBase, Reduced, Scaled};
+use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::linalg::eigen::SymmetricEigen;
 use crate::linalg::ger_kernel;
 use crate::linalg::{
-    axpy, col, col_mut, copy_block, dot, gemv_acc, gemv_into, reflector, set_identity, times,
-    transpose,
+    axpy, col, col_mut, copy_block, dot, gemm_into, gemv_acc, gemv_into, reflector, set_identity,
+    times, transpose,
 };
 use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
@@ -129,14 +129,15 @@ struct Workspace {
     forces: DMatrix<f64>,
     /// The parts before [`Hierarchy::split_motion`].
     full: DMatrix<f64>,
-    /// B_k rows (r entries) and A_k = S B_k C rows (rc entries).
+    /// B_k rows (r entries) and A_k = S B_k C rows (rc entries), and A_k itself (m × rc).
     bt: DMatrix<f64>,
     at: DMatrix<f64>,
+    rows_t: DMatrix<f64>,
     /// S e_k.
     se: Vec<f64>,
-    /// Each level's S B (r entries a row) and S (ẍ_ref − c), for a blend's hierarchies
-    /// (`cached`: [`level`] takes its rows from here).
-    cache: Vec<(DMatrix<f64>, Vec<f64>)>,
+    /// Each level's rows as a blend's hierarchies take them (`cached`: [`level`] takes
+    /// its rows from here).
+    cache: Vec<Cached>,
     cached: bool,
     zeros: Vec<f64>,
     /// The Gram G (A Aᵀ or Aᵀ A), a copy for its Cholesky factor and one for that of
@@ -165,6 +166,14 @@ struct Workspace {
     nu: DVector<f64>,
     q: Vec<f64>,
     damp: DVector<f64>,
+}
+
+/// A level's S B (r entries a row, one column each), S (ẍ_ref − c), and where each row's
+/// leading zeros end (rows of a triangular factor: the products skip them).
+struct Cached {
+    sb: DMatrix<f64>,
+    se: Vec<f64>,
+    first: Vec<usize>,
 }
 
 impl Hierarchy {
@@ -228,10 +237,15 @@ impl Hierarchy {
                 full: DMatrix::zeros(n, contributions),
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
+                rows_t: DMatrix::zeros(m, n),
                 se: vec![0.0; m],
                 cache: caps
                     .iter()
-                    .map(|&c| (DMatrix::zeros(n, c), vec![0.0; c]))
+                    .map(|&c| Cached {
+                        sb: DMatrix::zeros(n, c),
+                        se: vec![0.0; c],
+                        first: vec![0; c],
+                    })
                     .collect(),
                 cached: false,
                 zeros: vec![0.0; n],
@@ -586,8 +600,9 @@ fn residual(ws: &mut Workspace, s: &mut Solve<'_>, v_a: &[f64]) {
 fn cache_rows(ws: &mut Workspace, s: &mut Solve<'_>, range: std::ops::Range<usize>) {
     let r = ws.r;
     for l in range {
-        let (sb, se0) = &mut ws.cache[l];
-        if s.tasks[l].rows > 0 {
+        let Cached { sb, se, first } = &mut ws.cache[l];
+        let m = s.tasks[l].rows;
+        if m > 0 {
             s.space.scaled_rows(
                 s.model,
                 s.data,
@@ -598,9 +613,12 @@ fn cache_rows(ws: &mut Workspace, s: &mut Solve<'_>, range: std::ops::Range<usiz
                     g_acc: &ws.zeros[..r],
                     bt: &mut ws.bt,
                     at: sb,
-                    se: se0,
+                    se,
                 },
             );
+            for (i, f) in first[..m].iter_mut().enumerate() {
+                *f = col(sb, i, r).iter().take_while(|&&b| b == 0.0).count();
+            }
         }
     }
 }
@@ -672,12 +690,29 @@ fn level(
     if ws.cached {
         // Inside a blend (`fading`): S B and S (ẍ_ref − c) are the same in every hierarchy
         // it solves, kept from its first; only C and Σ g differ.
-        let (sb, se0) = &ws.cache[out - 1];
-        let ct = (!ws.fresh).then_some(&ws.ct);
+        let Cached { sb, se: se0, first } = &ws.cache[out - 1];
         for i in 0..m {
-            let b = col(sb, i, r);
-            ws.se[i] = se0[i] - dot(b, &ws.g_acc.as_slice()[..r]);
-            a_row(ct, rc, 1.0, b, 0, col_mut(&mut ws.at, i, rc));
+            let f = first[i].min(r);
+            ws.se[i] = se0[i] - dot(&col(sb, i, r)[f..], &ws.g_acc.as_slice()[f..r]);
+        }
+        if ws.fresh {
+            copy_block(sb, &mut ws.at, r, m);
+        } else {
+            // A = S B C for all rows at once: Aᵀ = Cᵀ (S B)ᵀ, column by column.
+            let (ldc, lds, lda) = (ws.ct.nrows(), sb.nrows(), ws.at.nrows());
+            let (ct, at) = (ws.ct.as_slice(), ws.at.as_mut_slice());
+            gemm_into(
+                1.0,
+                ct,
+                ldc,
+                rc,
+                r,
+                sb.as_slice(),
+                lds,
+                &first[..m],
+                at,
+                lda,
+            );
         }
     } else {
         space.scaled_rows(
@@ -925,16 +960,18 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
         }
         return;
     }
-    // Column j of Aᵀ A is Aᵀ (A e_j): row j of the stored Aᵀ, then one register-blocked
-    // product with it, on and below the diagonal; the upper triangle is mirrored.
-    let (lda, ldg) = (ws.at.nrows(), ws.gram.nrows());
-    for j in 0..rc {
-        let x = &mut ws.z[..m];
-        for (i, x) in x.iter_mut().enumerate() {
-            *x = ws.at.as_slice()[i * lda + j];
-        }
-        let g = &mut col_mut(&mut ws.gram, j, rc)[j..];
-        gemv_into(1.0, &ws.at.as_slice()[j..], lda, rc - j, x, g);
+    // Column j of Aᵀ A is Aᵀ (A e_j), A e_j row j of the stored Aᵀ (a column of its
+    // transpose): four columns at a time in one register-blocked product, from the diagonal
+    // block down; the upper triangle is mirrored.
+    transpose(&ws.at, rc, m, &mut ws.rows_t);
+    let (lda, ldg, ldx) = (ws.at.nrows(), ws.gram.nrows(), ws.rows_t.nrows());
+    let mut j = 0;
+    while j < rc {
+        let b = (rc - j).min(4);
+        let (at, x) = (&ws.at.as_slice()[j..], &ws.rows_t.as_slice()[j * ldx..]);
+        let g = &mut ws.gram.as_mut_slice()[j * ldg + j..];
+        gemm_into(1.0, at, lda, rc - j, m, x, ldx, &[0; 4][..b], g, ldg);
+        j += b;
     }
     let g = ws.gram.as_mut_slice();
     for j in 0..rc {

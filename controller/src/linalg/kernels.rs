@@ -218,6 +218,106 @@ fn gemv_block<const B: usize, const FMA: bool, const ACC: bool>(
     }
 }
 
+fma_dispatch! {
+    /// Y ← α A X, column by column: y_j (its first `rows` entries, at `y[j · ldy..]`) is α A
+    /// times x_j (`x[j · ldx..]`, `k` entries) for j < from.len(), A[i, c] = a[c · lda + i];
+    /// x_j is zero before entry `from[j]` (those entries are skipped). Four columns at a
+    /// time share every load of A (a block of eight rows gives eight independent sums in
+    /// registers); the rest one by one as [`gemv_into`].
+    pub(crate) fn gemm_into, gemm_into_fma => gemm_columns(
+        alpha: f64, a: &[f64], lda: usize, rows: usize, k: usize,
+        x: &[f64], ldx: usize, from: &[usize], y: &mut [f64], ldy: usize
+    )
+}
+
+/// The body of [`gemm_into`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_columns<const FMA: bool>(
+    alpha: f64,
+    a: &[f64],
+    lda: usize,
+    rows: usize,
+    k: usize,
+    x: &[f64],
+    ldx: usize,
+    from: &[usize],
+    y: &mut [f64],
+    ldy: usize,
+) {
+    let n = from.len();
+    let mut j = 0;
+    while j + 4 <= n {
+        let c0 = from[j..j + 4].iter().copied().min().unwrap_or(0).min(k);
+        let xs: [&[f64]; 4] = std::array::from_fn(|q| &x[(j + q) * ldx + c0..(j + q) * ldx + k]);
+        let a = &a[c0 * lda..];
+        let mut i = 0;
+        while i + 8 <= rows {
+            gemm_block::<8, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
+            i += 8;
+        }
+        if i + 4 <= rows {
+            gemm_block::<4, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
+            i += 4;
+        }
+        if i + 2 <= rows {
+            gemm_block::<2, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
+            i += 2;
+        }
+        if i < rows {
+            gemm_block::<1, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
+        }
+        j += 4;
+    }
+    for j in j..n {
+        let c0 = from[j].min(k);
+        let xj = &x[j * ldx + c0..j * ldx + k];
+        let y = &mut y[j * ldy..j * ldy + rows];
+        gemv_rows::<FMA, false>(alpha, &a[c0 * lda..], lda, rows, xj, y);
+    }
+}
+
+/// Rows i..i + B of four columns of [`gemm_into`] (y_q at `y[at + q · ldy..]`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn gemm_block<const B: usize, const FMA: bool>(
+    alpha: f64,
+    a: &[f64],
+    lda: usize,
+    i: usize,
+    xs: [&[f64]; 4],
+    y: &mut [f64],
+    at: usize,
+    ldy: usize,
+) {
+    let k = xs[0].len();
+    let mut acc = [[0.0; B]; 4];
+    if let Some(last) = k.checked_sub(1) {
+        // As in gemv_block: every column's B entries lie in `a`, checked once.
+        assert!(
+            last * lda + i + B <= a.len(),
+            "gemm: A is shorter than its columns"
+        );
+        for c in 0..k {
+            // SAFETY: c ≤ last, so c·lda + i + B ≤ a.len() (asserted above), and [f64; B]
+            // has f64's alignment.
+            let ac = unsafe { &*a.as_ptr().add(c * lda + i).cast::<[f64; B]>() };
+            for (q, acc) in acc.iter_mut().enumerate() {
+                let xq = xs[q][c];
+                for r in 0..B {
+                    acc[r] = madd::<FMA>(xq, ac[r], acc[r]);
+                }
+            }
+        }
+    }
+    for (q, acc) in acc.iter().enumerate() {
+        let yq = &mut y[at + q * ldy + i..at + q * ldy + i + B];
+        for (y, s) in yq.iter_mut().zip(acc) {
+            *y = alpha * s;
+        }
+    }
+}
+
 /// Dense Cholesky in place of the leading `n × n` block of a symmetric positive-definite
 /// matrix: its lower triangle becomes L with M = L Lᵀ, and the strict upper triangle (not
 /// read; scratch on the way) becomes zero, so the block is L itself. `false` if M is not
@@ -485,6 +585,51 @@ mod tests {
                         }
                         assert!(close(&y), "AVX2 + FMA, {rows} × {cols}, acc {acc}");
                     }
+                }
+            }
+        }
+    }
+
+    /// Both bodies of gemm_into against a plain sum, for every row-block remainder and
+    /// column counts with and without a remainder of four (y starts as NaN).
+    #[test]
+    fn gemm_both_paths() {
+        let mut rng = SplitMix64::new(7);
+        let (lda, ldx, ldy) = (21, 11, 23);
+        let a: Vec<f64> = (0..lda * 9).map(|_| rng.uniform() - 0.5).collect();
+        let x: Vec<f64> = (0..ldx * 9).map(|_| rng.uniform() - 0.5).collect();
+        #[cfg(target_arch = "x86_64")]
+        let fma = has_avx2_fma();
+        // x_j zero before entry j % 3: skipped, and the sum the same.
+        let x: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(e, &v)| if e % ldx < (e / ldx) % 3 { 0.0 } else { v })
+            .collect();
+        let from: Vec<usize> = (0..9).map(|j| j % 3).collect();
+        for rows in 0..=lda {
+            for (k, n) in [(0, 4), (1, 1), (2, 5), (7, 8), (9, 9), (9, 3)] {
+                let from = &from[..n];
+                let want = |i: usize, j: usize| {
+                    0.5 * (0..k).map(|c| a[c * lda + i] * x[j * ldx + c]).sum::<f64>()
+                };
+                let check = |y: &[f64], what: &str| {
+                    for j in 0..n {
+                        for i in 0..rows {
+                            let (g, w) = (y[j * ldy + i], want(i, j));
+                            assert!((g - w).abs() < 1e-14, "{what}, {rows} × {k} × {n}: {g} {w}");
+                        }
+                    }
+                };
+                let mut y = vec![f64::NAN; ldy * n];
+                gemm_columns::<false>(0.5, &a, lda, rows, k, &x, ldx, from, &mut y, ldy);
+                check(&y, "portable");
+                #[cfg(target_arch = "x86_64")]
+                if fma {
+                    let mut y = vec![f64::NAN; ldy * n];
+                    // SAFETY: the CPU has AVX2 and FMA, checked above.
+                    unsafe { gemm_into_fma(0.5, &a, lda, rows, k, &x, ldx, from, &mut y, ldy) };
+                    check(&y, "AVX2 + FMA");
                 }
             }
         }

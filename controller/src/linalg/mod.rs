@@ -9,7 +9,9 @@ mod kernels;
 mod rng;
 
 pub use blocks::*;
-pub(crate) use kernels::{axpy, dot, fma_dispatch, gemv_into, ger_kernel, has_avx2_fma, madd};
+pub(crate) use kernels::{
+    axpy, dot, fma_dispatch, gemm_into, gemv_into, ger_kernel, has_avx2_fma, madd,
+};
 pub use kernels::{
     dense_decompose, dense_decompose_pair, dense_inverse_lower, dense_solve, dense_solve_lower,
 };
