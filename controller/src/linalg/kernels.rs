@@ -66,6 +66,7 @@ macro_rules! fma_dispatch {
     ($(#[$meta:meta])* $vis:vis fn $name:ident, $fma:ident => $body:ident $([$($extra:tt),+])? ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
         $(#[$meta])*
         #[inline]
+        #[allow(clippy::too_many_arguments)]
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             if $crate::linalg::has_avx2_fma() {
@@ -81,6 +82,7 @@ macro_rules! fma_dispatch {
         /// The CPU must support AVX2 and FMA.
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
+        #[allow(clippy::too_many_arguments)]
         unsafe fn $fma($($arg: $ty),*) $(-> $ret)? {
             $body::<true $($(, $extra)+)?>($($arg),*)
         }
