@@ -528,7 +528,10 @@ fn rest(
 ) {
     let tasks = s.tasks;
     for (l, task) in tasks.iter().enumerate().skip(from) {
-        if let (true, Some(f)) = (task.fading(), fading.as_deref_mut()) {
+        // The joint-limit level always row by row in the order of its keys (so that a row
+        // engaging in full keeps its place), as does any level with a row fading.
+        let ordered = task.fading() || (Some(l) == s.limits && task.rows > 1);
+        if let (true, Some(f)) = (ordered, fading.as_deref_mut()) {
             f.blend(ws, s, l);
             return;
         }

@@ -108,8 +108,13 @@ pub struct TaskRows {
     pub error: DVector<f64>,
     /// How far each row is engaged, in (0, 1]: 1 for a task row, less for a joint limit
     /// fading in or out. The hierarchy weighs such a row by it, alone at its priority,
-    /// after the level's engaged rows; the rest is left to the levels below.
+    /// after the rows engaged further; the rest is left to the levels below.
     pub activation: DVector<f64>,
+    /// The order of a level's rows (descending): the activation while it is below 1, and
+    /// beyond, how far the row is engaged past full (1 + its depth into the activation zone
+    /// in buffers): a continuous function of the state, so that a row reaching full
+    /// engagement keeps its place ([`fading`](super::hierarchy)). 1 for a task row.
+    pub key: DVector<f64>,
     /// `Some(j)` for a row that is the unit row of actuated joint j (posture, joint limits):
     /// the reductions then skip the product with J.
     pub unit: Vec<Option<usize>>,
@@ -158,6 +163,7 @@ impl TaskRows {
         self.xddot_ref[r] = src.xddot_ref[i];
         self.error[r] = src.error[i];
         self.activation[r] = src.activation[i];
+        self.key[r] = src.key[i];
         self.unit[r] = src.unit[i];
         self.rows += 1;
     }
@@ -170,6 +176,7 @@ impl TaskRows {
             xddot_ref: DVector::zeros(capacity),
             error: DVector::zeros(capacity),
             activation: DVector::from_element(capacity, 1.0),
+            key: DVector::from_element(capacity, 1.0),
             unit: vec![None; capacity],
             scratch: DMatrix::zeros(6, nv),
         }
@@ -319,7 +326,8 @@ impl Primitive {
                     } else {
                         0.0
                     };
-                    let u = engagement(d, activation, buffer).max(speed);
+                    let key = engagement(d, activation, buffer).max(speed);
+                    let u = key.min(1.0);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
                     if !self.active[j] {
                         continue;
@@ -330,6 +338,7 @@ impl Primitive {
                     out.error[r] = err;
                     out.xddot_ref[r] = v[base_v + j];
                     out.activation[r] = u;
+                    out.key[r] = key;
                     out.rows += 1;
                 }
             }
@@ -433,12 +442,14 @@ impl Primitive {
 const SPEED_FROM: f64 = 0.6;
 const SPEED_FULL: f64 = 0.8;
 
-/// A joint limit's engagement at distance `d` from the limit: 1 within `activation`, 0 from
-/// `activation + buffer` on, a smoothstep between (continuous with its derivative; a step
-/// for a zero buffer).
+/// A joint limit's engagement at distance `d` from the limit as its ordering key
+/// ([`TaskRows::key`]): 0 from `activation + buffer` on, a smoothstep up to 1 at
+/// `activation` (continuous with its derivative), and beyond 1 + the depth into the
+/// activation zone in buffers (a zero buffer: a step to 1, then the depth in radians).
+/// The activation is its minimum with 1.
 fn engagement(d: f64, activation: f64, buffer: f64) -> f64 {
     if d <= activation {
-        1.0
+        1.0 + (activation - d) / if buffer > 0.0 { buffer } else { 1.0 }
     } else if d >= activation + buffer {
         0.0
     } else {

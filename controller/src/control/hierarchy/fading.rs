@@ -1,33 +1,35 @@
-//! Rows that engage continuously (joint limits fading in over their buffer,
+//! A level with rows that engage continuously (joint limits fading in over their buffer,
 //! [`TaskRows::activation`]): the continuous inverse of Mansard, Khatib & Kheddar (IEEE TRO
 //! 2009) in a nested form, one hierarchy more per fading row rather than one per subset.
 //!
-//! The fading level's engaged rows act as one level; its fading rows r₁ … r_k, sorted by
-//! activation h₁ ≥ … ≥ h_k, act each in full as a level of its own after them, in that
-//! order. H_i, the hierarchy with the first i fading rows, is solved for i = 0 … k and the
-//! forces are blended with the weights h_i − h_{i+1} (h₀ = 1, h_{k+1} = 0):
+//! Every row of the level acts in full as a level of its own, in the order of its key
+//! ([`TaskRows::key`], descending: the activation, and past full engagement the depth into
+//! the zone), r₁ … r_m with activations h₁ ≥ … ≥ h_m. H_i, the hierarchy with the first i
+//! rows, is solved for every i where h_i − h_{i+1} > 0 (h₀ = 1, h_{m+1} = 0) and the forces
+//! are blended with those weights:
 //!
 //! ```text
-//! g = g_above + g_E + Σ_i h_i g_{r_i} + Σ_i (h_i − h_{i+1}) g_below(H_i)
+//! g = g_above + Σ_i h_i g_{r_i} + Σ_i (h_i − h_{i+1}) g_below(H_i)
 //! ```
 //!
-//! The weights sum to 1, and r_i is in hierarchies of total weight h_i. The torque is
-//! continuous as an activation goes to 0 (its hierarchies lose their weight), to 1 (H_{i−1}
-//! loses its weight and r_i joins the engaged rows: the same hierarchy) and as two rows
-//! trade places in the order (the hierarchy between them weighs 0) when both are achieved
-//! in either order. Dependent rows are not (the one placed first takes their shared
-//! direction), so near a tie (activations within TIE) of a dependent pair both orders are
-//! solved and blended, equal halves at the tie, by how close and how dependent the pair is
-//! (its eigenvalues after the rows before it against DEPENDENT times the fade's top).
-//! The levels above and
-//! the engaged rows hold exactly in every H_i, hence in the blend (accelerations are affine
-//! in g); the levels below get from each fading direction what it leaves them, and none of
-//! them pushes harder through a half-open direction (a projector weighted by √(1 − h)
-//! would let them, and the torque would then change steeply as h → 1). The H_i share their
-//! levels down to r_i: only the levels below are solved again, k + 1 times, and only in
-//! cycles with a fading row. A part (the engaged rows or one fading row) with a direction
-//! in its fade band hands it over as a level does ([`handover`](super::handover)): the
-//! parts after it and the levels below run in each of its hierarchies.
+//! The weights sum to 1, and r_i is in hierarchies of total weight h_i. The engaged rows
+//! (h = 1) weigh 0 between them: the levels below are solved once after them and once per
+//! fading row. The torque is continuous as an activation goes to 0 (its hierarchies lose
+//! their weight), to 1 (H_{i−1} loses its weight; the row keeps its place, its key
+//! continuing past 1: engaged rows are never regrouped) and as two rows trade places in
+//! the order (the hierarchy between them weighs 0) when both are achieved in either order.
+//! Dependent rows are not (the one placed first takes their shared direction), so near a
+//! tie (keys within TIE) of a dependent pair both orders are solved and blended, equal
+//! halves at the tie, by how close and how dependent the pair is (its eigenvalues after
+//! the rows before it against DEPENDENT times the fade's top).
+//! The levels above and the engaged rows hold exactly in every H_i, hence in the blend
+//! (accelerations are affine in g); the levels below get from each fading direction what
+//! it leaves them, and none of them pushes harder through a half-open direction (a
+//! projector weighted by √(1 − h) would let them, and the torque would then change steeply
+//! as h → 1). The H_i share their levels down to r_i: only the levels below are solved
+//! again. A row with a direction in its fade band hands it over as a level does
+//! ([`handover`](super::handover)): the rows after it and the levels below run in each of
+//! its hierarchies.
 
 use super::handover::Handover;
 use super::{cache_rows, fill_spectrum, level, rest, Solve, Solved, Workspace};
@@ -36,7 +38,7 @@ use crate::control::LevelReport;
 use crate::linalg::{axpy, col, col_mut, copy_block};
 use nalgebra::{DMatrix, DVector};
 
-/// Activations closer than this count as a near tie (both orders blended).
+/// Keys closer than this count as a near tie (both orders blended).
 const TIE: f64 = 0.01;
 /// A pair of rows counts as independent once each one's eigenvalue after the other is this
 /// many times the fade's top.
@@ -50,10 +52,10 @@ fn smooth(t: f64) -> f64 {
 
 /// What a blend needs, preallocated.
 pub(super) struct Fading {
-    /// The rows of one part of the fading level: the engaged ones, or one fading row.
+    /// The row of one part of the level.
     rows: TaskRows,
     report: LevelReport,
-    /// The fading rows, by activation descending.
+    /// The level's rows, by key descending.
     order: Vec<usize>,
     /// The blended forces: the fading level's column and those below (as `ws.forces`).
     acc: DMatrix<f64>,
@@ -68,9 +70,8 @@ pub(super) struct Fading {
     entry_fresh: bool,
     entry_g: DVector<f64>,
     spectrum: Vec<f64>,
-    /// The engaged rows' count; each part's rank and feasibility (part 0: the engaged
-    /// rows, part i: the i-th fading row) and its blend over the directions it hands over.
-    engaged: usize,
+    /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
+    /// i-th row in the order) and its blend over the directions it hands over.
     part_rank: Vec<usize>,
     part_infeasible: Vec<bool>,
     handover: Vec<Handover>,
@@ -97,54 +98,53 @@ impl Fading {
             entry_fresh: true,
             entry_g: DVector::zeros(n),
             spectrum: vec![0.0; m],
-            engaged: 0,
             part_rank: vec![0; m + 1],
             part_infeasible: vec![false; m + 1],
             handover: (0..=m).map(|_| Handover::new(n, 0)).collect(),
         }
     }
 
-    /// Level `f` (with fading rows) and every level below, blended (see the module), with
-    /// the residual damping: their forces into `ws.forces`. The reports below are H_k's
-    /// (every fading row in); level f's gathers the spectra of its parts.
+    /// Level `f` and every level below, blended (see the module), with the residual
+    /// damping: their forces into `ws.forces`. The reports below are H_m's (every row in);
+    /// level f's gathers the spectra of its parts.
     pub(super) fn blend(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize) {
         let task = &s.tasks[f];
         let (m, r, below) = (task.rows, ws.r, s.tasks.len());
         let d = ws.forces.ncols() - 1;
-        let h = |i: usize| task.activation[i];
+        let key = |i: usize| task.key[i];
         self.order.clear();
-        self.order.extend((0..m).filter(|&i| h(i) < 1.0));
-        for i in 1..self.order.len() {
+        self.order.extend(0..m);
+        for i in 1..m {
             let mut j = i;
-            while j > 0 && h(self.order[j - 1]) < h(self.order[j]) {
+            while j > 0 && key(self.order[j - 1]) < key(self.order[j]) {
                 self.order.swap(j - 1, j);
                 j -= 1;
             }
         }
-        let k = self.order.len();
+        let k = m;
         self.acc.fill(0.0);
         let report = &mut s.reports[f];
-        (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, k);
+        let fading = (0..m).filter(|&i| task.activation[i] < 1.0).count();
+        (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, fading);
         report.handing_over = 0;
         ws.pending[f] = None;
         // The parts take their rows from `self.rows`, not from a cache (a blend above may
         // have filled it).
         let outer = ws.cached;
         ws.cached = false;
-        self.engaged = (0..m).filter(|&i| h(i) >= 1.0).count();
         self.part_rank.fill(0);
         self.part_infeasible.fill(false);
         // The rows below as every hierarchy of the blend takes them.
         if !outer {
             cache_rows(ws, s, f + 1..below);
         }
-        // Two neighbours in the order with nearly equal activations: if one of them is not
+        // Two neighbours in the order with nearly equal keys: if one of them is not
         // fully achieved after the other (dependent rows: the one placed first takes a
         // shared direction), both orders, blended with equal halves at the tie, so that
         // their trading places does not step the torque. Independent rows, both achieved,
         // give the same torque in either order.
         let tie = (1..k)
-            .map(|i| (i - 1, h(self.order[i - 1]) - h(self.order[i])))
+            .map(|i| (i - 1, key(self.order[i - 1]) - key(self.order[i])))
             .filter(|&(_, gap)| gap < TIE)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if tie.is_some() {
@@ -154,12 +154,12 @@ impl Fading {
         }
         self.from(ws, s, f, 0, 1.0);
         if let Some((i, gap)) = tie {
-            // The pair's rows are parts i + 1 and i + 2 (part 0: the engaged rows); how
+            // The pair's rows are parts i + 1 and i + 2 (part 0: none of them); how
             // dependent they are: 1 while either one's eigenvalue after the rows before it
             // is at the fade's top or below, 0 from DEPENDENT times the top up (a smoothstep
             // between, so that the second order fades in continuously too).
             let fade = s.fade_of(f);
-            let at = self.engaged + i;
+            let at = i;
             let ev = &s.reports[f].eigenvalues;
             let sigma = ev[at].min(ev[at + 1]);
             let dependent = 1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi));
@@ -185,29 +185,19 @@ impl Fading {
         fill_spectrum(report, &self.spectrum[..m], m);
     }
 
-    /// Part `i` (0: the engaged rows; i ≥ 1: the fading row `order[i − 1]`) solved in full
-    /// as a level on the state the parts before it left, then the levels below with its
-    /// weight and the parts after it; every force into `self.acc` times `mult`. A part
+    /// Part `i` (0: none of the level's rows; i ≥ 1: the row `order[i − 1]`) solved in
+    /// full as a level on the state the parts before it left, then the levels below with
+    /// its weight and the parts after it; every force into `self.acc` times `mult`. A part
     /// handing fading directions over ([`handover`](super::handover)) runs the rest in
     /// each of its hierarchies, `mult` times their weights.
     fn from(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
-        let task = &s.tasks[f];
-        self.rows.rows = 0;
         if i == 0 {
-            for j in (0..task.rows).filter(|&j| task.activation[j] >= 1.0) {
-                self.rows.push_row(task, j);
-            }
-        } else {
-            self.rows.push_row(task, self.order[i - 1]);
-        }
-        let hi = if i == 0 {
-            1.0
-        } else {
-            task.activation[self.order[i - 1]]
-        };
-        if self.rows.rows == 0 {
             return self.after(ws, s, f, i, mult);
         }
+        let task = &s.tasks[f];
+        self.rows.rows = 0;
+        self.rows.push_row(task, self.order[i - 1]);
+        let hi = task.activation[self.order[i - 1]];
         let rows = self.rows.rows;
         self.report.rows = rows;
         let fade = s.fade_of(f);
@@ -235,7 +225,7 @@ impl Fading {
         );
         self.part_rank[i] = self.report.rank;
         self.part_infeasible[i] = self.report.infeasible;
-        let at = if i == 0 { 0 } else { self.engaged + i - 1 };
+        let at = i - 1;
         s.reports[f].eigenvalues[at..at + rows].copy_from_slice(&self.report.eigenvalues[..rows]);
         let Solved::Handover(kept) = solved else {
             return self.after(ws, s, f, i, mult);
