@@ -287,6 +287,45 @@ fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
     reach_stands("stops", &["reach", "--target", "-0.76,-0.33,1.88"], None);
 }
 
+/// A far target behind and above (seed 4 of docs/continuity.md): the right shoulder's
+/// limit rows engage in full one after the other. When the engaged rows were solved as one
+/// part (regrouped as each reached full engagement), the torque stepped 3.81 N·m there;
+/// the joint-limit level now keeps every row in the order of its key, and the largest step
+/// is within 1 N·m.
+#[test]
+fn a_limit_row_engaging_in_full_keeps_its_place() {
+    reach_stands(
+        "engaging",
+        &["reach", "--target", "-0.58,-0.15,1.55"],
+        Some(("max_torque_step_nm", 1.0)),
+    );
+}
+
+/// Seed 202's far target behind and high: the right shoulder's pitch and yaw rows reach
+/// full engagement within a cycle of each other. Solved as one part once engaged, the
+/// levels' torque stepped 6.4 N·m a cycle, and still 5.8 at a 4× shorter period (a switch);
+/// in the order of their keys it is a slope: the largest step shrinks with the period.
+#[test]
+fn limit_rows_engaging_together_leave_the_torque_lipschitz() {
+    let target = ["reach", "--target", "-0.76,-0.33,1.88"];
+    let step = |name: &str, dt: &str| -> f64 {
+        let mut args = target.to_vec();
+        args.extend(["--dt", dt]);
+        let runs = reach_stands(name, &args, None);
+        runs.iter()
+            .map(|r| r["max_hierarchy_step_nm"].as_f64().unwrap())
+            .fold(0.0, f64::max)
+    };
+    let (h, h4) = (
+        step("lipschitz-h", "0.001"),
+        step("lipschitz-h4", "0.00025"),
+    );
+    assert!(
+        h4 * 3.0 <= h,
+        "{h} N·m at 1 ms, {h4} at 0.25 ms: not shrinking with the period"
+    );
+}
+
 /// The built-in targets as one tour, the hand's goal changed live every second (the path
 /// `wbc ctl goal` takes, its blend included), both hierarchies: nothing falls, no hard stop,
 /// and no goal change steps the torque by more than 1 N·m a cycle (0.75 measured).
