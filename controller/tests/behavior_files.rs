@@ -174,6 +174,24 @@ fn mistakes_name_line_and_key() {
         + 1;
     assert_eq!(e.line, kind, "{e}");
     assert!(e.to_string().contains("at most one `joint_limits`"), "{e}");
+    // Joint limits sharing a level with a task.
+    let shared = PAPER_EQ31.replacen(
+        "[[level]]\n[[level.primitive]]\nname = \"cog\"",
+        "[[level.primitive]]\nname = \"cog\"",
+        1,
+    );
+    assert_ne!(
+        shared, PAPER_EQ31,
+        "the COG's level header is where the test expects it"
+    );
+    let e = error_of(&humanoid(), &shared);
+    let kind = shared
+        .lines()
+        .position(|l| l.contains("\"joint_limits\""))
+        .unwrap()
+        + 1;
+    assert_eq!(e.line, kind, "{e}");
+    assert!(e.to_string().contains("a level of its own"), "{e}");
     expect(
         "damping = 2.0",
         "damping = -2.0",

@@ -531,6 +531,13 @@ impl Reader<'_> {
                     ));
                 }
                 let jlc = |p: &Primitive| matches!(p.kind, PrimitiveKind::JointLimits { .. });
+                if jlc(&prim) && level.get_ref().primitive.len() > 1 {
+                    return Err(self.error(
+                        spec.get_ref().kind.span(),
+                        "`joint_limits` needs a level of its own (its rows are ordered one by \
+                         one by how far each is engaged: docs/continuity.md)",
+                    ));
+                }
                 if jlc(&prim) && prims.iter().any(jlc) {
                     return Err(self.error(
                         spec.get_ref().kind.span(),
