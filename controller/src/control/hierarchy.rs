@@ -517,8 +517,9 @@ impl Solve<'_> {
 
 /// Levels `from..` in turn (see [`level`]) and the residual damping: forces into their
 /// columns of `ws.forces`, their reports, and the Grams whose eigenvalues are owed kept for
-/// [`Hierarchy::spectra`]. The first level with rows fading in or out blends the
-/// hierarchies below it ([`fading`]; `fading` is `None` inside that blend), and a level
+/// [`Hierarchy::spectra`]. The joint-limit level (or the first with rows fading in or out)
+/// is solved row by row and blends the hierarchies below it ([`fading`]; `fading` is
+/// `None` inside that blend), and a level
 /// handing a faded direction over blends those below it ([`handover`]).
 fn rest(
     ws: &mut Workspace,

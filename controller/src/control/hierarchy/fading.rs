@@ -121,7 +121,6 @@ impl Fading {
                 j -= 1;
             }
         }
-        let k = m;
         self.acc.fill(0.0);
         let report = &mut s.reports[f];
         let fading = (0..m).filter(|&i| task.activation[i] < 1.0).count();
@@ -143,7 +142,7 @@ impl Fading {
         // shared direction), both orders, blended with equal halves at the tie, so that
         // their trading places does not step the torque. Independent rows, both achieved,
         // give the same torque in either order.
-        let tie = (1..k)
+        let tie = (1..m)
             .map(|i| (i - 1, key(self.order[i - 1]) - key(self.order[i])))
             .filter(|&(_, gap)| gap < TIE)
             .min_by(|a, b| a.1.total_cmp(&b.1));
@@ -179,8 +178,8 @@ impl Fading {
             col_mut(&mut ws.forces, c, r).copy_from_slice(col(&self.acc, c, r));
         }
         let report = &mut s.reports[f];
-        report.rank = self.part_rank[..=k].iter().sum();
-        report.infeasible = self.part_infeasible[..=k].iter().any(|&x| x);
+        report.rank = self.part_rank[..=m].iter().sum();
+        report.infeasible = self.part_infeasible[..=m].iter().any(|&x| x);
         self.spectrum[..m].copy_from_slice(&report.eigenvalues[..m]);
         fill_spectrum(report, &self.spectrum[..m], m);
     }
