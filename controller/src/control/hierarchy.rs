@@ -28,11 +28,11 @@ use super::saturation::{saturate, Saturation};
 use super::space::{FixedBase, Reduced, Scaled};
 use super::support::SupportSpace;
 use crate::linalg::eigen::SymmetricEigen;
-use crate::linalg::ger_kernel;
 use crate::linalg::{
     axpy, col, col_mut, copy_block, dot, gemm_into, gemv_acc, gemv_into, reflector, set_identity,
     times, transpose,
 };
+use crate::linalg::{ger_kernel, syrk_lower};
 use crate::model::{Data, Model};
 use nalgebra::{DMatrix, DVector};
 
@@ -129,10 +129,9 @@ struct Workspace {
     forces: DMatrix<f64>,
     /// The parts before [`Hierarchy::split_motion`].
     full: DMatrix<f64>,
-    /// B_k rows (r entries) and A_k = S B_k C rows (rc entries), and A_k itself (m × rc).
+    /// B_k rows (r entries) and A_k = S B_k C rows (rc entries).
     bt: DMatrix<f64>,
     at: DMatrix<f64>,
-    rows_t: DMatrix<f64>,
     /// S e_k.
     se: Vec<f64>,
     /// Each level's rows as a blend's hierarchies take them (`cached`: [`level`] takes
@@ -237,7 +236,6 @@ impl Hierarchy {
                 full: DMatrix::zeros(n, contributions),
                 bt: DMatrix::zeros(n, m),
                 at: DMatrix::zeros(n, m),
-                rows_t: DMatrix::zeros(m, n),
                 se: vec![0.0; m],
                 cache: caps
                     .iter()
@@ -964,19 +962,10 @@ fn gram(ws: &mut Workspace, m: usize, rc: usize, left: bool) {
         }
         return;
     }
-    // Column j of Aᵀ A is Aᵀ (A e_j), A e_j row j of the stored Aᵀ (a column of its
-    // transpose): four columns at a time in one register-blocked product, from the diagonal
-    // block down; the upper triangle is mirrored.
-    transpose(&ws.at, rc, m, &mut ws.rows_t);
-    let (lda, ldg, ldx) = (ws.at.nrows(), ws.gram.nrows(), ws.rows_t.nrows());
-    let mut j = 0;
-    while j < rc {
-        let b = (rc - j).min(4);
-        let (at, x) = (&ws.at.as_slice()[j..], &ws.rows_t.as_slice()[j * ldx..]);
-        let g = &mut ws.gram.as_mut_slice()[j * ldg + j..];
-        gemm_into(1.0, at, lda, rc - j, m, x, ldx, &[0; 4][..b], g, ldg);
-        j += b;
-    }
+    // Aᵀ A is X Xᵀ for X the stored Aᵀ (rc × m): its lower triangle in register-blocked
+    // products, four columns at a time; the upper triangle is mirrored.
+    let (lda, ldg) = (ws.at.nrows(), ws.gram.nrows());
+    syrk_lower(ws.at.as_slice(), lda, rc, m, ws.gram.as_mut_slice(), ldg);
     let g = ws.gram.as_mut_slice();
     for j in 0..rc {
         for i in j + 1..rc {

@@ -251,24 +251,13 @@ fn gemm_columns<const FMA: bool>(
     let mut j = 0;
     while j + 4 <= n {
         let c0 = from[j..j + 4].iter().copied().min().unwrap_or(0).min(k);
-        let xs: [&[f64]; 4] = std::array::from_fn(|q| &x[(j + q) * ldx + c0..(j + q) * ldx + k]);
-        let a = &a[c0 * lda..];
-        let mut i = 0;
-        while i + 8 <= rows {
-            gemm_block::<8, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
-            i += 8;
-        }
-        if i + 4 <= rows {
-            gemm_block::<4, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
-            i += 4;
-        }
-        if i + 2 <= rows {
-            gemm_block::<2, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
-            i += 2;
-        }
-        if i < rows {
-            gemm_block::<1, FMA>(alpha, a, lda, i, xs, y, j * ldy, ldy);
-        }
+        let x0 = std::array::from_fn(|q| (j + q) * ldx + c0);
+        gemm_rows::<FMA>(
+            alpha,
+            (&a[c0 * lda..], lda, rows),
+            (x, x0, 1, k - c0),
+            (&mut *y, j * ldy, ldy, 4),
+        );
         j += 4;
     }
     for j in j..n {
@@ -279,7 +268,8 @@ fn gemm_columns<const FMA: bool>(
     }
 }
 
-/// Rows i..i + B of four columns of [`gemm_into`] (y_q at `y[at + q · ldy..]`).
+/// Rows i..i + B of four columns of [`gemm_into`] (y_q at `y[at + q · ldy..]`, the first
+/// `cols` of them stored): X's column q has its k entries at `x[x0[q] + c · sc]`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn gemm_block<const B: usize, const FMA: bool>(
@@ -287,36 +277,101 @@ fn gemm_block<const B: usize, const FMA: bool>(
     a: &[f64],
     lda: usize,
     i: usize,
-    xs: [&[f64]; 4],
-    y: &mut [f64],
-    at: usize,
-    ldy: usize,
+    (x, x0, sc, k): (&[f64], [usize; 4], usize, usize),
+    (y, at, ldy, cols): (&mut [f64], usize, usize, usize),
 ) {
-    let k = xs[0].len();
     let mut acc = [[0.0; B]; 4];
     if let Some(last) = k.checked_sub(1) {
-        // As in gemv_block: every column's B entries lie in `a`, checked once.
+        // As in gemv_block: every column's B entries lie in `a`, and every entry of X read
+        // lies in `x`, checked once.
         assert!(
             last * lda + i + B <= a.len(),
             "gemm: A is shorter than its columns"
         );
+        assert!(
+            x0.iter().all(|&o| o + last * sc < x.len()),
+            "gemm: X is shorter than its columns"
+        );
         for c in 0..k {
-            // SAFETY: c ≤ last, so c·lda + i + B ≤ a.len() (asserted above), and [f64; B]
-            // has f64's alignment.
+            // SAFETY: c ≤ last, so c·lda + i + B ≤ a.len() and x0[q] + c·sc < x.len()
+            // (asserted above), and [f64; B] has f64's alignment.
             let ac = unsafe { &*a.as_ptr().add(c * lda + i).cast::<[f64; B]>() };
             for (q, acc) in acc.iter_mut().enumerate() {
-                let xq = xs[q][c];
+                let xq = unsafe { *x.get_unchecked(x0[q] + c * sc) };
                 for r in 0..B {
                     acc[r] = madd::<FMA>(xq, ac[r], acc[r]);
                 }
             }
         }
     }
-    for (q, acc) in acc.iter().enumerate() {
+    for (q, acc) in acc.iter().enumerate().take(cols) {
         let yq = &mut y[at + q * ldy + i..at + q * ldy + i + B];
         for (y, s) in yq.iter_mut().zip(acc) {
             *y = alpha * s;
         }
+    }
+}
+
+/// The four-column sweep of [`gemm_into`] and [`syrk_lower`] over `rows` rows of A.
+#[inline(always)]
+fn gemm_rows<const FMA: bool>(
+    alpha: f64,
+    (a, lda, rows): (&[f64], usize, usize),
+    xs: (&[f64], [usize; 4], usize, usize),
+    (y, at, ldy, cols): (&mut [f64], usize, usize, usize),
+) {
+    let mut i = 0;
+    while i + 8 <= rows {
+        gemm_block::<8, FMA>(alpha, a, lda, i, xs, (&mut *y, at, ldy, cols));
+        i += 8;
+    }
+    if i + 4 <= rows {
+        gemm_block::<4, FMA>(alpha, a, lda, i, xs, (&mut *y, at, ldy, cols));
+        i += 4;
+    }
+    if i + 2 <= rows {
+        gemm_block::<2, FMA>(alpha, a, lda, i, xs, (&mut *y, at, ldy, cols));
+        i += 2;
+    }
+    if i < rows {
+        gemm_block::<1, FMA>(alpha, a, lda, i, xs, (y, at, ldy, cols));
+    }
+}
+
+fma_dispatch! {
+    /// The lower triangle (and the diagonal blocks' upper corners) of G = A Aᵀ for A
+    /// (`rows` × `k`, A[i, c] = a[c · lda + i]) into g (column j from row j on, at
+    /// `g[j · ldg + j..]`), four columns at a time: the products of [`gemm_into`] with A's
+    /// own rows as the right-hand columns, read in place (no transpose).
+    pub(crate) fn syrk_lower, syrk_lower_fma => syrk_columns(
+        a: &[f64], lda: usize, rows: usize, k: usize, g: &mut [f64], ldg: usize
+    )
+}
+
+/// The body of [`syrk_lower`].
+#[inline(always)]
+fn syrk_columns<const FMA: bool>(
+    a: &[f64],
+    lda: usize,
+    rows: usize,
+    k: usize,
+    g: &mut [f64],
+    ldg: usize,
+) {
+    let mut j = 0;
+    while j < rows {
+        let cols = (rows - j).min(4);
+        // Column q of X is row j + q of A: entries j + q + c·lda (a missing fourth repeats
+        // the last, not stored).
+        let x0 = std::array::from_fn(|q| j + q.min(cols - 1));
+        let xs = (a, x0, lda, k);
+        gemm_rows::<FMA>(
+            1.0,
+            (&a[j..], lda, rows - j),
+            xs,
+            (&mut *g, j * ldg + j, ldg, cols),
+        );
+        j += cols;
     }
 }
 
@@ -632,6 +687,42 @@ mod tests {
                     // SAFETY: the CPU has AVX2 and FMA, checked above.
                     unsafe { gemm_into_fma(0.5, &a, lda, rows, k, &x, ldx, from, &mut y, ldy) };
                     check(&y, "AVX2 + FMA");
+                }
+            }
+        }
+    }
+
+    /// Both bodies of syrk_lower against a plain sum: the lower triangle of A Aᵀ for every
+    /// row count (remainders of four and of the row blocks) and a few inner sizes.
+    #[test]
+    fn syrk_both_paths() {
+        let mut rng = SplitMix64::new(8);
+        let (lda, ldg) = (19, 21);
+        let a: Vec<f64> = (0..lda * 9).map(|_| rng.uniform() - 0.5).collect();
+        #[cfg(target_arch = "x86_64")]
+        let fma = has_avx2_fma();
+        for rows in 0..=lda {
+            for k in [0, 1, 2, 7, 9] {
+                let want = |i: usize, j: usize| {
+                    (0..k).map(|c| a[c * lda + i] * a[c * lda + j]).sum::<f64>()
+                };
+                let check = |g: &[f64], what: &str| {
+                    for j in 0..rows {
+                        for i in j..rows {
+                            let (got, w) = (g[j * ldg + i], want(i, j));
+                            assert!((got - w).abs() < 1e-14, "{what}, {rows} × {k}: {got} {w}");
+                        }
+                    }
+                };
+                let mut g = vec![f64::NAN; ldg * ldg];
+                syrk_columns::<false>(&a, lda, rows, k, &mut g, ldg);
+                check(&g, "portable");
+                #[cfg(target_arch = "x86_64")]
+                if fma {
+                    let mut g = vec![f64::NAN; ldg * ldg];
+                    // SAFETY: the CPU has AVX2 and FMA, checked above.
+                    unsafe { syrk_lower_fma(&a, lda, rows, k, &mut g, ldg) };
+                    check(&g, "AVX2 + FMA");
                 }
             }
         }

@@ -10,7 +10,7 @@ mod rng;
 
 pub use blocks::*;
 pub(crate) use kernels::{
-    axpy, dot, fma_dispatch, gemm_into, gemv_into, ger_kernel, has_avx2_fma, madd,
+    axpy, dot, fma_dispatch, gemm_into, gemv_into, ger_kernel, has_avx2_fma, madd, syrk_lower,
 };
 pub use kernels::{
     dense_decompose, dense_decompose_pair, dense_inverse_lower, dense_solve, dense_solve_lower,
