@@ -326,6 +326,20 @@ fn limit_rows_engaging_together_leave_the_torque_lipschitz() {
     );
 }
 
+/// Seed 9's (−0.08, 0.02, 0.19) (docs/continuity.md), Eq. 31: l_hip_roll and r_knee,
+/// dependent through the feet's closed chain, trade places in the order while torso_yaw
+/// and r_elbow, independent, are closer to a tie of their own. Blending the closest pair
+/// only, the dependent one went unblended: 1.48 N·m (0.74 at a 4× shorter period, a
+/// switch). The pair with the most to blend is chosen now: within 1 N·m.
+#[test]
+fn an_independent_tie_does_not_hide_a_dependent_one() {
+    reach_stands(
+        "ties",
+        &["reach", "--target", "-0.08,0.02,0.19"],
+        Some(("max_torque_step_nm", 1.0)),
+    );
+}
+
 /// The built-in targets as one tour, the hand's goal changed live every second (the path
 /// `wbc ctl goal` takes, its blend included), both hierarchies: nothing falls, no hard stop,
 /// and no goal change steps the torque by more than 1 N·m a cycle (0.75 measured).

@@ -141,29 +141,35 @@ impl Fading {
         // fully achieved after the other (dependent rows: the one placed first takes a
         // shared direction), both orders, blended with equal halves at the tie, so that
         // their trading places does not step the torque. Independent rows, both achieved,
-        // give the same torque in either order.
-        let tie = (1..m)
-            .map(|i| (i - 1, key(self.order[i - 1]) - key(self.order[i])))
-            .filter(|&(_, gap)| gap < TIE)
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        if tie.is_some() {
+        // give the same torque in either order: of the near ties, the pair with the most
+        // to blend (an independent pair closer to its tie must not hide a dependent one).
+        let gaps = |order: &[usize], i: usize| key(order[i]) - key(order[i + 1]);
+        let near = (0..m.saturating_sub(1)).any(|i| gaps(&self.order, i) < TIE);
+        if near {
             copy_block(&ws.c, &mut self.entry_c, ws.r, ws.rc);
             (self.entry_rc, self.entry_fresh) = (ws.rc, ws.fresh);
             self.entry_g.copy_from(&ws.g_acc);
         }
         self.from(ws, s, f, 0, 1.0);
-        if let Some((i, gap)) = tie {
-            // The pair's rows are parts i + 1 and i + 2 (part 0: none of them); how
-            // dependent they are: 1 while either one's eigenvalue after the rows before it
-            // is at the fade's top or below, 0 from DEPENDENT times the top up (a smoothstep
-            // between, so that the second order fades in continuously too).
+        if near {
+            // The pair at order[i], order[i + 1] are parts i + 1 and i + 2 (part 0: none of
+            // them), their eigenvalues after the rows before them at i, i + 1; how
+            // dependent they are: 1 while either one's is at the fade's top or below, 0
+            // from DEPENDENT times the top up (a smoothstep between, so that the second
+            // order fades in continuously too).
             let fade = s.fade_of(f);
-            let at = i;
             let ev = &s.reports[f].eigenvalues;
-            let sigma = ev[at].min(ev[at + 1]);
-            let dependent = 1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi));
-            let beta = 0.5 * (1.0 - smooth(gap / TIE)) * dependent;
-            if beta > 0.0 {
+            let order = &self.order;
+            let beta = |i: usize| {
+                let sigma = ev[i].min(ev[i + 1]);
+                let dependent = 1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi));
+                0.5 * (1.0 - smooth(gaps(order, i) / TIE)) * dependent
+            };
+            let best = (0..m - 1)
+                .filter(|&i| gaps(order, i) < TIE)
+                .map(|i| (i, beta(i)))
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((i, beta)) = best.filter(|&(_, b)| b > 0.0) {
                 self.acc *= 1.0 - beta;
                 copy_block(&self.entry_c, &mut ws.c, ws.r, self.entry_rc);
                 (ws.rc, ws.fresh) = (self.entry_rc, self.entry_fresh);
