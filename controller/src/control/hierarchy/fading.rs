@@ -69,6 +69,17 @@ pub(super) struct Fading {
     entry_rc: usize,
     entry_fresh: bool,
     entry_g: DVector<f64>,
+    /// The state and the blended forces as the first order enters H_p, p the first pair
+    /// near a tie (`snap_at`), how often it entered (once: the second order can start
+    /// there), and the first order's forces kept across the second.
+    snap_at: Option<usize>,
+    snaps: usize,
+    snap_c: DMatrix<f64>,
+    snap_rc: usize,
+    snap_fresh: bool,
+    snap_g: DVector<f64>,
+    snap_acc: DMatrix<f64>,
+    first_acc: DMatrix<f64>,
     spectrum: Vec<f64>,
     /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
     /// i-th row in the order) and its blend over the directions it hands over.
@@ -97,6 +108,14 @@ impl Fading {
             entry_rc: 0,
             entry_fresh: true,
             entry_g: DVector::zeros(n),
+            snap_at: None,
+            snaps: 0,
+            snap_c: DMatrix::zeros(n, n),
+            snap_rc: 0,
+            snap_fresh: true,
+            snap_g: DVector::zeros(n),
+            snap_acc: DMatrix::zeros(n, cols),
+            first_acc: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
             part_rank: vec![0; m + 1],
             part_infeasible: vec![false; m + 1],
@@ -144,13 +163,18 @@ impl Fading {
         // give the same torque in either order: of the near ties, the pair with the most
         // to blend (an independent pair closer to its tie must not hide a dependent one).
         let gaps = |order: &[usize], i: usize| key(order[i]) - key(order[i + 1]);
-        let near = (0..m.saturating_sub(1)).any(|i| gaps(&self.order, i) < TIE);
+        let first = (0..m.saturating_sub(1)).find(|&i| gaps(&self.order, i) < TIE);
+        let near = first.is_some();
+        // The second order can start at H_p, p the first pair near a tie: the parts before
+        // it and their hierarchies are the same in both orders, whichever pair is swapped.
+        (self.snap_at, self.snaps) = (first, 0);
         if near {
             copy_block(&ws.c, &mut self.entry_c, ws.r, ws.rc);
             (self.entry_rc, self.entry_fresh) = (ws.rc, ws.fresh);
             self.entry_g.copy_from(&ws.g_acc);
         }
         self.from(ws, s, f, 0, 1.0);
+        let at = self.snap_at.take().filter(|_| self.snaps == 1);
         if near {
             // The pair at order[i], order[i + 1] are parts i + 1 and i + 2 (part 0: none of
             // them), their eigenvalues after the rows before them at i, i + 1; how
@@ -169,14 +193,33 @@ impl Fading {
                 .filter(|&i| gaps(order, i) < TIE)
                 .map(|i| (i, beta(i)))
                 .max_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((i, beta)) = best.filter(|&(_, b)| b > 0.0) {
-                self.acc *= 1.0 - beta;
-                copy_block(&self.entry_c, &mut ws.c, ws.r, self.entry_rc);
-                (ws.rc, ws.fresh) = (self.entry_rc, self.entry_fresh);
-                ws.g_acc.copy_from(&self.entry_g);
-                self.order.swap(i, i + 1);
-                self.from(ws, s, f, 0, beta);
-                self.order.swap(i, i + 1);
+            match best.filter(|&(_, b)| b > 0.0) {
+                Some((i, beta)) if at.is_some_and(|p| p <= i) => {
+                    // From H_p on: (1 − β) of the first order's forces and β of the
+                    // second's, which share everything up to H_p's entry.
+                    let p = at.unwrap_or(i);
+                    self.first_acc.copy_from(&self.acc);
+                    self.acc.copy_from(&self.snap_acc);
+                    copy_block(&self.snap_c, &mut ws.c, ws.r, self.snap_rc);
+                    (ws.rc, ws.fresh) = (self.snap_rc, self.snap_fresh);
+                    ws.g_acc.copy_from(&self.snap_g);
+                    self.order.swap(i, i + 1);
+                    self.after(ws, s, f, p, 1.0);
+                    self.order.swap(i, i + 1);
+                    for (a, f) in self.acc.iter_mut().zip(self.first_acc.iter()) {
+                        *a = beta * *a + (1.0 - beta) * f;
+                    }
+                }
+                Some((i, beta)) => {
+                    self.acc *= 1.0 - beta;
+                    copy_block(&self.entry_c, &mut ws.c, ws.r, self.entry_rc);
+                    (ws.rc, ws.fresh) = (self.entry_rc, self.entry_fresh);
+                    ws.g_acc.copy_from(&self.entry_g);
+                    self.order.swap(i, i + 1);
+                    self.from(ws, s, f, 0, beta);
+                    self.order.swap(i, i + 1);
+                }
+                None => {}
             }
         }
         ws.cached = outer;
@@ -250,6 +293,14 @@ impl Fading {
     /// After part i: the levels below with the part's weight h_i − h_{i+1} and the parts
     /// after it, on the state part i left (kept across the levels below).
     fn after(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
+        if self.snap_at == Some(i) {
+            // Entered once, from the main chain (mult 1), or the second order starts from 0.
+            self.snaps += if mult == 1.0 { 1 } else { 2 };
+            copy_block(&ws.c, &mut self.snap_c, ws.r, ws.rc);
+            (self.snap_rc, self.snap_fresh) = (ws.rc, ws.fresh);
+            self.snap_g.copy_from(&ws.g_acc);
+            self.snap_acc.copy_from(&self.acc);
+        }
         let task = &s.tasks[f];
         let k = self.order.len();
         let h = |j: usize| task.activation[self.order[j]];
