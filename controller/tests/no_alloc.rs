@@ -250,7 +250,7 @@ fn control_cycle_allocates_nothing() {
         dynamics::compute_all_terms(&model, &mut data, &states[0].0, &states[0].1);
         h.update(&model, &data, &states[0].0, &states[0].1);
         let mut levers = [0usize; 3];
-        let (mut fading, mut handing_over) = (0usize, 0usize);
+        let (mut fading, mut handing_over, mut ties) = (0usize, 0usize, 0usize);
         let n = count(|| {
             for (q, v) in &states {
                 dynamics::compute_all_terms(&model, &mut data, q, v);
@@ -261,6 +261,7 @@ fn control_cycle_allocates_nothing() {
                 levers[2] += r.infeasible as usize;
                 fading += h.reports[0].fading;
                 handing_over += h.reports.iter().map(|r| r.handing_over).sum::<usize>();
+                ties += h.reports[0].ties;
             }
         });
         assert_eq!(n, 0, "{order:?}: {n} allocations in 20 control cycles");
@@ -276,6 +277,8 @@ fn control_cycle_allocates_nothing() {
         assert!(fading > 0, "{order:?}: no joint-limit row faded");
         // And levels handed fading directions over to the levels below.
         assert!(handing_over > 0, "{order:?}: no direction handed over");
+        // And near ties of dependent rows had their second order solved (3 and 6 of 20).
+        assert!(ties > 0, "{order:?}: no near tie blended");
     }
 }
 

@@ -166,7 +166,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
             let mut spectra = Vec::with_capacity(cycles);
             let mut reduction = Vec::with_capacity(cycles);
             let mut mix = [0usize; 4];
-            let (mut fading, mut handing) = (0usize, 0usize);
+            let (mut fading, mut handing, mut ties) = (0usize, 0usize, 0usize);
             for i in 0..cycles + 1000 {
                 let (q, v) = &states[i % states.len()];
                 let t0 = Instant::now();
@@ -177,6 +177,7 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
                 if i >= 1000 {
                     fading += h.reports.iter().map(|r| r.fading).sum::<usize>();
                     handing += h.reports.iter().map(|r| r.handing_over).sum::<usize>();
+                    ties += h.reports.iter().map(|r| r.ties).sum::<usize>();
                 }
                 if let (Some(c), true) = (&h.contact, i >= 1000) {
                     let r = &c.report;
@@ -243,9 +244,11 @@ fn bench(cycles: usize, pin: Option<&[(String, f64)]>, workload: Workload) -> Re
             );
             println!(
                 "  {order_name}: joint-limit rows fading in or out: {:.2} a cycle, directions \
-                 handed over: {:.2} a cycle (each solves the levels below once more)",
+                 handed over: {:.2} a cycle (each solves the levels below once more), near \
+                 ties blended in {:.1} % of cycles (the rows after them solved in both orders)",
                 fading as f64 / cycles as f64,
-                handing as f64 / cycles as f64
+                handing as f64 / cycles as f64,
+                100.0 * ties as f64 / cycles as f64
             );
             let pc = |k: usize| 100.0 * mix[k] as f64 / cycles as f64;
             println!(

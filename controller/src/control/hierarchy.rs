@@ -57,6 +57,9 @@ pub struct LevelReport {
     /// Directions whose eigenvalue is inside the fade band, handed over to the levels below
     /// (hierarchy/handover.rs): they were solved this many times more.
     pub handing_over: usize,
+    /// A pair of dependent rows near a tie had its second order solved and blended
+    /// (hierarchy/fading.rs): 1, else 0.
+    pub ties: usize,
 }
 
 /// Thresholds of the smooth fade of Eq. 23 on the row-scaled eigenvalues σ of Λ⁻¹ (see
@@ -539,6 +542,7 @@ fn rest(
         report.rows = task.rows;
         report.fading = 0;
         report.handing_over = 0;
+        report.ties = 0;
         ws.pending[l] = None;
         if task.rows == 0 {
             col_mut(&mut ws.forces, l + 1, ws.r).fill(0.0);

@@ -144,7 +144,7 @@ impl Fading {
         let report = &mut s.reports[f];
         let fading = (0..m).filter(|&i| task.activation[i] < 1.0).count();
         (report.rows, report.rank, report.infeasible, report.fading) = (m, 0, false, fading);
-        report.handing_over = 0;
+        (report.handing_over, report.ties) = (0, 0);
         ws.pending[f] = None;
         // The parts take their rows from `self.rows`, not from a cache (a blend above may
         // have filled it).
@@ -193,6 +193,7 @@ impl Fading {
                 .filter(|&i| gaps(order, i) < TIE)
                 .map(|i| (i, beta(i)))
                 .max_by(|a, b| a.1.total_cmp(&b.1));
+            s.reports[f].ties = best.is_some_and(|(_, b)| b > 0.0) as usize;
             match best.filter(|&(_, b)| b > 0.0) {
                 Some((i, beta)) if at.is_some_and(|p| p <= i) => {
                     // From H_p on: (1 − β) of the first order's forces and β of the
