@@ -294,16 +294,13 @@ fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
 /// is within 1 N·m.
 #[test]
 fn a_limit_row_engaging_in_full_keeps_its_place() {
-    reach_stands(
-        "engaging",
-        &["reach", "--target", "-0.58,-0.15,1.55"],
-        Some(("max_torque_step_nm", 1.0)),
-    );
+    let args = ["reach", "--target", "-0.58,-0.15,1.55"];
+    reach_stands("engaging", &args, Some(("max_torque_step_nm", 1.0)));
 }
 
 /// Seed 202's far target behind and high: the right shoulder's pitch and yaw rows reach
 /// full engagement within a cycle of each other. Solved as one part once engaged, the
-/// levels' torque stepped 6.4 N·m a cycle, and still 5.8 at a 4× shorter period (a switch);
+/// levels' torque stepped 6.4 N·m a cycle, and still 6.3 at a 4× shorter period (a switch);
 /// in the order of their keys it is a slope: the largest step shrinks with the period.
 #[test]
 fn limit_rows_engaging_together_leave_the_torque_lipschitz() {
@@ -333,11 +330,8 @@ fn limit_rows_engaging_together_leave_the_torque_lipschitz() {
 /// switch). The pair with the most to blend is chosen now: within 1 N·m.
 #[test]
 fn an_independent_tie_does_not_hide_a_dependent_one() {
-    reach_stands(
-        "ties",
-        &["reach", "--target", "-0.08,0.02,0.19"],
-        Some(("max_torque_step_nm", 1.0)),
-    );
+    let args = ["reach", "--target", "-0.08,0.02,0.19"];
+    reach_stands("ties", &args, Some(("max_torque_step_nm", 1.0)));
 }
 
 /// The built-in targets as one tour, the hand's goal changed live every second (the path

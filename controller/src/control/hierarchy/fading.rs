@@ -59,25 +59,16 @@ pub(super) struct Fading {
     order: Vec<usize>,
     /// The blended forces: the fading level's column and those below (as `ws.forces`).
     acc: DMatrix<f64>,
-    /// The shared levels' C, its width and freshness, and Σ g, kept across a hierarchy below.
-    c: DMatrix<f64>,
-    rc: usize,
-    fresh: bool,
-    g_acc: DVector<f64>,
-    /// The same at the blend's entry, kept across the first of two orders (a near tie).
-    entry_c: DMatrix<f64>,
-    entry_rc: usize,
-    entry_fresh: bool,
-    entry_g: DVector<f64>,
+    /// The recursion's state kept across a hierarchy below, and at the blend's entry
+    /// across the first of two orders (a near tie).
+    kept: Kept,
+    entry: Kept,
     /// The state and the blended forces as the first order enters H_p, p the first pair
     /// near a tie (`snap_at`), how often it entered (once: the second order can start
     /// there), and the first order's forces kept across the second.
     snap_at: Option<usize>,
     snaps: usize,
-    snap_c: DMatrix<f64>,
-    snap_rc: usize,
-    snap_fresh: bool,
-    snap_g: DVector<f64>,
+    snap: Kept,
     snap_acc: DMatrix<f64>,
     first_acc: DMatrix<f64>,
     spectrum: Vec<f64>,
@@ -100,20 +91,11 @@ impl Fading {
             },
             order: Vec::with_capacity(m),
             acc: DMatrix::zeros(n, cols),
-            c: DMatrix::zeros(n, n),
-            rc: 0,
-            fresh: true,
-            g_acc: DVector::zeros(n),
-            entry_c: DMatrix::zeros(n, n),
-            entry_rc: 0,
-            entry_fresh: true,
-            entry_g: DVector::zeros(n),
+            kept: Kept::new(n),
+            entry: Kept::new(n),
             snap_at: None,
             snaps: 0,
-            snap_c: DMatrix::zeros(n, n),
-            snap_rc: 0,
-            snap_fresh: true,
-            snap_g: DVector::zeros(n),
+            snap: Kept::new(n),
             snap_acc: DMatrix::zeros(n, cols),
             first_acc: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
@@ -169,9 +151,7 @@ impl Fading {
         // it and their hierarchies are the same in both orders, whichever pair is swapped.
         (self.snap_at, self.snaps) = (first, 0);
         if near {
-            copy_block(&ws.c, &mut self.entry_c, ws.r, ws.rc);
-            (self.entry_rc, self.entry_fresh) = (ws.rc, ws.fresh);
-            self.entry_g.copy_from(&ws.g_acc);
+            self.entry.keep(ws);
         }
         self.from(ws, s, f, 0, 1.0);
         let at = self.snap_at.take().filter(|_| self.snaps == 1);
@@ -201,9 +181,7 @@ impl Fading {
                     let p = at.unwrap_or(i);
                     self.first_acc.copy_from(&self.acc);
                     self.acc.copy_from(&self.snap_acc);
-                    copy_block(&self.snap_c, &mut ws.c, ws.r, self.snap_rc);
-                    (ws.rc, ws.fresh) = (self.snap_rc, self.snap_fresh);
-                    ws.g_acc.copy_from(&self.snap_g);
+                    self.snap.put(ws);
                     self.order.swap(i, i + 1);
                     self.after(ws, s, f, p, 1.0);
                     self.order.swap(i, i + 1);
@@ -213,9 +191,7 @@ impl Fading {
                 }
                 Some((i, beta)) => {
                     self.acc *= 1.0 - beta;
-                    copy_block(&self.entry_c, &mut ws.c, ws.r, self.entry_rc);
-                    (ws.rc, ws.fresh) = (self.entry_rc, self.entry_fresh);
-                    ws.g_acc.copy_from(&self.entry_g);
+                    self.entry.put(ws);
                     self.order.swap(i, i + 1);
                     self.from(ws, s, f, 0, beta);
                     self.order.swap(i, i + 1);
@@ -297,9 +273,7 @@ impl Fading {
         if self.snap_at == Some(i) {
             // Entered once, from the main chain (mult 1), or the second order starts from 0.
             self.snaps += if mult == 1.0 { 1 } else { 2 };
-            copy_block(&ws.c, &mut self.snap_c, ws.r, ws.rc);
-            (self.snap_rc, self.snap_fresh) = (ws.rc, ws.fresh);
-            self.snap_g.copy_from(&ws.g_acc);
+            self.snap.keep(ws);
             self.snap_acc.copy_from(&self.acc);
         }
         let task = &s.tasks[f];
@@ -312,7 +286,7 @@ impl Fading {
         let shared = i < k;
         if weight != 0.0 {
             if shared {
-                self.save(ws);
+                self.kept.keep(ws);
             }
             ws.cached = true;
             rest(ws, s, None, f + 1);
@@ -325,21 +299,40 @@ impl Fading {
                 );
             }
             if shared {
-                self.restore(ws);
+                self.kept.put(ws);
             }
         }
         if shared {
             self.from(ws, s, f, i + 1, mult);
         }
     }
+}
 
-    fn save(&mut self, ws: &Workspace) {
+/// The recursion's state at one point: C, its width and freshness, and Σ g.
+struct Kept {
+    c: DMatrix<f64>,
+    rc: usize,
+    fresh: bool,
+    g_acc: DVector<f64>,
+}
+
+impl Kept {
+    fn new(n: usize) -> Self {
+        Kept {
+            c: DMatrix::zeros(n, n),
+            rc: 0,
+            fresh: true,
+            g_acc: DVector::zeros(n),
+        }
+    }
+
+    fn keep(&mut self, ws: &Workspace) {
         copy_block(&ws.c, &mut self.c, ws.r, ws.rc);
         (self.rc, self.fresh) = (ws.rc, ws.fresh);
         self.g_acc.copy_from(&ws.g_acc);
     }
 
-    fn restore(&self, ws: &mut Workspace) {
+    fn put(&self, ws: &mut Workspace) {
         copy_block(&self.c, &mut ws.c, ws.r, self.rc);
         (ws.rc, ws.fresh) = (self.rc, self.fresh);
         ws.g_acc.copy_from(&self.g_acc);
