@@ -44,6 +44,11 @@ fn reach_stands(name: &str, args: &[&str], step: Option<(&str, f64)>) -> Vec<ser
     runs
 }
 
+/// [`reach_stands`] for one right-hand target (`X,Y,Z`).
+fn reach_one(name: &str, target: &str, step: Option<(&str, f64)>) -> Vec<serde_json::Value> {
+    reach_stands(name, &["reach", "--target", target], step)
+}
+
 #[test]
 fn a_passive_humanoid_collapses_on_the_floor() {
     let (out, runs) = scenario("passive", &["passive", "--duration", "2"]);
@@ -262,8 +267,11 @@ fn goals_far_out_of_reach_are_bounded_not_chased() {
 /// at most 2.5 N·m a cycle; scaled by √(1 − w) it stepped 13.6 N·m.
 #[test]
 fn a_fading_direction_is_handed_over_smoothly() {
-    let args = ["reach", "--target", "-0.30,-0.10,1.50"];
-    reach_stands("handover", &args, Some(("max_hierarchy_step_nm", 3.0)));
+    reach_one(
+        "handover",
+        "-0.30,-0.10,1.50",
+        Some(("max_hierarchy_step_nm", 3.0)),
+    );
 }
 
 /// Low, far and behind to the right (seed 101's worst for the contact step): the internal
@@ -273,8 +281,11 @@ fn a_fading_direction_is_handed_over_smoothly() {
 /// step included, changes by at most 10 N·m a cycle (8.4 measured), and nothing falls.
 #[test]
 fn the_contact_step_gives_way_before_a_needle() {
-    let args = ["reach", "--target", "-0.40,-0.89,0.30"];
-    reach_stands("needle", &args, Some(("max_torque_step_nm", 10.0)));
+    reach_one(
+        "needle",
+        "-0.40,-0.89,0.30",
+        Some(("max_torque_step_nm", 10.0)),
+    );
 }
 
 /// Far behind, high and to the right (seed 202's hardest): the arm ends with the shoulder's
@@ -284,7 +295,7 @@ fn the_contact_step_gives_way_before_a_needle() {
 /// keeps the default band, and no stop is touched.
 #[test]
 fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
-    reach_stands("stops", &["reach", "--target", "-0.76,-0.33,1.88"], None);
+    reach_one("stops", "-0.76,-0.33,1.88", None);
 }
 
 /// A far target behind and above (seed 4 of docs/continuity.md): the right shoulder's
@@ -294,8 +305,11 @@ fn a_wide_fade_never_fades_a_joint_limit_into_its_stop() {
 /// is within 1 N·m.
 #[test]
 fn a_limit_row_engaging_in_full_keeps_its_place() {
-    let args = ["reach", "--target", "-0.58,-0.15,1.55"];
-    reach_stands("engaging", &args, Some(("max_torque_step_nm", 1.0)));
+    reach_one(
+        "engaging",
+        "-0.58,-0.15,1.55",
+        Some(("max_torque_step_nm", 1.0)),
+    );
 }
 
 /// Seed 202's far target behind and high: the right shoulder's pitch and yaw rows reach
@@ -330,8 +344,7 @@ fn limit_rows_engaging_together_leave_the_torque_lipschitz() {
 /// switch). The pair with the most to blend is chosen now: within 1 N·m.
 #[test]
 fn an_independent_tie_does_not_hide_a_dependent_one() {
-    let args = ["reach", "--target", "-0.08,0.02,0.19"];
-    reach_stands("ties", &args, Some(("max_torque_step_nm", 1.0)));
+    reach_one("ties", "-0.08,0.02,0.19", Some(("max_torque_step_nm", 1.0)));
 }
 
 /// The built-in targets as one tour, the hand's goal changed live every second (the path
@@ -413,6 +426,5 @@ fn a_tour_of_random_far_goals_touches_no_stop() {
 /// it stepped 2.95 N·m, and still 2.99 at a 4× shorter period (a discontinuity).
 #[test]
 fn dependent_joint_limit_rows_trade_places_smoothly() {
-    let args = ["reach", "--target", "0.3,-0.2,0.0"];
-    reach_stands("tie", &args, Some(("max_torque_step_nm", 1.0)));
+    reach_one("tie", "0.3,-0.2,0.0", Some(("max_torque_step_nm", 1.0)));
 }
