@@ -123,7 +123,7 @@ fn plant(
 
 /// The worst violation (N or N·m, ≤ 0 inside) of a wrench (world axes, about the sole
 /// origin) against the sole's cone, by the closed form: f_z ≥ f_min, |f_t| in the pyramid,
-/// the centre of pressure in the shrunk rectangle, τ_min ≤ m_z ≤ τ_max.
+/// the centre of pressure in the shrunk rectangle, τ_min ≤ m_z ≤ τ_max (the whole sole's).
 fn cone_violation(model: &Model, data: &Data, sole: &Sole, w: &[f64]) -> f64 {
     let pose = kinematics::frame_placement(model, data, sole.frame);
     let rt = pose.rot.transpose();
@@ -135,8 +135,9 @@ fn cone_violation(model: &Model, data: &Data, sole: &Sole, w: &[f64]) -> f64 {
         sole.half[0] - SPEC.cop_margin,
         sole.half[1] - SPEC.cop_margin,
     );
-    let tmin = -mu * (x + y) * f.z + (y * f.x - mu * m.x).abs() + (x * f.y - mu * m.y).abs();
-    let tmax = mu * (x + y) * f.z - (y * f.x + mu * m.x).abs() - (x * f.y + mu * m.y).abs();
+    let [xf, yf] = sole.half;
+    let tmin = -mu * (xf + yf) * f.z + (yf * f.x - mu * m.x).abs() + (xf * f.y - mu * m.y).abs();
+    let tmax = mu * (xf + yf) * f.z - (yf * f.x + mu * m.x).abs() - (xf * f.y + mu * m.y).abs();
     [
         SPEC.min_normal - f.z,
         f.x.abs() - mu * f.z,

@@ -724,12 +724,16 @@ fn orthonormalize(u: &mut [f64], basis: &nalgebra::DMatrixView<'_, f64>) -> bool
 }
 
 /// The contact wrench cone of a rectangular sole (Caron, Pham & Nakamura, RSS 2015) as
-/// rows a·(f, m) ≥ b in the sole's axes, moment about the rectangle's centre, with the
-/// sole shrunk by the CoP margin: b = f_min for the first row, 0 for the others.
+/// rows a·(f, m) ≥ b in the sole's axes, moment about the rectangle's centre: the wrenches
+/// of corner forces of the whole sole inside their friction pyramids, with the centre of
+/// pressure inside the sole shrunk by the CoP margin. b = f_min for the first row, 0 for
+/// the others. The margin shrinks the CoP rows only: the yaw bound is the whole sole's (a
+/// sole whose CoP is kept inside still grips at its corners).
 fn cone_rows(spec: &ContactSpec, sole: &Sole) -> [[f64; 6]; ROWS] {
     let mu = spec.mu;
     let x = (sole.half[0] - spec.cop_margin).max(0.0);
     let y = (sole.half[1] - spec.cop_margin).max(0.0);
+    let [xf, yf] = sole.half;
     let mut rows = [[0.0; 6]; ROWS];
     rows[0] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
     // |f_x|, |f_y| ≤ μ f_z.
@@ -744,12 +748,13 @@ fn cone_rows(spec: &ContactSpec, sole: &Sole) -> [[f64; 6]; ROWS] {
     rows[8] = [0.0, 0.0, x, 0.0, 1.0, 0.0];
     // τ_min ≤ m_z ≤ τ_max:
     //   m_z + μ(X+Y) f_z − |Y f_x − μ m_x| − |X f_y − μ m_y| ≥ 0,
-    //   μ(X+Y) f_z − m_z − |Y f_x + μ m_x| − |X f_y + μ m_y| ≥ 0.
+    //   μ(X+Y) f_z − m_z − |Y f_x + μ m_x| − |X f_y + μ m_y| ≥ 0,
+    // X, Y the whole sole's half sizes.
     let mut k = 9;
     for s1 in [-1.0, 1.0] {
         for s2 in [-1.0, 1.0] {
-            rows[k] = [-s1 * y, -s2 * x, mu * (x + y), s1 * mu, s2 * mu, 1.0];
-            rows[k + 1] = [-s1 * y, -s2 * x, mu * (x + y), -s1 * mu, -s2 * mu, -1.0];
+            rows[k] = [-s1 * yf, -s2 * xf, mu * (xf + yf), s1 * mu, s2 * mu, 1.0];
+            rows[k + 1] = [-s1 * yf, -s2 * xf, mu * (xf + yf), -s1 * mu, -s2 * mu, -1.0];
             k += 2;
         }
     }
@@ -768,54 +773,96 @@ fn rows_times(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64>) {
 mod tests {
     use super::*;
 
+    fn rng(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    const CORNERS: [[f64; 2]; 4] = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+
+    /// The wrench about the rectangle's centre of `forces` at the sole's four corners.
+    fn corner_wrench(sole: &Sole, forces: &[[f64; 3]; 4]) -> [f64; 6] {
+        let mut w = [0.0; 6];
+        for (c, f) in CORNERS.iter().zip(forces) {
+            let p = [c[0] * sole.half[0], c[1] * sole.half[1]];
+            for d in 0..3 {
+                w[d] += f[d];
+            }
+            w[3] += p[1] * f[2];
+            w[4] -= p[0] * f[2];
+            w[5] += p[0] * f[1] - p[1] * f[0];
+        }
+        w
+    }
+
+    fn slack(row: &[f64; 6], w: &[f64; 6]) -> f64 {
+        (0..6).map(|d| row[d] * w[d]).sum()
+    }
+
     /// Every wrench that four corner forces inside their friction pyramids produce lies
-    /// inside the cone, and the cone's faces are tight: scaling a face-hugging wrench
-    /// outward leaves it.
+    /// inside the cone when its centre of pressure is inside the shrunk sole, and the
+    /// cone's faces are tight: random forces reach the CoP and friction faces, and the
+    /// whole sole's largest yaw moment (every corner at its friction limit, turning the
+    /// same way, CoP at the centre) lies on a yaw face, with or without a CoP margin.
     #[test]
     fn the_cone_holds_every_corner_force_combination() {
-        let spec = ContactSpec {
-            mu: 0.6,
-            min_normal: 0.0,
-            cop_margin: 0.0,
-        };
         let sole = Sole {
             frame: 0,
             center: [0.02, -0.01],
             half: [0.1, 0.05],
         };
-        let mut rows = cone_rows(&spec, &sole);
-        let mut seed = 3u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let corners = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
-        let mut tightest = f64::INFINITY;
-        for _ in 0..20000 {
-            let mut w = [0.0; 6];
-            for c in corners {
-                let fz = rnd();
-                // Extremes of the pyramid are the likeliest to find a wrong face.
-                let fx = spec.mu * fz * if rnd() < 0.5 { -1.0 } else { 1.0 } * rnd().sqrt();
-                let fy = spec.mu * fz * if rnd() < 0.5 { -1.0 } else { 1.0 } * rnd().sqrt();
-                let p = [c[0] * sole.half[0], c[1] * sole.half[1], 0.0];
-                let f = [fx, fy, fz];
-                for d in 0..3 {
-                    w[d] += f[d];
+        for margin in [0.0, 0.02] {
+            let spec = ContactSpec {
+                mu: 0.6,
+                min_normal: 0.0,
+                cop_margin: margin,
+            };
+            let rows = cone_rows(&spec, &sole);
+            let mut rnd = rng(3);
+            let (mut tightest, mut inside) = (f64::INFINITY, 0);
+            for _ in 0..20000 {
+                let mut forces = [[0.0; 3]; 4];
+                for f in forces.iter_mut() {
+                    let fz = rnd();
+                    // Extremes of the pyramid are the likeliest to find a wrong face.
+                    let mut t =
+                        || spec.mu * fz * if rnd() < 0.5 { -1.0 } else { 1.0 } * rnd().sqrt();
+                    *f = [t(), t(), fz];
                 }
-                // m = p × f about the centre.
-                w[3] += p[1] * f[2] - p[2] * f[1];
-                w[4] += p[2] * f[0] - p[0] * f[2];
-                w[5] += p[0] * f[1] - p[1] * f[0];
+                let w = corner_wrench(&sole, &forces);
+                let cop = [-w[4] / w[2], w[3] / w[2]];
+                if (0..2).any(|d| cop[d].abs() > sole.half[d] - margin) {
+                    continue;
+                }
+                inside += 1;
+                for r in rows.iter() {
+                    let s = slack(r, &w);
+                    assert!(s >= -1e-12, "row {r:?} violated by {s} at {w:?}");
+                    tightest = tightest.min(s / w[2]);
+                }
             }
-            for r in rows.iter_mut() {
-                let s: f64 = (0..6).map(|d| r[d] * w[d]).sum();
-                assert!(s >= -1e-12, "row {r:?} violated by {s} at {w:?}");
-                tightest = tightest.min(s / w[2]);
+            assert!(
+                inside > 1000 && tightest < 1e-3,
+                "no face reached: {tightest}"
+            );
+            for turn in [1.0, -1.0] {
+                let f = |c: &[f64; 2]| {
+                    let t = turn * spec.mu;
+                    [-t * c[1].signum(), t * c[0].signum(), 1.0]
+                };
+                let w = corner_wrench(&sole, &CORNERS.map(|c| f(&c)));
+                let bound = spec.mu * (sole.half[0] + sole.half[1]) * 4.0;
+                assert!((w[5] - turn * bound).abs() < 1e-12, "{w:?}");
+                let least = rows
+                    .iter()
+                    .map(|r| slack(r, &w))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(least.abs() < 1e-12, "margin {margin}: yaw face at {least}");
             }
         }
-        assert!(tightest < 1e-3, "no face reached: {tightest}");
     }
 }
