@@ -159,6 +159,19 @@ fn mistakes_name_line_and_key() {
         buffer,
         &["`hysteresis` is gone", "buffer"],
     );
+    let stop = line_of("a_stop = 20.0");
+    expect(
+        "a_stop = 20.0",
+        "a_stop = 0.0",
+        stop,
+        &["a_stop", "positive"],
+    );
+    let misplaced = PAPER_EQ31.replacen("horizontal = true", "a_stop = 5.0", 1);
+    let e = error_of(&humanoid(), &misplaced).to_string();
+    assert!(
+        e.contains("`a_stop` does not apply") && e.contains("cog"),
+        "{e}"
+    );
     let twice = format!(
         "{PAPER_EQ31}\n[[level]]\n[[level.primitive]]\nname = \"jlc2\"\n\
          kind = \"joint_limits\"\nactivation = 0.1\nkp = 1.0\nkv = 1.0\n"

@@ -268,9 +268,10 @@ fn levels_above_and_engaged_rows_stay_exact_while_rows_fade() {
 }
 
 /// Through the contact step's regimes on the humanoid, both hierarchies: the joints' speeds
-/// grow along a fixed direction (0 → 3 rad/s at most), and the posture's damping and the
-/// velocity terms push the wrenches out of their cones: inside them, then internal forces,
-/// then the lowest parts scaled. The internal forces and the scales are one QP (each scale
+/// grow along a fixed direction (0 → 2.75 rad/s at most), and the posture's damping, the
+/// velocity terms and the joint-limit rows engaging by stopping distance (`a_stop`) push
+/// the wrenches out of their cones: inside them, then internal forces, then the lowest parts
+/// scaled (faster, the limit rows' braking leaves no feasible wrench: reported infeasible). The internal forces and the scales are one QP (each scale
 /// at its price): no switch between problems for the torque to jump at.
 #[test]
 fn the_contact_step_is_continuous_through_its_levers() {
@@ -281,7 +282,7 @@ fn the_contact_step_is_continuous_through_its_levers() {
         .map(|i| if i < base { 0.0 } else { rng.normal() })
         .collect();
     let big = common::max_abs(&dir);
-    dir.iter_mut().for_each(|x| *x *= 3.25 / big);
+    dir.iter_mut().for_each(|x| *x *= 2.75 / big);
     let stance = builtin::humanoid_stance(&model);
     let path = |s: f64| {
         (

@@ -21,8 +21,15 @@ pub enum PrimitiveKind {
     /// limit, pushed back to `activation + buffer / 3` (never towards the limit: beyond that
     /// it only damps). The row is engaged in full within `activation` of the limit and fades
     /// out over the `buffer` beyond ([`TaskRows::activation`], a smoothstep of the
-    /// distance), so that the torque is continuous as joints come and go.
-    JointLimits { activation: f64, buffer: f64 },
+    /// distance), so that the torque is continuous as joints come and go. A joint moving
+    /// towards its limit at speed v is engaged by the distance it would have left after
+    /// stopping at `stop` (rad/s² or m/s²), d − v²/(2·stop): a fast joint's row engages
+    /// early and its braking ramps up gently (∞: by position alone).
+    JointLimits {
+        activation: f64,
+        buffer: f64,
+        stop: f64,
+    },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
     /// Position of a frame's origin.
@@ -304,7 +311,11 @@ impl Primitive {
         let base_q = model.nq - model.joint_names.len();
         let base_v = model.base_nv();
         match self.kind {
-            PrimitiveKind::JointLimits { activation, buffer } => {
+            PrimitiveKind::JointLimits {
+                activation,
+                buffer,
+                stop,
+            } => {
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
                     // Distance to the nearer limit and the goal on that side.
@@ -326,7 +337,15 @@ impl Primitive {
                     } else {
                         0.0
                     };
-                    let key = engagement(d, activation, buffer).max(speed);
+                    // The distance left after stopping, when moving towards the limit.
+                    let towards = if x - l.lower <= l.upper - x {
+                        -1.0
+                    } else {
+                        1.0
+                    };
+                    let closing = (towards * v[base_v + j]).max(0.0);
+                    let left = d - closing * closing / (2.0 * stop);
+                    let key = engagement(left, activation, buffer).max(speed);
                     let u = key.min(1.0);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
                     if !self.active[j] {
@@ -512,6 +531,7 @@ mod tests {
         let kind = PrimitiveKind::JointLimits {
             activation: 0.12,
             buffer: 0.2,
+            stop: f64::INFINITY,
         };
         let mut jlc = Primitive::new(&model, "jlc", kind, gains, vec![]);
         let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
@@ -540,6 +560,60 @@ mod tests {
                         rows.xddot_ref[r] < 0.0,
                         "not braking: {}",
                         rows.xddot_ref[r]
+                    );
+                }
+            }
+        }
+    }
+
+    /// `a_stop`: a joint moving towards its limit is engaged by the distance it would have
+    /// left after stopping at that deceleration, d − v²/(2·a_stop); moving away, or without
+    /// `a_stop`, by its position alone. Here 0.45 rad from the upper limit, outside the
+    /// zone and buffer (0.32 rad), at speeds well below the speed engagement.
+    #[test]
+    fn a_joint_closing_on_its_limit_engages_by_its_stopping_distance() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let mut q = configuration::neutral(&model);
+        let j = model.joint_index("r_elbow").expect("built-in joint");
+        let (l, at) = (model.limits[j], model.nq - model.joint_names.len() + j);
+        q[at] = l.upper - 0.45;
+        let gains = Gains {
+            kp: 400.0,
+            kv: 40.0,
+            v_max: 1.0,
+        };
+        let (activation, buffer) = (0.12, 0.2);
+        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
+        for (stop, speed, left) in [
+            (20.0, 2.0_f64, None),
+            (20.0, 3.0, Some(0.45 - 9.0 / 40.0)),
+            (20.0, -3.0, None),
+            (f64::INFINITY, 3.0, None),
+        ] {
+            assert!(speed.abs() < SPEED_FROM * l.velocity, "engaged by speed");
+            let kind = PrimitiveKind::JointLimits {
+                activation,
+                buffer,
+                stop,
+            };
+            let mut jlc = Primitive::new(&model, "jlc", kind, gains, vec![]);
+            let mut v = vec![0.0; model.nv];
+            v[model.base_nv() + j] = speed;
+            dynamics::compute_all_terms(&model, &mut data, &q, &v);
+            rows.rows = 0;
+            jlc.evaluate(&model, &data, &q, &v, &mut rows);
+            let row = (0..rows.rows).find(|&r| rows.unit[r] == Some(j));
+            match left {
+                None => assert!(row.is_none(), "stop {stop}, speed {speed}: a row"),
+                Some(d) => {
+                    let r = row.unwrap_or_else(|| panic!("stop {stop}, speed {speed}: no row"));
+                    let t: f64 = (activation + buffer - d) / buffer;
+                    let want = t * t * (3.0 - 2.0 * t);
+                    assert!(
+                        (rows.activation[r] - want).abs() < 1e-12,
+                        "{}",
+                        rows.activation[r]
                     );
                 }
             }

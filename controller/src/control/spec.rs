@@ -114,6 +114,7 @@ struct PrimitiveSpec {
     horizontal: Option<bool>,
     activation: Option<Spanned<f64>>,
     buffer: Option<Spanned<f64>>,
+    a_stop: Option<Spanned<f64>>,
     /// Replaced by `buffer`; kept to say so.
     hysteresis: Option<Spanned<f64>>,
 }
@@ -224,6 +225,10 @@ impl Reader<'_> {
                         Some(b) => self.positive(b, "buffer")?,
                         None => 0.5 * activation,
                     },
+                    stop: match &p.a_stop {
+                        Some(a) => self.positive(a, "a_stop")?,
+                        None => f64::INFINITY,
+                    },
                 }
             }
             "cog" => {
@@ -260,6 +265,7 @@ impl Reader<'_> {
         if !matches!(kind, PrimitiveKind::JointLimits { .. }) {
             unexpected("activation", p.activation.is_some())?;
             unexpected("buffer", p.buffer.is_some())?;
+            unexpected("a_stop", p.a_stop.is_some())?;
             unexpected("hysteresis", p.hysteresis.is_some())?;
         }
         if !matches!(kind, PrimitiveKind::Cog { .. }) {
