@@ -513,6 +513,36 @@ mod tests {
         }
     }
 
+    /// The paper files' joint-limit primitive (activation 0.12, buffer 0.2) with `stop`,
+    /// evaluated at q with joint j moving at `speed`: its row for j, if any.
+    fn limit_row(
+        model: &Model,
+        data: &mut Data,
+        q: &[f64],
+        j: usize,
+        speed: f64,
+        stop: f64,
+        rows: &mut TaskRows,
+    ) -> Option<usize> {
+        let gains = Gains {
+            kp: 400.0,
+            kv: 40.0,
+            v_max: 1.0,
+        };
+        let kind = PrimitiveKind::JointLimits {
+            activation: 0.12,
+            buffer: 0.2,
+            stop,
+        };
+        let mut jlc = Primitive::new(model, "jlc", kind, gains, vec![]);
+        let mut v = vec![0.0; model.nv];
+        v[model.base_nv() + j] = speed;
+        dynamics::compute_all_terms(model, data, q, &v);
+        rows.rows = 0;
+        jlc.evaluate(model, data, q, &v, rows);
+        (0..rows.rows).find(|&r| rows.unit[r] == Some(j))
+    }
+
     /// A joint far from its limits gets a limit row by its speed alone: none below 0.6 of
     /// its velocity limit, half engaged at 0.7, fully from 0.8, the row braking it (ẍ_ref
     /// against q̇); the neutral pose keeps every joint out of the position zones here.
@@ -523,17 +553,6 @@ mod tests {
         let q = configuration::neutral(&model);
         let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
         let vmax = model.limits[j].velocity;
-        let gains = Gains {
-            kp: 400.0,
-            kv: 40.0,
-            v_max: 1.0,
-        };
-        let kind = PrimitiveKind::JointLimits {
-            activation: 0.12,
-            buffer: 0.2,
-            stop: f64::INFINITY,
-        };
-        let mut jlc = Primitive::new(&model, "jlc", kind, gains, vec![]);
         let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
         for (fraction, expect) in [
             (0.0, None),
@@ -541,12 +560,15 @@ mod tests {
             (0.7, Some(0.5)),
             (0.9, Some(1.0)),
         ] {
-            let mut v = vec![0.0; model.nv];
-            v[model.base_nv() + j] = fraction * vmax;
-            dynamics::compute_all_terms(&model, &mut data, &q, &v);
-            rows.rows = 0;
-            jlc.evaluate(&model, &data, &q, &v, &mut rows);
-            let row = (0..rows.rows).find(|&r| rows.unit[r] == Some(j));
+            let row = limit_row(
+                &model,
+                &mut data,
+                &q,
+                j,
+                fraction * vmax,
+                f64::INFINITY,
+                &mut rows,
+            );
             match expect {
                 None => assert!(row.is_none(), "at {fraction}: a row"),
                 Some(u) => {
@@ -578,11 +600,6 @@ mod tests {
         let j = model.joint_index("r_elbow").expect("built-in joint");
         let (l, at) = (model.limits[j], model.nq - model.joint_names.len() + j);
         q[at] = l.upper - 0.45;
-        let gains = Gains {
-            kp: 400.0,
-            kv: 40.0,
-            v_max: 1.0,
-        };
         let (activation, buffer) = (0.12, 0.2);
         let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
         for (stop, speed, left) in [
@@ -592,18 +609,7 @@ mod tests {
             (f64::INFINITY, 3.0, None),
         ] {
             assert!(speed.abs() < SPEED_FROM * l.velocity, "engaged by speed");
-            let kind = PrimitiveKind::JointLimits {
-                activation,
-                buffer,
-                stop,
-            };
-            let mut jlc = Primitive::new(&model, "jlc", kind, gains, vec![]);
-            let mut v = vec![0.0; model.nv];
-            v[model.base_nv() + j] = speed;
-            dynamics::compute_all_terms(&model, &mut data, &q, &v);
-            rows.rows = 0;
-            jlc.evaluate(&model, &data, &q, &v, &mut rows);
-            let row = (0..rows.rows).find(|&r| rows.unit[r] == Some(j));
+            let row = limit_row(&model, &mut data, &q, j, speed, stop, &mut rows);
             match left {
                 None => assert!(row.is_none(), "stop {stop}, speed {speed}: a row"),
                 Some(d) => {
