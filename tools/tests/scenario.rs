@@ -412,11 +412,73 @@ fn a_tour_of_random_far_goals_touches_no_stop() {
         "-0.76,-0.33,1.88",
         "0.36,-0.19,1.74",
     ];
-    let mut args = vec!["reach", "--tour", "0.5", "--duration", "1"];
-    for g in &goals {
+    tour("random-tour", "0.5", &goals, None);
+}
+
+/// Forty goals of seed 8 (docs/continuity.md), changed live every 0.5 s, both hierarchies:
+/// every one-cycle step after 50 ms within 1 N·m (0.70 measured). Joints that reach their
+/// buffers fast got their rows late and hard: with the limit rows engaged by position alone
+/// the tour stepped 2.44 N·m (10.2 before the cone's yaw bound was the whole sole's); they
+/// now engage by the distance left after stopping at `a_stop`.
+#[test]
+fn a_tour_closing_fast_on_joint_limits_keeps_the_torque_smooth() {
+    let goals = [
+        "-0.39,0.54,0.25",
+        "0.47,-0.86,0.49",
+        "1.00,-0.66,1.28",
+        "0.03,-0.27,0.99",
+        "-0.45,0.33,0.18",
+        "-0.38,-0.97,0.53",
+        "-0.07,0.44,0.76",
+        "-0.60,-0.59,1.98",
+        "-0.69,-0.01,0.75",
+        "0.39,-0.46,1.38",
+        "0.10,0.04,1.80",
+        "0.25,-0.77,0.13",
+        "0.90,-0.22,0.39",
+        "0.90,-0.07,1.46",
+        "0.79,-0.54,0.71",
+        "0.78,-0.78,1.53",
+        "-0.62,0.10,1.40",
+        "0.91,0.35,1.01",
+        "-0.44,-0.76,1.06",
+        "0.12,-0.89,1.81",
+        "0.11,0.12,0.44",
+        "-0.36,-0.98,0.69",
+        "-0.32,-0.32,0.75",
+        "0.70,0.43,0.35",
+        "-0.09,-0.73,1.33",
+        "0.95,-0.68,1.53",
+        "-0.26,-0.98,1.53",
+        "-0.18,-0.73,0.87",
+        "-0.38,-0.34,0.89",
+        "-0.05,-0.06,0.58",
+        "-0.63,-0.86,0.21",
+        "0.14,-0.42,1.62",
+        "0.11,0.13,1.96",
+        "-0.69,-0.97,0.28",
+        "-0.10,-0.08,1.49",
+        "-0.17,0.54,0.01",
+        "0.70,-0.66,1.75",
+        "-0.74,0.54,1.52",
+        "0.98,-0.07,0.36",
+        "0.95,-0.29,0.17",
+    ];
+    tour(
+        "seed8-tour",
+        "0.5",
+        &goals,
+        Some(("max_torque_step_nm", 1.0)),
+    );
+}
+
+/// A tour through `goals`, changed live every `period` s, 1 s after the last.
+fn tour(name: &str, period: &str, goals: &[&str], step: Option<(&str, f64)>) {
+    let mut args = vec!["reach", "--tour", period, "--duration", "1"];
+    for g in goals {
         args.extend(["--target", g]);
     }
-    reach_stands("random-tour", &args, None);
+    reach_stands(name, &args, step);
 }
 
 /// The hand to the floor in front: nine joint-limit rows fade, five on the legs, dependent
