@@ -63,13 +63,13 @@ pub(super) struct Fading {
     /// across the first of two orders (a near tie).
     kept: Kept,
     entry: Kept,
-    /// The state and the blended forces as the first order enters H_p, p the first pair
-    /// near a tie (`snap_at`), how often it entered (once: the second order can start
-    /// there), and the first order's forces kept across the second.
-    snap_at: Option<usize>,
-    snaps: usize,
-    snap: Kept,
-    snap_acc: DMatrix<f64>,
+    /// For each pair near a tie (at j: its slot in `snaps`), the state and the blended
+    /// forces as the first order enters H_j and how often it entered (once: the second
+    /// order can start there); taken only while `snapping`. The first order's forces,
+    /// kept across the second.
+    snap_at: Vec<Option<usize>>,
+    snaps: Vec<Snap>,
+    snapping: bool,
     first_acc: DMatrix<f64>,
     spectrum: Vec<f64>,
     /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
@@ -93,10 +93,9 @@ impl Fading {
             acc: DMatrix::zeros(n, cols),
             kept: Kept::new(n),
             entry: Kept::new(n),
-            snap_at: None,
-            snaps: 0,
-            snap: Kept::new(n),
-            snap_acc: DMatrix::zeros(n, cols),
+            snap_at: vec![None; m + 1],
+            snaps: (0..m).map(|_| Snap::new(n, cols)).collect(),
+            snapping: false,
             first_acc: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
             part_rank: vec![0; m + 1],
@@ -145,16 +144,24 @@ impl Fading {
         // give the same torque in either order: of the near ties, the pair with the most
         // to blend (an independent pair closer to its tie must not hide a dependent one).
         let gaps = |order: &[usize], i: usize| key(order[i]) - key(order[i + 1]);
-        let first = (0..m.saturating_sub(1)).find(|&i| gaps(&self.order, i) < TIE);
-        let near = first.is_some();
-        // The second order can start at H_p, p the first pair near a tie: the parts before
-        // it and their hierarchies are the same in both orders, whichever pair is swapped.
-        (self.snap_at, self.snaps) = (first, 0);
+        // The second order swapping the pair at j can start at H_j: the parts before it
+        // and their hierarchies are the same in both orders. Every near pair's H_j is kept.
+        self.snap_at[..=m].fill(None);
+        let mut near = 0;
+        for j in 0..m.saturating_sub(1) {
+            if gaps(&self.order, j) < TIE {
+                self.snap_at[j] = Some(near);
+                self.snaps[near].entered = 0;
+                near += 1;
+            }
+        }
+        let near = near > 0;
         if near {
             self.entry.keep(ws);
         }
+        self.snapping = near;
         self.from(ws, s, f, 0, 1.0);
-        let at = self.snap_at.take().filter(|_| self.snaps == 1);
+        self.snapping = false;
         if near {
             // The pair at order[i], order[i + 1] are parts i + 1 and i + 2 (part 0: none of
             // them), their eigenvalues after the rows before them at i, i + 1; how
@@ -174,14 +181,22 @@ impl Fading {
                 .map(|i| (i, beta(i)))
                 .max_by(|a, b| a.1.total_cmp(&b.1));
             s.reports[f].ties = best.is_some_and(|(_, b)| b > 0.0) as usize;
+            // The last kept entry at or before the pair that H_j was entered once only.
+            let start = |i: usize| {
+                (0..=i).rev().find_map(|j| {
+                    self.snap_at[j]
+                        .filter(|&k| self.snaps[k].entered == 1)
+                        .map(|k| (j, k))
+                })
+            };
             match best.filter(|&(_, b)| b > 0.0) {
-                Some((i, beta)) if at.is_some_and(|p| p <= i) => {
+                Some((i, beta)) if start(i).is_some() => {
                     // From H_p on: (1 − β) of the first order's forces and β of the
                     // second's, which share everything up to H_p's entry.
-                    let p = at.unwrap_or(i);
+                    let (p, k) = start(i).unwrap_or((i, 0));
                     self.first_acc.copy_from(&self.acc);
-                    self.acc.copy_from(&self.snap_acc);
-                    self.snap.put(ws);
+                    self.acc.copy_from(&self.snaps[k].acc);
+                    self.snaps[k].kept.put(ws);
                     self.order.swap(i, i + 1);
                     self.after(ws, s, f, p, 1.0);
                     self.order.swap(i, i + 1);
@@ -270,11 +285,12 @@ impl Fading {
     /// After part i: the levels below with the part's weight h_i − h_{i+1} and the parts
     /// after it, on the state part i left (kept across the levels below).
     fn after(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
-        if self.snap_at == Some(i) {
-            // Entered once, from the main chain (mult 1), or the second order starts from 0.
-            self.snaps += if mult == 1.0 { 1 } else { 2 };
-            self.snap.keep(ws);
-            self.snap_acc.copy_from(&self.acc);
+        if let Some(k) = self.snap_at[i].filter(|_| self.snapping) {
+            // Entered once, from the main chain (mult 1), or the second order cannot start here.
+            let snap = &mut self.snaps[k];
+            snap.entered += if mult == 1.0 { 1 } else { 2 };
+            snap.kept.keep(ws);
+            snap.acc.copy_from(&self.acc);
         }
         let task = &s.tasks[f];
         let k = self.order.len();
@@ -304,6 +320,24 @@ impl Fading {
         }
         if shared {
             self.from(ws, s, f, i + 1, mult);
+        }
+    }
+}
+
+/// The recursion's state and the blended forces as the first order entered a hierarchy,
+/// and how often it did.
+struct Snap {
+    kept: Kept,
+    acc: DMatrix<f64>,
+    entered: usize,
+}
+
+impl Snap {
+    fn new(n: usize, cols: usize) -> Self {
+        Snap {
+            kept: Kept::new(n),
+            acc: DMatrix::zeros(n, cols),
+            entered: 0,
         }
     }
 }
