@@ -191,7 +191,8 @@ impl Fading {
             };
             match best.filter(|&(_, b)| b > 0.0) {
                 Some((i, beta)) if start(i).is_some() => {
-                    // From H_p on: (1 − β) of the first order's forces and β of the
+                    // From H_p on (p the pair or the last near pair before it whose
+                    // entry was kept): (1 − β) of the first order's forces and β of the
                     // second's, which share everything up to H_p's entry.
                     let (p, k) = start(i).unwrap_or((i, 0));
                     self.first_acc.copy_from(&self.acc);
