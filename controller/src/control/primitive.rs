@@ -318,14 +318,14 @@ impl Primitive {
             } => {
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
-                    // Distance to the nearer limit and the goal on that side.
-                    // The goal a third into the buffer; beyond it the row only damps
-                    // (the error is never towards the limit).
+                    // Distance to the nearer limit, the goal on that side and the
+                    // direction towards it. The goal a third into the buffer; beyond it
+                    // the row only damps (the error is never towards the limit).
                     let reach = activation + buffer / 3.0;
-                    let (d, err) = if x - l.lower <= l.upper - x {
-                        (x - l.lower, (l.lower + reach - x).max(0.0))
+                    let (d, err, towards) = if x - l.lower <= l.upper - x {
+                        (x - l.lower, (l.lower + reach - x).max(0.0), -1.0)
                     } else {
-                        (l.upper - x, (l.upper - reach - x).min(0.0))
+                        (l.upper - x, (l.upper - reach - x).min(0.0), 1.0)
                     };
                     // Also engaged by speed, from SPEED_FROM to SPEED_FULL of the joint's
                     // velocity limit (a self-motion near a singularity can spin a joint
@@ -338,11 +338,6 @@ impl Primitive {
                         0.0
                     };
                     // The distance left after stopping, when moving towards the limit.
-                    let towards = if x - l.lower <= l.upper - x {
-                        -1.0
-                    } else {
-                        1.0
-                    };
                     let closing = (towards * v[base_v + j]).max(0.0);
                     let left = d - closing * closing / (2.0 * stop);
                     let key = engagement(left, activation, buffer).max(speed);
