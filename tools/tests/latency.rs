@@ -39,6 +39,13 @@ fn loop_binaries() -> [PathBuf; 2] {
     ["wbc-plant", "wbc-controller"].map(|b| wbc.with_file_name(b))
 }
 
+/// The loops spin and measure time: one at a time, so that on a 2-core machine no test's
+/// loop starves another's (a starved loop misses every deadline and answers nothing).
+fn one_loop_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOOPS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOOPS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn wbc(args: &[&str]) -> (std::process::Output, u32) {
     loop_binaries();
     let child = Command::new(env!("CARGO_BIN_EXE_wbc"))
@@ -181,6 +188,7 @@ fn check_ours(s: &Value) {
 
 #[test]
 fn full_run_writes_every_output() {
+    let _loop = one_loop_at_a_time();
     let dir = out_dir("full");
     let dir_s = dir.to_str().unwrap();
     let (out, pid) = wbc(&[
@@ -303,6 +311,7 @@ fn full_run_writes_every_output() {
 
 #[test]
 fn ctrl_c_ends_early_and_still_writes_everything() {
+    let _loop = one_loop_at_a_time();
     let dir = out_dir("interrupt");
     loop_binaries();
     let child = Command::new(env!("CARGO_BIN_EXE_wbc"))
@@ -358,6 +367,7 @@ fn ctrl_c_ends_early_and_still_writes_everything() {
 /// pong: every sample accounted for, and each process says how it waits.
 #[test]
 fn hybrid_wait_is_measured_like_the_others() {
+    let _loop = one_loop_at_a_time();
     let dir = out_dir("hybrid");
     let (out, _) = wbc(&[
         "latency",
@@ -420,6 +430,7 @@ impl Drop for Running {
 
 #[test]
 fn attaches_to_a_running_loop() {
+    let _loop = one_loop_at_a_time();
     let [plant, controller] = loop_binaries();
     let domain = format!("wbclatattach{}", std::process::id());
     let start = |exe: &Path, args: &[&str]| {
