@@ -181,20 +181,20 @@ impl Fading {
                 .map(|i| (i, beta(i)))
                 .max_by(|a, b| a.1.total_cmp(&b.1));
             s.reports[f].ties = best.is_some_and(|(_, b)| b > 0.0) as usize;
-            // The last kept entry at or before the pair that H_j was entered once only.
-            let start = |i: usize| {
-                (0..=i).rev().find_map(|j| {
+            // The pair to blend, and the last kept entry at or before it (H_j entered once).
+            let tie = best.filter(|&(_, b)| b > 0.0).map(|(i, beta)| {
+                let start = (0..=i).rev().find_map(|j| {
                     self.snap_at[j]
                         .filter(|&k| self.snaps[k].entered == 1)
                         .map(|k| (j, k))
-                })
-            };
-            match best.filter(|&(_, b)| b > 0.0) {
-                Some((i, beta)) if start(i).is_some() => {
+                });
+                (i, beta, start)
+            });
+            match tie {
+                Some((i, beta, Some((p, k)))) => {
                     // From H_p on (p the pair or the last near pair before it whose
                     // entry was kept): (1 − β) of the first order's forces and β of the
                     // second's, which share everything up to H_p's entry.
-                    let (p, k) = start(i).unwrap_or((i, 0));
                     self.first_acc.copy_from(&self.acc);
                     self.acc.copy_from(&self.snaps[k].acc);
                     self.snaps[k].kept.put(ws);
@@ -205,7 +205,7 @@ impl Fading {
                         *a = beta * *a + (1.0 - beta) * f;
                     }
                 }
-                Some((i, beta)) => {
+                Some((i, beta, None)) => {
                     self.acc *= 1.0 - beta;
                     self.entry.put(ws);
                     self.order.swap(i, i + 1);
