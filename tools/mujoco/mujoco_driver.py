@@ -11,11 +11,14 @@ Command of the same seq and session → one 1 ms mj_step with that torque.
     python3 -m venv venv && venv/bin/pip install mujoco iceoryx2==0.10.0
     cargo build --release
     venv/bin/python tools/mujoco/mujoco_driver.py [--goal X Y Z] [--seconds S] [--out F.json]
+    venv/bin/python tools/mujoco/mujoco_driver.py --tour 1.0 --goal X Y Z --goal ... [--out F.json]
 
 It starts `wbc-controller` (in a private domain, the behavior paper-eq31 or --behavior) and
 prints, and writes as JSON: whether the robot fell (base below 0.6 m or a sole tilted past
 0.5 rad), the right hand's final distance to its goal, the largest COG error over the feet
 centre, the soles' slip, and the largest one-cycle torque step after the first 50 ms.
+With --tour, one run per hierarchy through every goal in turn, the goal changed live every
+TOUR seconds with `wbc ctl set-goal` (as `wbc scenario reach --tour`).
 """
 
 import argparse
@@ -307,12 +310,29 @@ def main():
     ap.add_argument("--targets", help="with --reach: only these target names, comma-separated")
     ap.add_argument("--controller", default=os.path.join(ROOT, "target", "release", "wbc-controller"),
                     help="the controller binary (its directory's `wbc` records with --record)")
+    ap.add_argument("--tour", type=float, metavar="SECONDS",
+                    help="with --goal: one run per hierarchy through every goal in turn, the hand's "
+                         "goal changed live every SECONDS (`wbc ctl set-goal`), --seconds after the last")
     ap.add_argument("--out", help="write the summary here (JSON)")
     ap.add_argument("--record", metavar="DIR",
                     help="also record the loop with `wbc record` (state, command, diagnostics CSV)")
     a = ap.parse_args()
     goals = [(f"goal{i}", g) for i, g in enumerate(a.goal or [])]
-    if not a.reach and len(goals) <= 1:
+    if a.tour is not None:
+        if not goals or a.tour <= 0:
+            sys.exit("--tour needs a positive period and at least one --goal")
+        runs = []
+        tour = [g for _, g in goals]
+        for behavior in ("paper_eq29", "paper_eq31"):
+            seconds = a.tour * (len(tour) - 1) + a.seconds
+            record = a.record and os.path.join(a.record, behavior)
+            r = run(behavior, tour[0], seconds, a.controller, record, tour=(a.tour, tour))
+            r["target_name"] = "tour"
+            runs.append(r)
+            print(f"tour {behavior:10} fell {str(r['fell']):5} slip {1e3 * r['max_slip_m']:5.1f} mm "
+                  f"step {r['max_torque_step_nm']:6.2f} N·m ({r['max_torque_step_joint']} "
+                  f"@{r['max_torque_step_at_s']:.3f} s)", flush=True)
+    elif not a.reach and len(goals) <= 1:
         summary = run(a.behavior, goals[0][1] if goals else None, a.seconds, a.controller, a.record)
         print(json.dumps(summary, indent=1))
         runs = summary
@@ -336,8 +356,9 @@ def main():
             json.dump(runs, f, indent=1)
 
 
-def run(behavior_name, goal_xyz, seconds, controller_bin, record=None):
-    """One run: MuJoCo and a fresh wbc-controller in a private domain; the summary."""
+def run(behavior_name, goal_xyz, seconds, controller_bin, record=None, tour=None):
+    """One run: MuJoCo and a fresh wbc-controller in a private domain; the summary. `tour`:
+    (period, goals), the hand's goal set to goals[i] at i·period."""
     frames = fixed_frames()
     m = build(frames)
     d = mujoco.MjData(m)
@@ -371,7 +392,12 @@ def run(behavior_name, goal_xyz, seconds, controller_bin, record=None):
     ctl = subprocess.Popen([controller_bin, "--domain", domain, "--behavior", behavior.name, "--no-mlock"],
                            stdout=subprocess.DEVNULL, stderr=open(behavior.name + ".log", "w"))
     try:
-        return loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, seconds, recorder)
+        changes = None
+        if tour:
+            wbc = os.path.join(os.path.dirname(controller_bin), "wbc")
+            changes = (wbc, domain, tour[0], tour[1])
+        return loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, seconds, recorder,
+                    changes)
     finally:
         if ctl.poll() is None:
             ctl.terminate()
@@ -381,8 +407,10 @@ def run(behavior_name, goal_xyz, seconds, controller_bin, record=None):
                 os.unlink(f)
 
 
-def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, seconds, recorder):
-    """Handshake, then the lockstep cycles; the summary."""
+def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, seconds, recorder,
+         changes=None):
+    """Handshake, then the lockstep cycles; the summary. `changes`: (wbc, domain, period,
+    goals) for a tour, each change sent with `wbc ctl` while the cycles go on."""
     qadr = np.array([qadr_of(m, n) for n in joints])
     vadr = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in joints])
     effort = np.array([m.jnt_actfrcrange[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)][1] for n in joints])
@@ -408,7 +436,19 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
     step_max, step_joint, step_t = 0.0, "", 0.0
     cog_late, safe, late_step, late_slip, feet_half = 0.0, 0, 0.0, 0.0, None
     cog_max, slip, fell, fell_t, lost, missed = 0.0, 0.0, False, None, 0, 0
+    pending, sent = [], 0
     for k in range(cycles):
+        if changes and sent + 1 < len(changes[3]) and d.time >= (sent + 1) * changes[2] - 1e-9:
+            sent += 1
+            wbc, domain, _, goals = changes
+            goal = np.array(goals[sent])
+            pending.append(subprocess.Popen(
+                [wbc, "ctl", "--domain", domain, "set-goal", "hand", ",".join(f"{x}" for x in goal)],
+                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE))
+        for p in [p for p in pending if p.poll() is not None]:
+            pending.remove(p)
+            if p.returncode != 0:
+                sys.exit(f"wbc ctl set-goal failed: {p.stderr.read().decode().strip()}")
         st = State()
         st.seq, st.session, st.dof, st.status = k, own.session, len(joints), STATUS_SIMULATED
         st.time = d.time
@@ -477,6 +517,8 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
         if not fell and (d.qpos[2] < 0.6 or tilt > 0.5):
             fell, fell_t = True, d.time
             break
+    for p in pending:
+        p.wait(timeout=5)
     ctl.terminate()
     ctl.wait(timeout=5)
     if recorder:
