@@ -19,9 +19,10 @@
 //! continuing past 1: engaged rows are never regrouped) and as two rows trade places in
 //! the order (the hierarchy between them weighs 0) when both are achieved in either order.
 //! Dependent rows are not (the one placed first takes their shared direction), so near a
-//! tie (keys within TIE) of a dependent pair both orders are solved and blended, equal
-//! halves at the tie, by how close and how dependent the pair is (its eigenvalues after
-//! the rows before it against DEPENDENT times the fade's top).
+//! tie (keys within TIE) of a dependent pair, neighbours in the order or not, both orders
+//! are solved and blended, equal halves at the tie, by how close and how dependent the
+//! pair is (how much each one's fade weight changes with the other placed first). One
+//! pair a cycle, the one with the most to blend.
 //! The levels above and the engaged rows hold exactly in every H_i, hence in the blend
 //! (accelerations are affine in g); the levels below get from each fading direction what
 //! it leaves them, and none of them pushes harder through a half-open direction (a
@@ -32,17 +33,22 @@
 //! its hierarchies.
 
 use super::handover::Handover;
-use super::{cache_rows, fill_spectrum, level, rest, Solve, Solved, Workspace};
+use super::{cache_rows, fill_spectrum, level, rest, weight, Solve, Solved, Workspace};
 use crate::control::primitive::TaskRows;
+use crate::control::space::Scaled;
 use crate::control::LevelReport;
-use crate::linalg::{axpy, col, col_mut, copy_block};
+use crate::linalg::{axpy, col, col_mut, copy_block, dot, transpose};
 use nalgebra::{DMatrix, DVector};
 
 /// Keys closer than this count as a near tie (both orders blended).
 const TIE: f64 = 0.01;
-/// A pair of rows counts as independent once each one's eigenvalue after the other is this
-/// many times the fade's top.
+/// Without the pair's own Gram: a pair of rows counts as independent once each one's
+/// eigenvalue is this many times the fade's top.
 const DEPENDENT: f64 = 10.0;
+/// With it: the two orders of a pair differ where a row's fade weight (Eq. 23) depends on
+/// whether the other is before it; a difference of 1 / ORDERED or more blends in full (a
+/// smoothstep up to it).
+const ORDERED: f64 = 20.0;
 
 /// 0 below 0, 1 above 1, a smoothstep between.
 fn smooth(t: f64) -> f64 {
@@ -70,6 +76,13 @@ pub(super) struct Fading {
     snap_at: Vec<Option<usize>>,
     snaps: Vec<Snap>,
     snapping: bool,
+    /// For each row at position i of the order that starts a near tie, the Gram of its row
+    /// a and of each row b after it within TIE, in the space the rows before a leave:
+    /// |a|² at i (NaN: not measured), |b|² and a·b at (i, j) (measured on the first
+    /// order's way).
+    aa: Vec<f64>,
+    bb: DMatrix<f64>,
+    ab: DMatrix<f64>,
     first_acc: DMatrix<f64>,
     spectrum: Vec<f64>,
     /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
@@ -96,6 +109,9 @@ impl Fading {
             snap_at: vec![None; m + 1],
             snaps: (0..m).map(|_| Snap::new(n, cols)).collect(),
             snapping: false,
+            aa: vec![f64::NAN; m],
+            bb: DMatrix::zeros(m, m),
+            ab: DMatrix::zeros(m, m),
             first_acc: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
             part_rank: vec![0; m + 1],
@@ -137,16 +153,17 @@ impl Fading {
         if !outer {
             cache_rows(ws, s, f + 1..below);
         }
-        // Two neighbours in the order with nearly equal keys: if one of them is not
-        // fully achieved after the other (dependent rows: the one placed first takes a
-        // shared direction), both orders, blended with equal halves at the tie, so that
-        // their trading places does not step the torque. Independent rows, both achieved,
-        // give the same torque in either order: of the near ties, the pair with the most
-        // to blend (an independent pair closer to its tie must not hide a dependent one).
+        // Two rows with nearly equal keys: if one of them is not fully achieved after the
+        // other (dependent rows: the one placed first takes a shared direction), both
+        // orders, blended with equal halves at the tie, so that their trading places does
+        // not step the torque. Independent rows give the same torque in either order: of
+        // the near pairs (neighbours or not: an independent row between them must not hide
+        // them), the one with the most to blend.
         let gaps = |order: &[usize], i: usize| key(order[i]) - key(order[i + 1]);
         // The second order swapping the pair at j can start at H_j: the parts before it
         // and their hierarchies are the same in both orders. Every near pair's H_j is kept.
         self.snap_at[..=m].fill(None);
+        self.aa[..m].fill(f64::NAN);
         let mut near = 0;
         for j in 0..m.saturating_sub(1) {
             if gaps(&self.order, j) < TIE {
@@ -163,54 +180,73 @@ impl Fading {
         self.from(ws, s, f, 0, 1.0);
         self.snapping = false;
         if near {
-            // The pair at order[i], order[i + 1] are parts i + 1 and i + 2 (part 0: none of
-            // them), their eigenvalues after the rows before them at i, i + 1; how
-            // dependent they are: 1 while either one's is at the fade's top or below, 0
-            // from DEPENDENT times the top up (a smoothstep between, so that the second
-            // order fades in continuously too).
+            // The pair at order[i], order[j] (parts i + 1 and j + 1; part 0: none of the
+            // rows): how dependent it is, from the pair's Gram in the space the rows before
+            // order[i] leave: how much each row's fade weight changes with the other placed
+            // before it (0 where both are achieved in full either way, or where they are
+            // orthogonal there). Unmeasured (a blend above took the first order elsewhere):
+            // 1 while either one's eigenvalue is at the fade's top or below, 0 from
+            // DEPENDENT times the top up. Smoothsteps throughout, so that the second order
+            // fades in continuously.
             let fade = s.fade_of(f);
             let ev = &s.reports[f].eigenvalues;
             let order = &self.order;
-            let beta = |i: usize| {
-                let sigma = ev[i].min(ev[i + 1]);
-                let dependent = 1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi));
-                0.5 * (1.0 - smooth(gaps(order, i) / TIE)) * dependent
+            let (aa, bb, ab) = (&self.aa, &self.bb, &self.ab);
+            let near = |i: usize, j: usize| key(order[i]) - key(order[j]) < TIE;
+            let beta = |i: usize, j: usize| {
+                let dependent = if aa[i].is_nan() {
+                    let sigma = ev[i].min(ev[j]);
+                    1.0 - smooth((sigma - fade.hi) / ((DEPENDENT - 1.0) * fade.hi))
+                } else {
+                    // Each row's weight first and after the other (which takes its share
+                    // of their span): the orders differ where these differ.
+                    let (x, y, xy) = (aa[i], bb[(i, j)], ab[(i, j)]);
+                    let after = |u: f64, v: f64| if v > 0.0 { u - xy * xy / v } else { u };
+                    let w = |u: f64| weight(fade, u);
+                    smooth(ORDERED * (w(x) - w(after(x, y))).max(w(y) - w(after(y, x))))
+                };
+                let gap = key(order[i]) - key(order[j]);
+                0.5 * (1.0 - smooth(gap / TIE)) * dependent
             };
-            let best = (0..m - 1)
-                .filter(|&i| gaps(order, i) < TIE)
-                .map(|i| (i, beta(i)))
-                .max_by(|a, b| a.1.total_cmp(&b.1));
-            s.reports[f].ties = best.is_some_and(|(_, b)| b > 0.0) as usize;
-            // The pair to blend, and the last kept entry at or before it (H_j entered once).
-            let tie = best.filter(|&(_, b)| b > 0.0).map(|(i, beta)| {
-                let start = (0..=i).rev().find_map(|j| {
-                    self.snap_at[j]
+            let best = (0..m)
+                .flat_map(|i| {
+                    (i + 1..m)
+                        .take_while(move |&j| near(i, j))
+                        .map(move |j| (i, j))
+                })
+                .map(|(i, j)| (i, j, beta(i, j)))
+                .max_by(|a, b| a.2.total_cmp(&b.2));
+            s.reports[f].ties = best.is_some_and(|(_, _, b)| b > 0.0) as usize;
+            // The pair to blend, and the last kept entry at or before it (H_i entered once).
+            let tie = best.filter(|&(_, _, b)| b > 0.0).map(|(i, j, beta)| {
+                let start = (0..=i).rev().find_map(|p| {
+                    self.snap_at[p]
                         .filter(|&k| self.snaps[k].entered == 1)
-                        .map(|k| (j, k))
+                        .map(|k| (p, k))
                 });
-                (i, beta, start)
+                (i, j, beta, start)
             });
             match tie {
-                Some((i, beta, Some((p, k)))) => {
-                    // From H_p on (p the pair or the last near pair before it whose
+                Some((i, j, beta, Some((p, k)))) => {
+                    // From H_p on (p the pair's first or the last near tie before it whose
                     // entry was kept): (1 − β) of the first order's forces and β of the
                     // second's, which share everything up to H_p's entry.
                     self.first_acc.copy_from(&self.acc);
                     self.acc.copy_from(&self.snaps[k].acc);
                     self.snaps[k].kept.put(ws);
-                    self.order.swap(i, i + 1);
+                    self.order.swap(i, j);
                     self.after(ws, s, f, p, 1.0);
-                    self.order.swap(i, i + 1);
+                    self.order.swap(i, j);
                     for (a, f) in self.acc.iter_mut().zip(self.first_acc.iter()) {
                         *a = beta * *a + (1.0 - beta) * f;
                     }
                 }
-                Some((i, beta, None)) => {
+                Some((i, j, beta, None)) => {
                     self.acc *= 1.0 - beta;
                     self.entry.put(ws);
-                    self.order.swap(i, i + 1);
+                    self.order.swap(i, j);
                     self.from(ws, s, f, 0, beta);
-                    self.order.swap(i, i + 1);
+                    self.order.swap(i, j);
                 }
                 None => {}
             }
@@ -234,6 +270,9 @@ impl Fading {
     fn from(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize, mult: f64) {
         if i == 0 {
             return self.after(ws, s, f, i, mult);
+        }
+        if self.snapping && self.snap_at[i - 1].is_some() && self.aa[i - 1].is_nan() {
+            self.measure_ties(ws, s, f, i - 1);
         }
         let task = &s.tasks[f];
         self.rows.rows = 0;
@@ -281,6 +320,47 @@ impl Fading {
             }
         }
         self.handover[i] = ho;
+    }
+
+    /// The Gram of the row at position i of the order and of the rows after it within TIE
+    /// (row-scaled), in the space the rows before it leave (C as it is now), into `aa`,
+    /// `bb`, `ab`.
+    fn measure_ties(&mut self, ws: &mut Workspace, s: &mut Solve<'_>, f: usize, i: usize) {
+        let task = &s.tasks[f];
+        let m = self.order.len();
+        let a = task.key[self.order[i]];
+        let last = (i + 1..m)
+            .take_while(|&j| a - task.key[self.order[j]] < TIE)
+            .last()
+            .unwrap_or(i);
+        self.rows.rows = 0;
+        for j in i..=last {
+            self.rows.push_row(task, self.order[j]);
+        }
+        let r = ws.r;
+        let rc = if ws.fresh { r } else { ws.rc };
+        if !ws.fresh {
+            transpose(&ws.c, r, rc, &mut ws.ct);
+        }
+        s.space.scaled_rows(
+            s.model,
+            s.data,
+            &self.rows,
+            Scaled {
+                ct: (!ws.fresh).then_some(&ws.ct),
+                rc,
+                g_acc: &ws.g_acc.as_slice()[..r],
+                bt: &mut ws.bt,
+                at: &mut ws.at,
+                se: &mut ws.se,
+            },
+        );
+        let x = col(&ws.at, 0, rc);
+        self.aa[i] = dot(x, x);
+        for j in i + 1..=last {
+            let y = col(&ws.at, j - i, rc);
+            (self.bb[(i, j)], self.ab[(i, j)]) = (dot(y, y), dot(x, y));
+        }
     }
 
     /// After part i: the levels below with the part's weight h_i − h_{i+1} and the parts
