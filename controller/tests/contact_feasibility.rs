@@ -1,6 +1,7 @@
 //! The contact step (docs/architecture.md, "Contact feasibility") on random standing states
 //! and references of the humanoid, in the model's own constrained dynamics:
-//! - no cone violated by today's torque: the torque is today's, bit for bit;
+//! - no cone violated by today's torque: only the untwist's internal forces are added (q̈
+//!   is today's and the soles' tangential forces and normal moments take less friction);
 //! - internal forces used: every wrench the plant's constraint solve finds is inside its
 //!   cone (checked by the closed form, not the law's rows) and q̈ is today's (so every
 //!   decoupling and priority property of today holds unchanged);
@@ -13,7 +14,7 @@
 mod common;
 
 use common::Rng;
-use controller::control::contact::{Contact, ContactSpec, Sole};
+use controller::control::contact::{Contact, ContactSpec, Sole, UNTWIST_ARM};
 use controller::control::{Gains, Hierarchy, Primitive, PrimitiveKind, SupportSpace};
 use controller::model::{builtin, contact, dynamics, kinematics, BaseKind, Data, Model};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -151,6 +152,23 @@ fn cone_violation(model: &Model, data: &Data, sole: &Sole, w: &[f64]) -> f64 {
     .fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// What the untwist minimises besides its price: the soles' squared tangential forces and
+/// normal moments per UNTWIST_ARM (sole axes, moments about the sole frames).
+fn friction(model: &Model, data: &Data, soles: &[Sole], w: &[f64]) -> f64 {
+    soles
+        .iter()
+        .enumerate()
+        .map(|(s, sole)| {
+            let rt = kinematics::frame_placement(model, data, sole.frame)
+                .rot
+                .transpose();
+            let f = rt * Vector3::new(w[6 * s], w[6 * s + 1], w[6 * s + 2]);
+            let m = rt * Vector3::new(w[6 * s + 3], w[6 * s + 4], w[6 * s + 5]);
+            f.x * f.x + f.y * f.y + (m.z / UNTWIST_ARM).powi(2)
+        })
+        .sum()
+}
+
 /// The floating humanoid and its two soles' frames.
 fn humanoid() -> (Model, [usize; 2]) {
     let model = builtin::humanoid(BaseKind::Floating);
@@ -225,8 +243,21 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
             );
         }
         if worst0 <= -1e-6 && !report.internal && !report.scaled {
+            // Only the untwist: the same motion, less friction taken.
             untouched += 1;
-            assert_eq!(tau, tau0, "trial {trial}: nothing to do, torque changed");
+            assert!(report.untwisted, "trial {trial}: not untwisted");
+            assert!(
+                close(&ddq, &ddq0, 1e-9),
+                "trial {trial}: the untwist moved q̈"
+            );
+            let (f, f0) = (
+                friction(&model, &data, &soles, &w),
+                friction(&model, &data, &soles, &w0),
+            );
+            assert!(
+                f <= f0 * (1.0 + 1e-12),
+                "trial {trial}: friction {f} after the untwist, {f0} before"
+            );
         } else if !report.scaled {
             internal += 1;
             assert!(
@@ -275,7 +306,8 @@ fn wrenches_stay_in_their_cones_and_the_hierarchy_stays_strict() {
 
 /// Cones no torque can meet (each foot must push with 100 kN): reported infeasible, the
 /// torque inside its limits and the feet pushing at least as hard as under today's law
-/// (the least violation of the binding rows, f_z ≥ f_min).
+/// untwisted (the torque the QP starts from): the least violation of the binding rows,
+/// f_z ≥ f_min.
 #[test]
 fn impossible_cones_are_reported_and_violated_least() {
     let (model, feet) = humanoid();
@@ -283,14 +315,26 @@ fn impossible_cones_are_reported_and_violated_least() {
     let mut rng = Rng::new(5);
     let (q, v) = standing_state(&model, &mut rng, &feet);
     dynamics::compute_all_terms(&model, &mut data, &q, &v);
+    let soles: Vec<Sole> = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
     let mut today = hierarchy(&model, &data, &feet, 1, false);
-    let tau0 = today.update(&model, &data, &q, &v).clone();
-    let mut h = hierarchy(&model, &data, &feet, 1, false);
-    let soles = feet.iter().map(|&f| Sole::of(&model, f).unwrap()).collect();
+    let mut tau0 = today.update(&model, &data, &q, &v).clone();
+    // The torque the QP starts from: today's, untwisted.
     let spec = ContactSpec {
         min_normal: 1e5,
         ..SPEC
     };
+    let mut start = Contact::new(&model, soles.clone(), spec, today.parts.ncols());
+    let scale = vec![1.0; today.parts.ncols()];
+    start.begin(
+        &model,
+        &data,
+        &scale,
+        &today.effort,
+        tau0.as_mut_slice(),
+        true,
+    );
+    assert!(start.report.untwisted);
+    let mut h = hierarchy(&model, &data, &feet, 1, false);
     h.contact = Some(Contact::new(&model, soles, spec, h.parts.ncols()));
     let tau = h.update(&model, &data, &q, &v).clone();
     let report = &h.contact.as_ref().unwrap().report;

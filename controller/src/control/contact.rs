@@ -21,6 +21,11 @@
 //!    torque limits are rows of the same QP ([`super::qp`]); the levels above stay
 //!    exact. A level gives way by its motion only: the torque that holds its task still
 //!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
+//!
+//! Before either, every cycle, the untwist ([`Contact::untwist`]): the hierarchy leaves the
+//! internal wrench to chance, and a twist between the feet that a rigid floor holds for
+//! ever makes a soft or compliant one creep; internal forces (lever 1's directions, q̈
+//! unchanged) take part of it away.
 
 // Over 600 lines: the contact step's two levers and the QP rows they share, on one workspace, and the cone's test.
 
@@ -108,7 +113,9 @@ pub struct SoleReport {
 #[derive(Clone, Debug, Default)]
 pub struct ContactReport {
     pub soles: Vec<SoleReport>,
-    /// Internal forces were added.
+    /// The untwist's internal forces were added ([`Contact::begin`]).
+    pub untwisted: bool,
+    /// Internal forces were added to keep the wrenches in their cones.
     pub internal: bool,
     /// Scale of each torque part (`Hierarchy::parts` columns) left by the step; 1: exact.
     pub scale: Vec<f64>,
@@ -123,6 +130,13 @@ pub struct ContactReport {
 
 /// Rows per sole: f_z ≥ f_min, 4 friction, 4 centre of pressure, 8 yaw.
 const ROWS: usize = 17;
+/// The untwist ([`Contact::untwist`]): a sole's normal moment counts as its force at this
+/// arm, m, and each unit of internal wrench (N, N·m) costs this much against the friction
+/// it takes away. With 0.1 instead of 1 the twist goes more completely and the torque's
+/// slopes grow 2–3× on the floor (docs/contact.md, "The internal twist").
+pub const UNTWIST_ARM: f64 = 1.0;
+const UNTWIST_PRICE: f64 = 1.0;
+
 /// How much more a newton of cone violation costs than a newton of internal force, in the
 /// least-violation fallback.
 const RELAX_WEIGHT: f64 = 1e5;
@@ -189,6 +203,13 @@ pub struct Contact {
     scratch: Vec<f64>,
     range: DMatrix<f64>,
     u: Vec<f64>,
+    /// The untwist ([`Contact::untwist`]): each in-contact sole's tangential forces and
+    /// normal moment per internal direction (3 rows a sole, ni columns), their Gram, and
+    /// the internal amounts.
+    qn: DMatrix<f64>,
+    qw: Vec<f64>,
+    gq: DMatrix<f64>,
+    x0: Vec<f64>,
 }
 
 impl Contact {
@@ -232,6 +253,10 @@ impl Contact {
             scratch: vec![0.0; nv],
             range: DMatrix::zeros(m, model.base_nv()),
             u: vec![0.0; m],
+            qn: DMatrix::zeros(m / 2, ni),
+            qw: vec![0.0; m / 2],
+            gq: DMatrix::zeros(ni, ni),
+            x0: vec![0.0; ni],
         }
     }
 
@@ -261,9 +286,10 @@ impl Contact {
         self.y0 = vec![0.0; ni + parts + 1];
     }
 
-    /// The supports' dynamics this cycle and the wrenches of `torque`; whether every cone
-    /// row and torque limit holds as it is (then nothing is added; else
-    /// [`Contact::give_way`] chooses). `scale`: the parts' scales so far, copied to the
+    /// The supports' dynamics this cycle and the wrenches of `torque`, with `untwist` first
+    /// [`Contact::untwist`]'s internal forces added to it; whether every cone row and torque
+    /// limit then holds (nothing more is added; else [`Contact::give_way`] chooses, its
+    /// internal forces priced from there). `scale`: the parts' scales so far, copied to the
     /// report.
     pub fn begin(
         &mut self,
@@ -271,10 +297,12 @@ impl Contact {
         data: &Data,
         scale: &[f64],
         effort: &[f64],
-        torque: &[f64],
+        torque: &mut [f64],
+        untwist: bool,
     ) -> bool {
         let r = &mut self.report;
         r.internal = false;
+        r.untwisted = false;
         r.scaled = false;
         r.infeasible = false;
         r.scale.copy_from_slice(scale);
@@ -284,16 +312,84 @@ impl Contact {
         self.dynamics(model, data);
         self.wrench(model, data, torque);
         self.x.fill(0.0);
+        self.internal_basis(model);
+        if untwist {
+            self.report.untwisted = self.untwist(model, data, torque);
+        }
         // Every row holding as it is: nothing to add (the QP's answer would be x = 0).
         let inside = (0..self.world.nrows()).all(|i| {
             let w: f64 = (0..self.m).map(|c| self.world[(i, c)] * self.w[c]).sum();
             w >= self.bound[i]
         }) && torque.iter().zip(effort).all(|(t, e)| t.abs() <= *e);
-        if inside {
-            return true;
+        inside
+    }
+
+    /// The internal forces that take less friction: of the wrenches with the same motion,
+    /// the one minimising the in-contact soles' squared tangential forces and normal
+    /// moments (per UNTWIST_ARM) plus UNTWIST_PRICE times the squared internal wrench,
+    /// added to `torque` and `self.w` (the motion is unchanged). The hierarchy's torque
+    /// leaves the internal wrench to chance: a twist between the feet that a rigid floor
+    /// holds for ever makes soft or compliant contacts creep (in MuJoCo the feet splayed
+    /// until the hips met their limits and the robot fell). Linear in the wrench and
+    /// independent of the internal basis chosen: continuous. Whether any was added.
+    fn untwist(&mut self, model: &Model, data: &Data, torque: &mut [f64]) -> bool {
+        let ni = self.ni;
+        if ni == 0 {
+            return false;
         }
-        self.internal_basis(model);
-        false
+        let mut rows = 0;
+        for (s, sole) in self.soles.iter().enumerate() {
+            if self.lost[s] {
+                continue;
+            }
+            let rot = kinematics::frame_placement(model, data, sole.frame).rot;
+            for k in 0..3 {
+                // The sole's x and y axes on the force, its normal on the moment.
+                let (axis, off, scale) = match k {
+                    0 | 1 => (rot.column(k).into_owned(), 0, 1.0),
+                    _ => (rot.column(2).into_owned(), 3, 1.0 / UNTWIST_ARM),
+                };
+                let i0 = 6 * s + off;
+                self.qw[rows] = scale * (0..3).map(|d| axis[d] * self.w[i0 + d]).sum::<f64>();
+                for c in 0..ni {
+                    self.qn[(rows, c)] = scale
+                        * (0..3)
+                            .map(|d| axis[d] * self.basis[(i0 + d, c)])
+                            .sum::<f64>();
+                }
+                rows += 1;
+            }
+        }
+        if rows == 0 {
+            return false;
+        }
+        // (QNᵀ QN + price · I) x₀ = −QNᵀ Q w.
+        for a in 0..ni {
+            for b in 0..=a {
+                let g: f64 = (0..rows).map(|i| self.qn[(i, a)] * self.qn[(i, b)]).sum();
+                self.gq[(a, b)] = g;
+                self.gq[(b, a)] = g;
+            }
+            self.x0[a] = -(0..rows).map(|i| self.qn[(i, a)] * self.qw[i]).sum::<f64>();
+        }
+        for a in 0..ni {
+            self.gq[(a, a)] += UNTWIST_PRICE;
+        }
+        if !crate::linalg::dense_decompose(&mut self.gq, ni) {
+            return false;
+        }
+        crate::linalg::dense_solve(&self.gq, ni, &mut self.x0);
+        for (j, t) in torque.iter_mut().enumerate() {
+            *t += (0..ni)
+                .map(|c| self.t_int[(j, c)] * self.x0[c])
+                .sum::<f64>();
+        }
+        for (i, w) in self.w.iter_mut().enumerate() {
+            *w += (0..ni)
+                .map(|c| self.basis[(i, c)] * self.x0[c])
+                .sum::<f64>();
+        }
+        true
     }
 
     /// Both levers in one QP, after [`Contact::begin`] found a row violated: internal

@@ -351,7 +351,7 @@ impl Hierarchy {
             );
         }
         self.before_contact.copy_from(&self.torque);
-        self.contact_step(model, data);
+        self.contact_step(model, data, true);
         &self.torque
     }
 
@@ -433,13 +433,21 @@ impl Hierarchy {
 
     /// The contact step on `self.torque` (internal forces and the parts' scales in one QP:
     /// [`Contact::begin`], [`Contact::give_way`]); nothing without contact cones. Run by
-    /// [`Hierarchy::control`], and again by a caller that changed the torque since (a blend).
-    pub fn contact_step(&mut self, model: &Model, data: &Data) {
+    /// [`Hierarchy::control`] with the untwist ([`Contact::begin`]), and again by a caller
+    /// that changed the torque since (a blend of untwisted torques: `untwist` false).
+    pub fn contact_step(&mut self, model: &Model, data: &Data, untwist: bool) {
         let Some(mut c) = self.contact.take() else {
             return;
         };
         let torque = self.torque.as_mut_slice();
-        if !c.begin(model, data, &self.saturation.scale, &self.effort, torque) {
+        if !c.begin(
+            model,
+            data,
+            &self.saturation.scale,
+            &self.effort,
+            torque,
+            untwist,
+        ) {
             // The levels give way by their motion, not by the gravity they hold: from the
             // torque as the limits left it, each level's motion part is lowered (scale 1:
             // as it stands), the limits kept in the same QP as the cones.

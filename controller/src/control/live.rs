@@ -341,7 +341,7 @@ impl Law for WholeBody {
             let h = &mut self.behavior.hierarchy;
             if h.contact.is_some() {
                 h.torque.copy_from(&self.torque);
-                h.contact_step(model, data);
+                h.contact_step(model, data, false);
                 self.torque.copy_from(&h.torque);
             }
         }
