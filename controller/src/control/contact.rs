@@ -203,8 +203,8 @@ pub struct Contact {
     scratch: Vec<f64>,
     range: DMatrix<f64>,
     u: Vec<f64>,
-    /// The untwist ([`Contact::untwist`]): each in-contact sole's tangential forces and
-    /// normal moment per internal direction (3 rows a sole, ni columns), their Gram, and
+    /// The untwist ([`Contact::untwist`]): each sole's tangential forces and normal moment
+    /// per internal direction (3 rows a sole, ni columns), their Gram, and
     /// the internal amounts.
     qn: DMatrix<f64>,
     qw: Vec<f64>,
@@ -325,8 +325,8 @@ impl Contact {
     }
 
     /// The internal forces that take less friction: of the wrenches with the same motion,
-    /// the one minimising the in-contact soles' squared tangential forces and normal
-    /// moments (per UNTWIST_ARM) plus UNTWIST_PRICE times the squared internal wrench,
+    /// the one minimising the soles' squared tangential forces and normal moments (per
+    /// UNTWIST_ARM) plus UNTWIST_PRICE times the squared internal wrench,
     /// added to `torque` and `self.w` (the motion is unchanged). The hierarchy's torque
     /// leaves the internal wrench to chance: a twist between the feet that a rigid floor
     /// holds for ever makes soft or compliant contacts creep (in MuJoCo the feet splayed
@@ -334,14 +334,12 @@ impl Contact {
     /// independent of the internal basis chosen: continuous. Whether any was added.
     fn untwist(&mut self, model: &Model, data: &Data, torque: &mut [f64]) -> bool {
         let ni = self.ni;
-        if ni == 0 {
+        // With a support lost its wrench is held at zero: nothing to move onto it.
+        if ni == 0 || self.lost.iter().any(|&l| l) {
             return false;
         }
         let mut rows = 0;
         for (s, sole) in self.soles.iter().enumerate() {
-            if self.lost[s] {
-                continue;
-            }
             let rot = kinematics::frame_placement(model, data, sole.frame).rot;
             for k in 0..3 {
                 // The sole's x and y axes on the force, its normal on the moment.
@@ -359,9 +357,6 @@ impl Contact {
                 }
                 rows += 1;
             }
-        }
-        if rows == 0 {
-            return false;
         }
         // (QNᵀ QN + price · I) x₀ = −QNᵀ Q w.
         for a in 0..ni {
