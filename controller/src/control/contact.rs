@@ -374,16 +374,7 @@ impl Contact {
             return false;
         }
         crate::linalg::dense_solve(&self.gq, ni, &mut self.x0);
-        for (j, t) in torque.iter_mut().enumerate() {
-            *t += (0..ni)
-                .map(|c| self.t_int[(j, c)] * self.x0[c])
-                .sum::<f64>();
-        }
-        for (i, w) in self.w.iter_mut().enumerate() {
-            *w += (0..ni)
-                .map(|c| self.basis[(i, c)] * self.x0[c])
-                .sum::<f64>();
-        }
+        add_internal(&self.t_int, &self.basis, &self.x0, torque, &mut self.w);
         true
     }
 
@@ -448,16 +439,7 @@ impl Contact {
         let used = self.x.iter().any(|x| *x != 0.0);
         self.report.internal = used;
         if used {
-            for (j, t) in torque.iter_mut().enumerate() {
-                *t += (0..self.ni)
-                    .map(|c| self.t_int[(j, c)] * self.x[c])
-                    .sum::<f64>();
-            }
-            for (i, w) in self.w.iter_mut().enumerate() {
-                *w += (0..self.ni)
-                    .map(|c| self.basis[(i, c)] * self.x[c])
-                    .sum::<f64>();
-            }
+            add_internal(&self.t_int, &self.basis, &self.x, torque, &mut self.w);
         }
         for (t, e) in torque.iter_mut().zip(effort) {
             *t = t.clamp(-e, *e);
@@ -788,6 +770,31 @@ impl Contact {
 
 /// W_j = √p_j for part j of `parts`: p = PRICE for the lowest part, PRICE_STEP times more
 /// per part upwards.
+/// Internal amounts `x` (one per direction) into `torque` (+ T_int x) and the wrenches
+/// `w` (+ N x).
+fn add_internal(
+    t_int: &DMatrix<f64>,
+    basis: &DMatrix<f64>,
+    x: &[f64],
+    torque: &mut [f64],
+    w: &mut [f64],
+) {
+    for (j, t) in torque.iter_mut().enumerate() {
+        *t += x
+            .iter()
+            .enumerate()
+            .map(|(c, x)| t_int[(j, c)] * x)
+            .sum::<f64>();
+    }
+    for (i, w) in w.iter_mut().enumerate() {
+        *w += x
+            .iter()
+            .enumerate()
+            .map(|(c, x)| basis[(i, c)] * x)
+            .sum::<f64>();
+    }
+}
+
 fn weight(j: usize, parts: usize) -> f64 {
     (PRICE * PRICE_STEP.powi((parts - 1 - j) as i32)).sqrt()
 }

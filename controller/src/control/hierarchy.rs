@@ -637,6 +637,32 @@ fn cache_rows(ws: &mut Workspace, s: &mut Solve<'_>, range: std::ops::Range<usiz
     }
 }
 
+/// A = S B C and S e of every row of `task` into `ws.at`, `ws.se` ([`Reduced::scaled_rows`];
+/// Cᵀ in `ws.ct` unless `ws.fresh`, C's width `rc`).
+fn scaled_rows(
+    ws: &mut Workspace,
+    space: &mut dyn Reduced,
+    model: &Model,
+    data: &Data,
+    task: &TaskRows,
+    rc: usize,
+) {
+    let r = ws.r;
+    space.scaled_rows(
+        model,
+        data,
+        task,
+        Scaled {
+            ct: (!ws.fresh).then_some(&ws.ct),
+            rc,
+            g_acc: &ws.g_acc.as_slice()[..r],
+            bt: &mut ws.bt,
+            at: &mut ws.at,
+            se: &mut ws.se,
+        },
+    );
+}
+
 /// What [`level`] leaves to its caller.
 enum Solved {
     /// Nothing.
@@ -729,19 +755,7 @@ fn level(
             );
         }
     } else {
-        space.scaled_rows(
-            model,
-            data,
-            task,
-            Scaled {
-                ct: (!ws.fresh).then_some(&ws.ct),
-                rc,
-                g_acc: &ws.g_acc.as_slice()[..r],
-                bt: &mut ws.bt,
-                at: &mut ws.at,
-                se: &mut ws.se,
-            },
-        );
+        scaled_rows(ws, space, model, data, task, rc);
     }
     // The spectrum of A Aᵀ (Eq. 22) from the smaller of A Aᵀ (m × m) and Aᵀ A (rc × rc);
     // the directions V in g are Aᵀ U Σ⁻¹ or the eigenvectors of Aᵀ A themselves. The last

@@ -33,9 +33,10 @@
 //! its hierarchies.
 
 use super::handover::Handover;
-use super::{cache_rows, fill_spectrum, level, rest, weight, Solve, Solved, Workspace};
+use super::{
+    cache_rows, fill_spectrum, level, rest, scaled_rows, weight, Solve, Solved, Workspace,
+};
 use crate::control::primitive::TaskRows;
-use crate::control::space::Scaled;
 use crate::control::LevelReport;
 use crate::linalg::{axpy, col, col_mut, copy_block, dot, transpose};
 use nalgebra::{DMatrix, DVector};
@@ -342,19 +343,7 @@ impl Fading {
         if !ws.fresh {
             transpose(&ws.c, r, rc, &mut ws.ct);
         }
-        s.space.scaled_rows(
-            s.model,
-            s.data,
-            &self.rows,
-            Scaled {
-                ct: (!ws.fresh).then_some(&ws.ct),
-                rc,
-                g_acc: &ws.g_acc.as_slice()[..r],
-                bt: &mut ws.bt,
-                at: &mut ws.at,
-                se: &mut ws.se,
-            },
-        );
+        scaled_rows(ws, &mut *s.space, s.model, s.data, &self.rows, rc);
         let x = col(&ws.at, 0, rc);
         self.aa[i] = dot(x, x);
         for j in i + 1..=last {
