@@ -533,7 +533,7 @@ impl Contact {
     }
 
     /// The internal-force directions (an orthonormal basis of null(J_bᵀ)) and their
-    /// torques, after [`Contact::dynamics`]; needed only when some row is violated.
+    /// torques, after [`Contact::dynamics`]; every cycle (the untwist, then the QP).
     fn internal_basis(&mut self, model: &Model) {
         let (nv, m, base) = (model.nv, self.m, model.base_nv());
         // Internal directions: complete the base columns of J_s to an orthonormal basis of
