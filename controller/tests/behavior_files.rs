@@ -99,6 +99,23 @@ fn line_of(needle: &str) -> usize {
 }
 
 #[test]
+fn anchor_stiffness_is_read_from_contact() {
+    let model = humanoid();
+    let text = PAPER_EQ31.replacen(
+        "cop_margin = 0.025",
+        "cop_margin = 0.025\nanchor_force = 120.0\nanchor_moment = 0.0",
+        1,
+    );
+    let b = Behavior::from_toml_str(&model, &text, "test.toml").unwrap();
+    let a = &b.hierarchy.contact.as_ref().unwrap().anchors;
+    assert_eq!((a.force, a.moment), (120.0, 0.0));
+    let b = Behavior::from_toml_str(&model, PAPER_EQ31, "test.toml").unwrap();
+    let spec = controller::control::contact::ContactSpec::default();
+    let a = &b.hierarchy.contact.as_ref().unwrap().anchors;
+    assert_eq!((a.force, a.moment), (spec.anchor_force, spec.anchor_moment));
+}
+
+#[test]
 fn mistakes_name_line_and_key() {
     let frame = line_of("frame = \"r_palm\"");
     expect(
@@ -253,6 +270,19 @@ fn mistakes_name_line_and_key() {
         &["`reach` needs `reach_from`"],
     );
     expect("reach = 0.72", "", from, &["`reach_from` needs `reach`"]);
+    let margin = line_of("cop_margin = 0.025");
+    expect(
+        "cop_margin = 0.025",
+        "cop_margin = 0.025\nanchor_moment = -5.0",
+        margin + 1,
+        &["anchor_moment", "≥ 0"],
+    );
+    expect(
+        "cop_margin = 0.025",
+        "cop_margin = 0.025\nanchor_force = nan",
+        margin + 1,
+        &["anchor_force", "≥ 0"],
+    );
     // Only a frame position has a goal point to bound (the error is at the COG's table).
     expect(
         "a_max = 1.0",

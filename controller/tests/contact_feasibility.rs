@@ -23,6 +23,8 @@ const SPEC: ContactSpec = ContactSpec {
     mu: 0.5,
     min_normal: 20.0,
     cop_margin: 0.015,
+    anchor_force: 3000.0,
+    anchor_moment: 600.0,
 };
 
 fn gains(rng: &mut Rng) -> Gains {
@@ -426,4 +428,88 @@ fn a_lost_support_carries_no_wrench() {
     }
     println!("held {held}, reported infeasible {reported}");
     assert!(held > 0, "no case where the lost foot could be unloaded");
+}
+
+/// A sole turned on the floor since it was set down (its hip yawed, as creep does) is
+/// pushed back by internal forces alone: against a law anchored where the soles are now,
+/// its normal moment moves towards k_m θ (the floor's friction opposes the sole's turn
+/// back), the untwist's measure from the anchors' aim is smaller, and q̈ is the same.
+#[test]
+fn a_sole_that_crept_is_pushed_back_by_internal_forces() {
+    let (model, feet) = humanoid();
+    let soles = soles(&model, &feet);
+    let mut data = Data::new(&model);
+    let mut rng = Rng::new(2027);
+    let yaw = model.nq - model.joint_names.len()
+        + model
+            .joint_names
+            .iter()
+            .position(|n| n == "l_hip_yaw")
+            .unwrap();
+    let mut compared = 0;
+    for trial in 0..150 {
+        let (q0, v) = standing_state(&model, &mut rng, &feet);
+        let seed = rng.next_u64() / 3 * 3; // gentle goals: the cones seldom bind
+        let turn = 0.04 * (2.0 * rng.uniform() - 1.0);
+        let mut q = q0.clone();
+        q[yaw] += turn;
+        // Set down at q0 (the anchors of a law that ran there), now at q.
+        dynamics::compute_all_terms(&model, &mut data, &q0, &v);
+        let mut there = hierarchy(&model, &data, &feet, seed, true);
+        there.update(&model, &data, &q0, &v);
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        let mut anchored = hierarchy(&model, &data, &feet, seed, true);
+        anchored.contact.as_mut().unwrap().anchors = there.contact.unwrap().anchors;
+        let tau = anchored.update(&model, &data, &q, &v).clone();
+        let mut fresh = hierarchy(&model, &data, &feet, seed, true);
+        let tau_fresh = fresh.update(&model, &data, &q, &v).clone();
+        let (c, c_fresh) = (
+            anchored.contact.as_ref().unwrap(),
+            fresh.contact.as_ref().unwrap(),
+        );
+        let (r, r_fresh) = (&c.report, &c_fresh.report);
+        assert!(
+            r.untwisted && r_fresh.untwisted,
+            "trial {trial}: no untwist"
+        );
+        if r.internal || r.scaled || r_fresh.internal || r_fresh.scaled {
+            continue; // a cone or limit binds: the QP moves both
+        }
+        compared += 1;
+        let aim = c.anchors.wrench().to_vec();
+        let (ddq, w) = plant(&model, &q, &v, tau.as_slice(), &feet);
+        let (ddq_fresh, w_fresh) = plant(&model, &q, &v, tau_fresh.as_slice(), &feet);
+        assert!(close(&ddq, &ddq_fresh, 1e-7), "trial {trial}: q̈ moved");
+        let off = |w: &[f64]| w.iter().zip(&aim).map(|(a, b)| a - b).collect::<Vec<_>>();
+        let (d, d_fresh) = (
+            friction(&model, &data, &soles, &off(&w)),
+            friction(&model, &data, &soles, &off(&w_fresh)),
+        );
+        assert!(
+            d < d_fresh,
+            "trial {trial}: measure from the aim {d} ≥ {d_fresh}"
+        );
+        // The left sole turned by θ about its normal n: its moment moves towards k_m θ.
+        let n = kinematics::frame_placement(&model, &data, feet[0])
+            .rot
+            .column(2)
+            .into_owned();
+        let theta = n.dot(&Vector3::new(aim[3], aim[4], aim[5])) / SPEC.anchor_moment;
+        let moved = n.dot(&Vector3::new(
+            w[3] - w_fresh[3],
+            w[4] - w_fresh[4],
+            w[5] - w_fresh[5],
+        ));
+        assert!(
+            theta.abs() > 0.5 * turn.abs() && moved * theta > 0.0,
+            "trial {trial}: turned {theta:.4} rad, moment moved {moved:.3} N·m"
+        );
+        assert!(
+            moved.abs() > 0.2 * SPEC.anchor_moment * theta.abs(),
+            "trial {trial}: {moved:.3} N·m of k_m θ = {:.3}",
+            SPEC.anchor_moment * theta
+        );
+    }
+    println!("compared {compared} of 150");
+    assert!(compared >= 30, "only {compared} untouched cases");
 }

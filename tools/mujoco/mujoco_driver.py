@@ -175,6 +175,13 @@ def frame_pos(m, d, frames, name):
     return d.xpos[b] + d.xmat[b].reshape(3, 3) @ xyz
 
 
+def sole_yaw(m, d, frames, name):
+    """The heading of a sole's body x axis on the floor (rad)."""
+    b, _ = frame_on_body(m, frames, name)
+    r = d.xmat[b].reshape(3, 3)
+    return float(np.arctan2(r[1, 0], r[0, 0]))
+
+
 def qadr_of(m, name):
     return m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
 
@@ -329,7 +336,8 @@ def main():
             r = run(behavior, tour[0], seconds, a.controller, record, tour=(a.tour, tour))
             r["target_name"] = "tour"
             runs.append(r)
-            print(f"tour {behavior:10} fell {str(r['fell']):5} slip {1e3 * r['max_slip_m']:5.1f} mm "
+            print(f"tour {behavior:10} fell {str(r['fell']):5} at {r['fell_at_s'] or 0:6.2f} s "
+                  f"slip {1e3 * r['max_slip_m']:5.1f} mm turn {r['max_sole_turn_rad']:.3f} rad "
                   f"step {r['max_torque_step_nm']:6.2f} N·m ({r['max_torque_step_joint']} "
                   f"@{r['max_torque_step_at_s']:.3f} s)", flush=True)
     elif not a.reach and len(goals) <= 1:
@@ -429,6 +437,7 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
     cycles = int(round(seconds / m.opt.timestep))
     last_handshake = time.monotonic()
     feet0 = [frame_pos(m, d, frames, s).copy() for s in ("l_sole", "r_sole")]
+    yaw0 = [sole_yaw(m, d, frames, s) for s in ("l_sole", "r_sole")]
     centre = 0.5 * (feet0[0] + feet0[1])
     hand_start = None if goal is None else float(np.linalg.norm(frame_pos(m, d, frames, "r_palm") - goal))
     tau = np.zeros(len(joints))
@@ -436,6 +445,7 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
     step_max, step_joint, step_t = 0.0, "", 0.0
     cog_late, safe, late_step, late_slip, feet_half = 0.0, 0, 0.0, 0.0, None
     cog_max, slip, fell, fell_t, lost, missed = 0.0, 0.0, False, None, 0, 0
+    turn = 0.0
     pending, sent = [], 0
     for k in range(cycles):
         if changes and sent + 1 < len(changes[3]) and d.time >= (sent + 1) * changes[2] - 1e-9:
@@ -508,6 +518,8 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
         soles = [frame_pos(m, d, frames, f) for f in ("l_sole", "r_sole")]
         for p, f0 in zip(soles, feet0):
             slip = max(slip, float(np.linalg.norm((p - f0)[:2])))
+        for f, y0 in zip(("l_sole", "r_sole"), yaw0):
+            turn = max(turn, abs(float(np.angle(np.exp(1j * (sole_yaw(m, d, frames, f) - y0))))))
         if feet_half is None and d.time >= 0.5:
             feet_half = [p.copy() for p in soles]
         if feet_half is not None:
@@ -537,6 +549,7 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
         "cog_error_max_after_1s_m": cog_late,
         "max_slip_m": slip,
         "max_slip_after_half_s_m": late_slip,
+        "max_sole_turn_rad": turn,
         "max_torque_step_nm": step_max,
         "max_torque_step_joint": step_joint,
         "max_torque_step_at_s": step_t,

@@ -25,10 +25,12 @@
 //! Before either, every cycle, the untwist ([`Contact::untwist`]): the hierarchy leaves the
 //! internal wrench to chance, and a twist between the feet that a rigid floor holds for
 //! ever makes a soft or compliant one creep; internal forces (lever 1's directions, q̈
-//! unchanged) take part of it away.
+//! unchanged) take part of it away, and push a sole that crept back towards where it was
+//! set down ([`Anchors`]).
 
 // Over 600 lines: the contact step's two levers and the QP rows they share, on one workspace, and the cone's test.
 
+use super::anchor::Anchors;
 use super::qp::Qp;
 use crate::linalg::{col, col_mut, dot, times};
 use crate::model::{cholesky, kinematics, Data, FrameId, Model};
@@ -43,6 +45,10 @@ pub struct ContactSpec {
     pub min_normal: f64,
     /// The centre of pressure stays this far inside every sole edge, m.
     pub cop_margin: f64,
+    /// A sole that crept is pushed back with this much friction per m of creep (N/m) and
+    /// per rad of turn (N·m/rad) ([`Anchors`]); 0 and 0: not pushed back.
+    pub anchor_force: f64,
+    pub anchor_moment: f64,
 }
 
 impl Default for ContactSpec {
@@ -51,6 +57,8 @@ impl Default for ContactSpec {
             mu: 0.5,
             min_normal: 20.0,
             cop_margin: 0.015,
+            anchor_force: 3000.0,
+            anchor_moment: 600.0,
         }
     }
 }
@@ -166,6 +174,8 @@ pub struct Contact {
     pub spec: ContactSpec,
     pub soles: Vec<Sole>,
     pub report: ContactReport,
+    /// Where the soles were set down, and the wrench the untwist aims at.
+    pub anchors: Anchors,
     m: usize,
     /// Internal-force directions: an orthonormal basis of null(J_bᵀ), m × ni.
     basis: DMatrix<f64>,
@@ -221,6 +231,7 @@ impl Contact {
         let rows = qp_rows(soles.len(), na, parts);
         let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
         Self {
+            anchors: Anchors::new(soles.len(), spec.anchor_force, spec.anchor_moment),
             report: ContactReport {
                 soles: vec![SoleReport::default(); soles.len()],
                 scale: vec![1.0; parts],
@@ -267,6 +278,7 @@ impl Contact {
         if let Some(l) = self.lost.get_mut(i) {
             *l = lost;
         }
+        self.anchors.set_lost(i, lost);
     }
 
     /// Which supports are marked out of contact, in order.
@@ -310,6 +322,8 @@ impl Contact {
             return true;
         }
         self.dynamics(model, data);
+        self.anchors
+            .update(model, data, self.soles.iter().map(|s| s.frame));
         self.wrench(model, data, torque);
         self.x.fill(0.0);
         self.internal_basis(model);
@@ -326,12 +340,13 @@ impl Contact {
 
     /// The internal forces that take less friction: of the wrenches with the same motion,
     /// the one minimising the soles' squared tangential forces and normal moments (per
-    /// UNTWIST_ARM) plus UNTWIST_PRICE times the squared internal wrench,
-    /// added to `torque` and `self.w` (the motion is unchanged). The hierarchy's torque
-    /// leaves the internal wrench to chance: a twist between the feet that a rigid floor
-    /// holds for ever makes soft or compliant contacts creep (in MuJoCo the feet splayed
-    /// until the hips met their limits and the robot fell). Linear in the wrench and
-    /// independent of the internal basis chosen: continuous. Whether any was added.
+    /// UNTWIST_ARM) away from the anchors' aim ([`Anchors`]: zero for a sole where it was
+    /// set down) plus UNTWIST_PRICE times the squared internal wrench, added to `torque`
+    /// and `self.w` (the motion is unchanged). The hierarchy's torque leaves the internal
+    /// wrench to chance: a twist between the feet that a rigid floor holds for ever makes
+    /// soft or compliant contacts creep (in MuJoCo the feet splayed until the hips met their
+    /// limits and the robot fell). Linear in the wrench and independent of the internal
+    /// basis chosen: continuous. Whether any was added.
     fn untwist(&mut self, model: &Model, data: &Data, torque: &mut [f64]) -> bool {
         let ni = self.ni;
         // With a support lost its wrench is held at zero: nothing to move onto it.
@@ -348,7 +363,11 @@ impl Contact {
                     _ => (rot.column(2).into_owned(), 3, 1.0 / UNTWIST_ARM),
                 };
                 let i0 = 6 * s + off;
-                self.qw[rows] = scale * (0..3).map(|d| axis[d] * self.w[i0 + d]).sum::<f64>();
+                let aim = &self.anchors.wrench()[i0..i0 + 3];
+                self.qw[rows] = scale
+                    * (0..3)
+                        .map(|d| axis[d] * (self.w[i0 + d] - aim[d]))
+                        .sum::<f64>();
                 for c in 0..ni {
                     self.qn[(rows, c)] = scale
                         * (0..3)
@@ -918,6 +937,7 @@ mod tests {
                 mu: 0.6,
                 min_normal: 0.0,
                 cop_margin: margin,
+                ..ContactSpec::default()
             };
             let rows = cone_rows(&spec, &sole);
             let mut rnd = rng(3);

@@ -1,6 +1,7 @@
 //! The control law: behavioral primitives, the prioritized hierarchy of Sec. 4, and the
 //! support-consistent reduction for a floating base.
 
+pub mod anchor;
 pub mod behavior;
 pub mod contact;
 pub mod gravity_pd;

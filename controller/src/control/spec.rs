@@ -77,6 +77,8 @@ struct ContactFileSpec {
     mu: Option<Spanned<f64>>,
     min_normal: Option<Spanned<f64>>,
     cop_margin: Option<Spanned<f64>>,
+    anchor_force: Option<Spanned<f64>>,
+    anchor_moment: Option<Spanned<f64>>,
 }
 
 fn yes() -> bool {
@@ -458,6 +460,12 @@ impl Reader<'_> {
                         "`cop_margin` leaves no sole: it must be below half the sole's width",
                     ));
                 }
+            }
+            if let Some(x) = &c.anchor_force {
+                spec.anchor_force = self.non_negative(x, "anchor_force")?;
+            }
+            if let Some(x) = &c.anchor_moment {
+                spec.anchor_moment = self.non_negative(x, "anchor_moment")?;
             }
         }
         Ok(Some((soles, spec)))
