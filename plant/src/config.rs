@@ -244,6 +244,7 @@ impl PlantConfig {
                 f.tolerance.is_finite() && f.tolerance > 0.0,
                 "finite and > 0",
             )?;
+            non_negative("floor.creep", f.creep)?;
             if let Some(b) = f.fall.base_height {
                 non_negative("floor.fall.base_height", b)?;
             }

@@ -13,7 +13,12 @@
 //!   the gap within the substep and no more: no penetration, no bounce, no restitution)
 //!   and b = −β φ/h for φ < 0 (a penetration left by the integration is pushed out over
 //!   about 1/β substeps);
-//! - |λ_t| ≤ μ λ_n; inside the cone u_t = 0 (sticking), on it the corner may slide.
+//! - |λ_t| ≤ μ λ_n; inside the cone u_t + (c/h) λ_t = 0 (sticking), on it the corner may
+//!   slide, u_t = −s λ_t with s ≥ c/h. With the `creep` c = 0 a sticking corner stands
+//!   still; with c > 0 it creeps at u_t = −c f_t under its friction force f_t = λ_t/h, as
+//!   compliant soles and soft contacts do (the friction regularised, as ODE's constraint
+//!   force mixing or MuJoCo's soft constraints: each corner's tangential block W of the
+//!   Delassus matrix becomes W + (c/h) I).
 //!
 //! The joints' hard stops near their limits join the same problem as one-sided rows
 //! (`Stop`: s v_k ≥ s (limit − q_k)/h, impulse s λ ≥ 0 at the joint), so a foot on the
@@ -21,24 +26,25 @@
 //! undo each other and the foot sinks.
 //!
 //! A Gauss–Seidel sweep visits the corners in a fixed order, then the stops: the normal
-//! impulse from its row, clamped at zero; then the tangential pair from its 2 × 2 block,
-//! projected onto the disc of radius μ λ_n (for a slide along one direction this is
-//! exactly Coulomb's law). Sweeps stop when no impulse changes by more than `tolerance` ×
-//! the largest normal impulse, or after `iterations`. The impulses of the last substep
-//! warm-start the next.
+//! impulse from its row, clamped at zero; then the tangential pair from its 2 × 2 block
+//! (W + (c/h) I), projected onto the disc of radius μ λ_n (for a slide along one
+//! direction this is exactly Coulomb's law). Sweeps stop when no impulse changes by more
+//! than `tolerance` × the largest normal impulse, or after `iterations`. The impulses of
+//! the last substep warm-start the next.
 //!
 //! An exact finish (the `exact` module) ends most solves in no or few sweeps: from the
 //! warm start, and after sweeps 1, 2, 4, 8, ..., the active set is guessed from the
 //! impulses (loaded corners touch and stick, pushing stops hold), the held rows are solved
-//! directly on the Delassus matrix for the minimum-norm impulses (diagonally pivoted
-//! Cholesky: a sole's 12 corner rows have only 6 freedoms), the guess is revised over a few
-//! such solves (a pulling corner released, a penetrating one held, a held row left above
-//! its bound released, friction outside its cone clamped onto it), and the result is kept
-//! only if it meets every condition above to 1e-10 m/s, the accuracy the sweeps reach. A
-//! sliding corner is left to the sweeps: once they show one sliding faster than 0.1 mm/s,
-//! no more finishes are tried. So a robot standing still is solved without sweeping and
-//! does not creep. Everything is preallocated; the order of every operation is fixed, so
-//! runs are bit-identical.
+//! directly on the Delassus matrix (c/h added to the held tangents' diagonal) for the
+//! minimum-norm impulses (diagonally pivoted Cholesky: a sole's 12 corner rows have only
+//! 6 freedoms), the guess is revised over a few such solves (a pulling corner released, a
+//! penetrating one held, a held row left above its bound released, friction outside its
+//! cone clamped onto it), and the result is kept only if it meets every condition above
+//! to 1e-10 m/s, the accuracy the sweeps reach. A sliding corner is left to the sweeps:
+//! once they show one slipping faster than its creep by 0.1 mm/s (|u_t + (c/h) λ_t|), no
+//! more finishes are tried. So a robot standing still is solved without sweeping, creep or
+//! not, and without creep does not move. Everything is preallocated; the order of every
+//! operation is fixed, so runs are bit-identical.
 
 use controller::model::{cholesky, kinematics, Data, Model};
 use nalgebra::{DMatrix, Vector3};
@@ -58,6 +64,9 @@ pub struct FloorConfig {
     /// Convergence: the largest impulse change of a sweep relative to the largest normal
     /// impulse, > 0.
     pub tolerance: f64,
+    /// Compliant friction, m/s per N, ≥ 0: a sticking corner carrying friction force f_t
+    /// slides at −`creep` · f_t. 0: exact sticking.
+    pub creep: f64,
     /// When the robot counts as fallen.
     pub fall: FallDetection,
 }
@@ -69,6 +78,7 @@ impl Default for FloorConfig {
             erp: 0.2,
             iterations: 200,
             tolerance: 1e-10,
+            creep: 0.0,
             fall: FallDetection::default(),
         }
     }
@@ -112,7 +122,8 @@ pub(crate) struct SoleContact {
     pub(crate) moment: Vector3<f64>,
     /// Largest tangential speed of a loaded corner after the solve, m/s.
     pub(crate) slip_speed: f64,
-    /// Some loaded corner slides on the boundary of its friction cone.
+    /// Some loaded corner slides on the boundary of its friction cone, faster than its
+    /// creep.
     pub(crate) sliding: bool,
     /// Deepest penetration of a corner into the floor before the solve, m (≥ 0).
     pub(crate) penetration: f64,
@@ -142,7 +153,9 @@ fn norm(x: f64, y: f64) -> f64 {
 /// r = μ λ_n: sticking (u_t = 0) if that impulse lies in the disc, else sliding with
 /// λ_t = −r u_t/|u_t| (Coulomb's law with maximal dissipation). Sliding solves
 /// (W + s I) λ_t = −u0 for the s = |u_t|/r ≥ 0 with |λ_t| = r, by safeguarded Newton on
-/// s (|λ_t(s)| decreases from the stick solution's norm to 0).
+/// s (|λ_t(s)| decreases from the stick solution's norm to 0). With creep c the caller
+/// passes W + (c/h) I: u_t is then the slip beyond the creep, u_t + (c/h) λ_t, and the
+/// velocity of a slide still opposes λ_t.
 fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
     if r <= 0.0 || (u0[0] == 0.0 && u0[1] == 0.0) {
         return [0.0, 0.0];
@@ -199,8 +212,15 @@ fn coulomb(w: [f64; 3], u0: [f64; 2], r: f64) -> [f64; 2] {
 /// Corners closer than this to the floor (plus their approach over two substeps) join the
 /// problem; farther ones cannot reach it within the substep.
 const REACH: f64 = 0.01;
-/// A corner slides when its tangential speed after the solve exceeds this, m/s.
+/// A corner slides when its tangential speed after the solve exceeds its creep by this
+/// ([`slip_beyond_creep`]), m/s.
 const SLIDE_SPEED: f64 = 1e-4;
+
+/// A corner's slip beyond its creep, |u_t + c λ_t| for its tangential velocity `u`,
+/// impulse `l` and `compliance` c (creep / h): zero while it sticks.
+fn slip_beyond_creep(u: [f64; 2], l: [f64; 2], compliance: f64) -> f64 {
+    norm(u[0] + compliance * l[0], u[1] + compliance * l[1])
+}
 
 /// The floor's contact problem and its preallocated workspace.
 #[derive(Clone, Debug)]
@@ -351,7 +371,8 @@ impl Floor {
             let sole = &mut self.soles[self.corners[c].sole];
             sole.penetration = sole.penetration.max(-phi);
         }
-        self.sweeps = self.gauss_seidel(mc, m);
+        let compliance = self.config.creep / h;
+        self.sweeps = self.gauss_seidel(mc, m, compliance);
         for (st, l) in stops.iter_mut().zip(&self.lambda[mc..m]) {
             st.impulse = *l;
         }
@@ -387,10 +408,11 @@ impl Floor {
             let sole = &mut self.soles[s];
             sole.force += f;
             sole.moment += (self.point[a] - sole_origin(s)).cross(&f);
-            let slip = norm(self.u[3 * a + 1], self.u[3 * a + 2]);
-            sole.slip_speed = sole.slip_speed.max(slip);
+            let u = [self.u[3 * a + 1], self.u[3 * a + 2]];
+            sole.slip_speed = sole.slip_speed.max(norm(u[0], u[1]));
             let on_cone = norm(l[1], l[2]) >= self.mu * l[0] * (1.0 - 1e-9);
-            sole.sliding |= on_cone && slip > SLIDE_SPEED;
+            let beyond = slip_beyond_creep(u, [l[1], l[2]], compliance);
+            sole.sliding |= on_cone && beyond > SLIDE_SPEED;
         }
     }
 
@@ -500,41 +522,45 @@ impl Floor {
         }
     }
 
-    /// Projected Gauss–Seidel on the `mc` corner rows and the stop rows up to `m`;
-    /// returns the sweeps used.
-    fn gauss_seidel(&mut self, mc: usize, m: usize) -> usize {
+    /// Projected Gauss–Seidel on the `mc` corner rows and the stop rows up to `m`, the
+    /// corners sticking with `compliance` (creep / h); returns the sweeps used.
+    fn gauss_seidel(&mut self, mc: usize, m: usize, compliance: f64) -> usize {
         // The warm start may already hold the active set: finish exactly before sweeping.
-        if self.lambda[..m].iter().any(|&l| l != 0.0) && self.finish(mc, m) {
+        if self.lambda[..m].iter().any(|&l| l != 0.0) && self.finish(mc, m, compliance) {
             return 0;
         }
         // The finish does not solve sliding corners: once the sweeps show one, only the
         // sweeps go on.
         let mut finishing = true;
         for sweep in 1..=self.config.iterations {
-            let converged = self.sweep(mc, m);
+            let converged = self.sweep(mc, m, compliance);
             if converged {
                 return sweep;
             }
             if finishing && sweep.is_power_of_two() {
-                if self.finish(mc, m) {
+                if self.finish(mc, m, compliance) {
                     return sweep;
                 }
-                finishing = !self.sliding(mc);
+                finishing = !self.sliding(mc, compliance);
             }
         }
         self.config.iterations
     }
 
-    /// Some loaded corner of the `mc` corner rows slides faster than `SLIDE_SPEED`.
-    fn sliding(&self, mc: usize) -> bool {
+    /// Some loaded corner of the `mc` corner rows slips faster than its creep (at
+    /// `compliance`) by `SLIDE_SPEED`.
+    fn sliding(&self, mc: usize, compliance: f64) -> bool {
+        let (l, u) = (&self.lambda, &self.u);
         (0..mc / 3).any(|a| {
-            self.lambda[3 * a] > 0.0 && norm(self.u[3 * a + 1], self.u[3 * a + 2]) > SLIDE_SPEED
+            let (r1, r2) = (3 * a + 1, 3 * a + 2);
+            l[3 * a] > 0.0
+                && slip_beyond_creep([u[r1], u[r2]], [l[r1], l[r2]], compliance) > SLIDE_SPEED
         })
     }
 
-    /// One projected Gauss–Seidel sweep; true when no impulse changed by more than
-    /// `tolerance` × the largest normal impulse.
-    fn sweep(&mut self, mc: usize, m: usize) -> bool {
+    /// One projected Gauss–Seidel sweep, the corners sticking with `compliance`; true when
+    /// no impulse changed by more than `tolerance` × the largest normal impulse.
+    fn sweep(&mut self, mc: usize, m: usize, compliance: f64) -> bool {
         let Self {
             delassus: d,
             lambda,
@@ -562,13 +588,15 @@ impl Floor {
                     add(u, d, rn, dn);
                     lambda[rn] = ln;
                 }
-                // Tangential: the contact's exact Coulomb solve on its 2 × 2 block.
+                // Tangential: the contact's exact Coulomb solve on its 2 × 2 block, its
+                // creep on the diagonal (sticking is u_t + compliance λ_t = 0).
                 let w = [d[(r1, r1)], d[(r1, r2)], d[(r2, r2)]];
                 let u0 = [
                     u[r1] - w[0] * lambda[r1] - w[1] * lambda[r2],
                     u[r2] - w[1] * lambda[r1] - w[2] * lambda[r2],
                 ];
-                let [t1, t2] = coulomb(w, u0, *mu * ln);
+                let soft = [w[0] + compliance, w[1], w[2] + compliance];
+                let [t1, t2] = coulomb(soft, u0, *mu * ln);
                 let (d1, d2) = (t1 - lambda[r1], t2 - lambda[r2]);
                 if d1 != 0.0 {
                     add(u, d, r1, d1);
@@ -596,13 +624,14 @@ impl Floor {
     }
 
     /// The exact finish ([`Exact::finish`]) on the current impulses.
-    fn finish(&mut self, mc: usize, m: usize) -> bool {
+    fn finish(&mut self, mc: usize, m: usize, compliance: f64) -> bool {
         self.exact.finish(&mut Problem {
             d: &self.delassus,
             lambda: &mut self.lambda,
             u: &mut self.u,
             bound: &self.bound,
             mu: self.mu,
+            compliance,
             mc,
             m,
         })

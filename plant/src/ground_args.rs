@@ -33,6 +33,12 @@ pub struct GroundArgs {
     #[arg(long, default_value_t = 0.7, value_name = "MU",
           value_parser = input::f64_in(0.0, 10.0), allow_negative_numbers = true)]
     pub mu: f64,
+    /// Floor: compliant friction: a sticking sole corner slides at this speed per newton of
+    /// friction force (m/s/N; 0: rigid sticking). Soft contacts and rubber soles creep so;
+    /// 1e-3 is roughly MuJoCo's default soft friction at the built-in humanoid's corners.
+    #[arg(long, default_value_t = 0.0, value_name = "M_PER_S_PER_N",
+          value_parser = input::f64_in(0.0, 1.0))]
+    pub floor_creep: f64,
     /// A sole: the URDF frame at its centre, and its rectangle in that frame
     /// (X0,X1,Y0,Y1 m, X0 < X1, Y0 < Y1) for URDFs without the corner frames
     /// `<FRAME>_fl/_fr/_bl/_br`. Repeat per sole; given, these are the robot's soles
@@ -56,6 +62,7 @@ impl Default for GroundArgs {
             supports: Supports::Floor,
             floor_height: 0.0,
             mu: 0.7,
+            floor_creep: 0.0,
             sole: Vec::new(),
             fall_height: None,
             fall_tilt: 0.5,
@@ -71,6 +78,7 @@ impl GroundArgs {
             Supports::Floor => {
                 let mut floor = FloorConfig {
                     height: self.floor_height,
+                    creep: self.floor_creep,
                     ..FloorConfig::default()
                 };
                 floor.fall.base_height = self.fall_height;
@@ -154,6 +162,28 @@ mod tests {
             "l:a,b,c,d",
         ] {
             assert!(parse_sole(bad).is_err(), "{bad} accepted");
+        }
+    }
+
+    #[test]
+    fn the_creep_flag_reaches_the_floor() {
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            ground: GroundArgs,
+        }
+        let creep = |args: &[&str]| {
+            let cli = <Cli as clap::Parser>::try_parse_from([&["plant"], args].concat())?;
+            Ok::<_, clap::Error>(match cli.ground.apply(PlantConfig::default()).ground {
+                Ground::Floor(f) => f.creep,
+                Ground::Anchored => f64::NAN,
+            })
+        };
+        assert_eq!(creep(&[]).unwrap(), 0.0);
+        assert_eq!(GroundArgs::default().floor_creep, 0.0);
+        assert_eq!(creep(&["--floor-creep", "1e-3"]).unwrap(), 1e-3);
+        for bad in ["-1e-3", "2", "nan", "x"] {
+            assert!(creep(&["--floor-creep", bad]).is_err(), "{bad} accepted");
         }
     }
 }

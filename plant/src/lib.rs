@@ -7,11 +7,12 @@
 //!
 //! - **The ground** ([`Ground`]; soles `l_sole`, `r_sole` by default on a floating base).
 //!   By default a rigid floor ([`FloorConfig`], the `floor` module): unilateral contact
-//!   with Coulomb friction at each sole's four corners, an impulse problem solved every
-//!   substep, so feet lift, tip and slide; a fall (base too low, a sole tipped) is
-//!   detected ([`Plant::fallen`]). Or anchored supports, rigid bilateral constraints that
-//!   hold each sole at its pose at reset (`controller::model::contact`, Baumgarte drift
-//!   correction): the model the control law assumes. Either way each sole reports its
+//!   with Coulomb friction at each sole's four corners (sticking exactly, or creeping as
+//!   compliant soles do), an impulse problem solved every substep, so feet lift, tip and
+//!   slide; a fall (base too low, a sole tipped) is detected ([`Plant::fallen`]). Or
+//!   anchored supports, rigid bilateral constraints that hold each sole at its pose at
+//!   reset (`controller::model::contact`, Baumgarte drift correction): the model the
+//!   control law assumes. Either way each sole reports its
 //!   wrench and flags what a real robot would not survive ([`SupportFlags`], counted in
 //!   [`SupportCounters`]). Only the soles touch the ground: other links pass through it.
 //! - **Hard stops**: the URDF position limits are inelastic end stops, solved as

@@ -2,7 +2,9 @@
 //! otherwise slides with Coulomb's acceleration; a dropped body comes to rest without
 //! gaining energy; the passive humanoid collapses and is reported fallen; the humanoid held
 //! still stands without creeping or chattering, solved exactly without sweeping; runs are
-//! bit-identical.
+//! bit-identical. With compliant friction (`creep`) the sticking box creeps at creep ×
+//! its corners' friction force, the sliding one keeps Coulomb's acceleration, and the
+//! humanoid under an internal shear creeps, still solved without sweeping.
 
 mod common;
 
@@ -49,9 +51,19 @@ fn box_model() -> Model {
 }
 
 fn box_plant(model: &Model, mu: f64) -> Plant {
+    box_plant_creeping(model, mu, 0.0, 1)
+}
+
+/// The box at rest on a floor of friction μ and `creep`, stepped in `substeps`.
+fn box_plant_creeping(model: &Model, mu: f64, creep: f64, substeps: usize) -> Plant {
     let config = PlantConfig {
+        substeps,
         supports: Some(vec!["box_sole".into()]),
         friction_coefficient: mu,
+        ground: Ground::Floor(FloorConfig {
+            creep,
+            ..FloorConfig::default()
+        }),
         ..PlantConfig::default()
     };
     let mut plant = Plant::new(model, config).unwrap();
@@ -64,9 +76,14 @@ fn box_plant(model: &Model, mu: f64) -> Plant {
 /// The box on a slope of angle θ (gravity tilted by θ about y, so "downhill" is +x) for
 /// `t` seconds: its x displacement and x velocity, and the cycles flagged sliding.
 fn on_slope(theta: f64, mu: f64, t: f64) -> (f64, f64, u64) {
+    on_slope_creeping(theta, mu, 0.0, 1, t)
+}
+
+/// [`on_slope`] on a floor with `creep`, stepped in `substeps`.
+fn on_slope_creeping(theta: f64, mu: f64, creep: f64, substeps: usize, t: f64) -> (f64, f64, u64) {
     let mut model = box_model();
     model.gravity = Vector3::new(GRAVITY * theta.sin(), 0.0, -GRAVITY * theta.cos());
-    let mut plant = box_plant(&model, mu);
+    let mut plant = box_plant_creeping(&model, mu, creep, substeps);
     let x0 = plant.q()[0];
     let tau = [0.0];
     for _ in 0..(t / 1e-3).round() as usize {
@@ -112,6 +129,52 @@ fn a_box_on_a_slope_sticks_exactly_when_coulomb_says() {
         );
         // Semi-implicit Euler's position lags ½ a t² by ½ a h t.
         assert!((dx - 0.5 * a * t * t).abs() < a * 1e-3 * t, "{dx}");
+        assert!(sliding > 400, "sliding cycles {sliding}");
+    }
+}
+
+/// Compliant friction: inside its cone the box creeps downhill at creep × the friction
+/// force of a corner (the four share the downhill pull equally, moving as one), whatever
+/// the substep; without creep it does not move. Beyond the cone it slides with Coulomb's
+/// acceleration, creep or not.
+#[test]
+fn a_box_on_a_slope_creeps_at_creep_times_its_corner_force() {
+    let mu: f64 = 0.5;
+    let creep = 1e-3;
+    let mass = box_model().total_mass;
+    // Well inside the cone: at 0.8 μ the uphill corners, unloaded by the pull's moment,
+    // would reach their cones.
+    for ratio in [0.3, 0.6] {
+        let theta = (ratio * mu).atan();
+        let f_t = mass * GRAVITY * theta.sin() / 4.0;
+        let (dx0, vx0, _) = on_slope(theta, mu, 1.0);
+        println!("tan θ = {ratio} μ, rigid: moved {dx0:e} m, v {vx0:e}");
+        assert!(dx0.abs() < 1e-9 && vx0.abs() < 1e-9, "rigid: {dx0} m");
+        for substeps in [1, 2] {
+            let (dx, vx, sliding) = on_slope_creeping(theta, mu, creep, substeps, 1.0);
+            let v = creep * f_t;
+            println!(
+                "tan θ = {ratio} μ, creep {creep}, {substeps} substeps: v {vx:e} m/s vs \
+                 creep f_t = {v:e}, moved {dx:e} m in 1 s, sliding cycles {sliding}"
+            );
+            assert!((vx - v).abs() < 0.01 * v, "{vx} vs {v}");
+            // The speed is reached within m creep / 4 = 0.5 ms.
+            assert!((dx - v).abs() < 0.01 * v, "{dx} vs {v}");
+            assert_eq!(sliding, 0);
+        }
+    }
+    for ratio in [1.2, 2.0] {
+        let theta = (ratio * mu).atan();
+        let a = GRAVITY * (theta.sin() - mu * theta.cos());
+        let (_, v1, _) = on_slope_creeping(theta, mu, creep, 1, 0.25);
+        let (_, v2, sliding) = on_slope_creeping(theta, mu, creep, 1, 0.5);
+        let (_, v_rigid, _) = on_slope(theta, mu, 0.5);
+        let accel = (v2 - v1) / 0.25;
+        println!(
+            "tan θ = {ratio} μ, creep {creep}: acceleration {accel} vs Coulomb's {a} m/s², \
+             v {v2} (rigid {v_rigid}) m/s at 0.5 s, sliding cycles {sliding}"
+        );
+        assert!((accel - a).abs() < 1e-6 * a, "{accel} vs {a}");
         assert!(sliding > 400, "sliding cycles {sliding}");
     }
 }
@@ -238,6 +301,63 @@ fn the_held_humanoid_is_solved_without_sweeping() {
     assert_eq!(swept, 0, "steps that swept");
 }
 
+/// Squeezed sideways by opposite hip-roll torques (an internal shear of the soles), the
+/// held humanoid stands still on the rigid floor and its soles creep with compliant
+/// friction; either way the exact finish solves the floor without sweeping, and runs are
+/// bit-identical.
+#[test]
+fn the_sheared_humanoid_creeps_solved_without_sweeping() {
+    let run = |creep: f64| {
+        let config = PlantConfig {
+            ground: Ground::Floor(FloorConfig {
+                creep,
+                ..FloorConfig::default()
+            }),
+            ..PlantConfig::default()
+        };
+        let (model, mut plant, q0, tau0) = held_humanoid(config);
+        let rolls = ["l_hip_roll", "r_hip_roll"].map(|n| model.joint_index(n).unwrap());
+        let mut tau = vec![0.0; plant.na()];
+        let mut swept = 0;
+        for k in 0..2000 {
+            pd_torque(&plant, &tau0, &q0, &mut tau);
+            tau[rolls[0]] += 10.0;
+            tau[rolls[1]] -= 10.0;
+            plant.step(&tau).unwrap();
+            if k > 0 && plant.floor_sweeps() > 0 {
+                swept += 1;
+            }
+            for s in plant.supports() {
+                let st = s.state();
+                assert!(st.in_contact && !st.flags.any(), "{}: {st:?}", s.name());
+            }
+        }
+        let shear = plant.supports()[0].state().force[1].abs();
+        let slip = plant
+            .supports()
+            .iter()
+            .map(|s| s.extremes().slip)
+            .fold(0.0, f64::max);
+        (swept, shear, slip, bits(plant.q()))
+    };
+    for creep in [0.0, 1e-4, 1e-3] {
+        let (swept, shear, slip, q) = run(creep);
+        // A corner's share of the shear, at creep × it, for 2 s.
+        let expect = creep * shear / 4.0 * 2.0;
+        println!(
+            "creep {creep}: shear {shear} N per sole, slip {slip:e} m in 2 s (creep × shear / 4 \
+             × 2 s = {expect:e}), steps that swept {swept}"
+        );
+        assert_eq!(swept, 0, "steps that swept");
+        if creep == 0.0 {
+            assert!(slip < 1e-9, "rigid floor: slip {slip}");
+        } else {
+            assert!(slip > 0.5 * expect && slip < 2.0 * expect, "slip {slip}");
+        }
+        assert_eq!(run(creep).3, q);
+    }
+}
+
 #[test]
 fn floor_runs_are_bit_identical() {
     let model = builtin::humanoid(BaseKind::Floating);
@@ -319,4 +439,21 @@ fn bad_floors_are_refused_with_a_clear_error() {
     )
     .unwrap_err();
     assert!(e.to_string().contains(&frame), "{e}");
+}
+
+#[test]
+fn a_bad_creep_is_refused_with_a_clear_error() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    for creep in [-1e-3, f64::NAN, f64::INFINITY] {
+        let config = PlantConfig {
+            ground: Ground::Floor(FloorConfig {
+                creep,
+                ..FloorConfig::default()
+            }),
+            ..PlantConfig::default()
+        };
+        let e = Plant::new(&model, config).unwrap_err();
+        println!("{e}");
+        assert!(e.to_string().contains("floor.creep"), "{e}");
+    }
 }

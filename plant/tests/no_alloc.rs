@@ -1,6 +1,6 @@
 //! After construction, `Plant::step` never touches the heap, with every knob on, with
-//! supports and without, through hard stops, and on its error paths; nor does the driver
-//! library's per-cycle choice of the torque.
+//! supports and without, on a creeping floor, through hard stops, and on its error paths;
+//! nor does the driver library's per-cycle choice of the torque.
 
 mod common;
 
@@ -55,6 +55,28 @@ fn stepping_the_humanoid_with_every_knob_allocates_nothing() {
         );
         assert_eq!(n, 0, "{n} heap allocations in 1000 steps");
     }
+}
+
+#[test]
+fn stepping_on_a_creeping_floor_allocates_nothing() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let config = PlantConfig {
+        ground: plant::Ground::Floor(plant::FloorConfig {
+            creep: 1e-3,
+            ..plant::FloorConfig::default()
+        }),
+        ..PlantConfig::default()
+    };
+    let mut plant = Plant::new(&model, config).unwrap();
+    plant.reset(&crouch(&model), &vec![0.0; model.nv]).unwrap();
+    // Zero torque: the robot folds onto its stops and its soles creep and slide.
+    let tau = vec![0.0; plant.na()];
+    let n = count(|| {
+        for _ in 0..1000 {
+            let _ = std::hint::black_box(plant.step(&tau));
+        }
+    });
+    assert_eq!(n, 0, "{n} heap allocations in 1000 steps");
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! current impulses, improved over a few rounds of direct solves on the Delassus matrix,
 //! and kept only if it meets every complementarity condition.
 
-use super::norm;
+use super::{norm, slip_beyond_creep};
 use nalgebra::DMatrix;
 
 /// The finish keeps a solution whose every velocity condition holds to this, m/s.
@@ -26,13 +26,15 @@ enum Role {
 
 /// The floor's problem as the finish sees it: the Delassus matrix `d`, the impulses,
 /// velocities and normal bounds of `mc` corner rows (3 per corner: normal, two tangents)
-/// and the stop rows after them up to `m`, and the friction coefficient.
+/// and the stop rows after them up to `m`, the friction coefficient, and the `compliance`
+/// creep / h of sticking (u_t + compliance λ_t = 0).
 pub(super) struct Problem<'a> {
     pub(super) d: &'a DMatrix<f64>,
     pub(super) lambda: &'a mut [f64],
     pub(super) u: &'a mut [f64],
     pub(super) bound: &'a [f64],
     pub(super) mu: f64,
+    pub(super) compliance: f64,
     pub(super) mc: usize,
     pub(super) m: usize,
 }
@@ -51,9 +53,15 @@ impl Problem<'_> {
         }
     }
 
-    /// The velocity row r must reach when held: its bound (normal, stop) or 0 (tangent).
+    /// Row r is a corner's tangent.
+    fn tangent(&self, r: usize) -> bool {
+        r < self.mc && !r.is_multiple_of(3)
+    }
+
+    /// The velocity row r must reach when held: its bound (normal, stop) or 0 (tangent,
+    /// with its creep: u_t + compliance λ_t).
     fn target(&self, r: usize) -> f64 {
-        if r < self.mc && !r.is_multiple_of(3) {
+        if self.tangent(r) {
             0.0
         } else {
             self.bound[r]
@@ -61,14 +69,15 @@ impl Problem<'_> {
     }
 
     /// The current impulses and velocities solve the problem to `RESIDUAL` m/s (rad/s for
-    /// stops), every loaded corner sticking inside or on its cone.
+    /// stops), every loaded corner sticking (with its creep) inside or on its cone.
     fn complementary(&self) -> bool {
         let (l, u, b) = (&*self.lambda, &*self.u, self.bound);
         for a in 0..self.mc / 3 {
             let (rn, r1, r2) = (3 * a, 3 * a + 1, 3 * a + 2);
             if l[rn] > 0.0 {
                 let inside = norm(l[r1], l[r2]) <= self.mu * l[rn];
-                if !inside || (u[rn] - b[rn]).abs() > RESIDUAL || norm(u[r1], u[r2]) > RESIDUAL {
+                let slip = slip_beyond_creep([u[r1], u[r2]], [l[r1], l[r2]], self.compliance);
+                if !inside || (u[rn] - b[rn]).abs() > RESIDUAL || slip > RESIDUAL {
                     return false;
                 }
             } else if l[rn] < 0.0 || l[r1] != 0.0 || l[r2] != 0.0 || u[rn] < b[rn] - RESIDUAL {
@@ -167,7 +176,8 @@ impl Exact {
 
     /// The held rows at equality, D_AA δ = b_A − u_A, applied to λ and u, for the δ that
     /// makes λ_A + δ shortest (D_AA is singular when a sole has more corners than it has
-    /// freedoms; the minimum norm spreads the load over them).
+    /// freedoms; the minimum norm spreads the load over them). A held tangent sticks with
+    /// its creep: the compliance joins its diagonal.
     fn solve(&mut self, p: &mut Problem) {
         let na = p.mc / 3;
         self.rows.clear();
@@ -190,6 +200,9 @@ impl Exact {
                     self.kmat[i * k + j] = dij;
                 }
                 c += dij * p.lambda[rj];
+            }
+            if p.tangent(ri) {
+                self.kmat[i * k + i] += p.compliance;
             }
             self.rhs[i] = c;
         }
