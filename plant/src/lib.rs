@@ -590,6 +590,15 @@ impl Plant {
             .fold(0.0, f64::max)
     }
 
+    /// Largest angle any sole turned about the world's z axis from its pose at reset since
+    /// the last reset, rad.
+    pub fn max_support_turn(&self) -> f64 {
+        self.supports
+            .iter()
+            .map(|s| s.extremes().turn)
+            .fold(0.0, f64::max)
+    }
+
     /// Mechanical energy of the true state: ½ vᵀ A(q) v − m g·c, J (potential relative to
     /// the world origin).
     pub fn energy(&mut self) -> f64 {

@@ -306,6 +306,8 @@ struct RunSummary {
     contact: ContactSummary,
     support_flags: SupportSummary,
     max_support_drift_m: f64,
+    /// Largest angle a sole turned on the floor (about z) from where it started, rad.
+    max_sole_turn_rad: f64,
     compute_us_median: f64,
     compute_us_max: f64,
     nan: bool,
@@ -683,6 +685,7 @@ impl Tally {
             infeasible_cycles: run.levels.into_iter().zip(self.infeasible).collect(),
             support_flags: supports,
             max_support_drift_m: plant.max_support_drift(),
+            max_sole_turn_rad: plant.max_support_turn(),
             compute_us_median: compute.get(compute.len() / 2).copied().unwrap_or(0.0),
             compute_us_max: compute.last().copied().unwrap_or(0.0),
             nan: self.nan,

@@ -364,55 +364,86 @@ fn a_tour_of_live_goal_changes_keeps_the_robot_standing() {
 }
 
 /// Forty goals drawn at random (seed 202 of docs/continuity.md), many far outside the
-/// workspace, changed live every 0.5 s, both hierarchies: nothing falls and no hard stop is
+/// workspace.
+const SEED_202: [&str; 40] = [
+    "0.57,0.03,0.82",
+    "-0.44,0.08,1.94",
+    "-0.03,0.36,0.07",
+    "0.15,-0.68,0.99",
+    "0.30,0.37,1.05",
+    "0.76,-0.48,0.26",
+    "0.04,0.14,1.42",
+    "-0.73,-0.60,0.51",
+    "0.05,0.38,0.54",
+    "-0.72,0.44,1.74",
+    "0.59,-0.94,0.52",
+    "-0.48,0.46,0.25",
+    "-0.57,-0.65,1.58",
+    "-0.44,0.57,0.62",
+    "0.37,-0.69,0.58",
+    "0.76,0.60,0.48",
+    "-0.17,-0.91,0.39",
+    "-0.11,-0.17,1.15",
+    "-0.17,-0.75,1.11",
+    "-0.17,-0.45,1.95",
+    "0.26,-0.98,1.91",
+    "0.95,-0.38,1.96",
+    "-0.61,0.47,0.34",
+    "0.76,0.08,1.92",
+    "-0.26,0.05,1.88",
+    "-0.57,-0.70,1.11",
+    "-0.56,-0.91,0.03",
+    "-0.18,0.04,0.93",
+    "0.29,-0.96,0.20",
+    "0.22,-0.75,0.03",
+    "-0.69,0.04,1.92",
+    "0.09,-0.99,0.39",
+    "0.43,0.27,0.41",
+    "0.04,-0.94,1.08",
+    "0.56,-0.20,1.57",
+    "-0.38,0.07,0.94",
+    "0.29,-0.88,0.91",
+    "0.32,-0.63,1.11",
+    "-0.76,-0.33,1.88",
+    "0.36,-0.19,1.74",
+];
+
+/// [`SEED_202`] changed live every 0.5 s, both hierarchies: nothing falls and no hard stop is
 /// touched. Before the joints' limit rows also engaged by speed, the hand drove the right
 /// shoulder's pitch and yaw, lined up by its roll near −π/2, into a self-motion of 30
 /// rad/s that ended on the pitch's stop.
 #[test]
 fn a_tour_of_random_far_goals_touches_no_stop() {
-    let goals = [
-        "0.57,0.03,0.82",
-        "-0.44,0.08,1.94",
-        "-0.03,0.36,0.07",
-        "0.15,-0.68,0.99",
-        "0.30,0.37,1.05",
-        "0.76,-0.48,0.26",
-        "0.04,0.14,1.42",
-        "-0.73,-0.60,0.51",
-        "0.05,0.38,0.54",
-        "-0.72,0.44,1.74",
-        "0.59,-0.94,0.52",
-        "-0.48,0.46,0.25",
-        "-0.57,-0.65,1.58",
-        "-0.44,0.57,0.62",
-        "0.37,-0.69,0.58",
-        "0.76,0.60,0.48",
-        "-0.17,-0.91,0.39",
-        "-0.11,-0.17,1.15",
-        "-0.17,-0.75,1.11",
-        "-0.17,-0.45,1.95",
-        "0.26,-0.98,1.91",
-        "0.95,-0.38,1.96",
-        "-0.61,0.47,0.34",
-        "0.76,0.08,1.92",
-        "-0.26,0.05,1.88",
-        "-0.57,-0.70,1.11",
-        "-0.56,-0.91,0.03",
-        "-0.18,0.04,0.93",
-        "0.29,-0.96,0.20",
-        "0.22,-0.75,0.03",
-        "-0.69,0.04,1.92",
-        "0.09,-0.99,0.39",
-        "0.43,0.27,0.41",
-        "0.04,-0.94,1.08",
-        "0.56,-0.20,1.57",
-        "-0.38,0.07,0.94",
-        "0.29,-0.88,0.91",
-        "0.32,-0.63,1.11",
-        "-0.76,-0.33,1.88",
-        "0.36,-0.19,1.74",
+    tour("random-tour", "0.5", &SEED_202, None);
+}
+
+/// [`SEED_202`] every 1 s on a floor whose friction creeps (`--floor-creep 1e-3`, about
+/// MuJoCo's soft friction at these soles), both hierarchies: the anchors push the soles
+/// back (0.039 rad, 4 mm measured), the robot stands, every step after 50 ms within 1 N·m
+/// (0.31). With the anchors off (`anchor_force = anchor_moment = 0`) the soles turned
+/// round and both fell at 35–38 s, as in MuJoCo (docs/contact.md, "Anchors").
+#[test]
+fn soles_on_a_creeping_floor_are_pushed_back() {
+    let mut args = vec![
+        "reach",
+        "--tour",
+        "1.0",
+        "--duration",
+        "1",
+        "--floor-creep",
+        "1e-3",
     ];
-    tour("random-tour", "0.5", &goals, None);
+    for g in &SEED_202 {
+        args.extend(["--target", g]);
+    }
+    for r in reach_stands("creep", &args, Some(("max_torque_step_nm", 1.0))) {
+        let turn = r["max_sole_turn_rad"].as_f64().unwrap();
+        let drift = r["max_support_drift_m"].as_f64().unwrap();
+        assert!(
+            turn < 0.06 && drift < 0.01,
+            "turned {turn} rad, moved {drift} m: {r}"
+        );
+    }
 }
 
 /// Forty goals of seed 8 (docs/continuity.md), changed live every 0.5 s, both hierarchies:

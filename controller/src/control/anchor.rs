@@ -17,10 +17,21 @@
 //! ([`Contact`](super::contact::Contact)) moves the internal wrench towards w* instead of
 //! towards zero: the motion is unchanged (only internal forces), and on a rigid floor p = p_a,
 //! R = R_a and w* = 0. w* is smooth in the state, so the torque stays continuous. A sole the
-//! driver reports lost takes its anchor where it is, every cycle, until it is back.
+//! driver reports lost takes its anchor where it is, every cycle, until it is back; a new
+//! driver session anchors every sole afresh.
+//!
+//! An anchor is on a leash: a sole more than [`LEASH`] from it (or turned more than
+//! [`LEASH_TURN`]) drags it along, so w* stays below k_f · LEASH and k_m · LEASH_TURN. Creep
+//! is millimetres; a sole that slid further (a real slip, a state estimate that jumped) is
+//! not pushed back with a force growing with the slide, which only friction could refuse.
 
 use crate::model::{kinematics, Data, FrameId, Model, Se3};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+
+/// How far a sole may be from its anchor before it drags it along, m.
+pub const LEASH: f64 = 0.02;
+/// How far a sole may be turned from its anchor before it turns it along, rad.
+pub const LEASH_TURN: f64 = 0.1;
 
 /// The soles' anchors, the stiffness of the wrench that brings them back, and that wrench.
 #[derive(Clone, Debug)]
@@ -54,6 +65,11 @@ impl Anchors {
         }
     }
 
+    /// Anchor every sole afresh at the next update (a new driver session).
+    pub fn reset(&mut self) {
+        self.poses.fill(None);
+    }
+
     /// w* this cycle for the soles at `frames` (after the kinematics of `data`).
     pub fn update(&mut self, model: &Model, data: &Data, frames: impl Iterator<Item = FrameId>) {
         for (i, f) in frames.enumerate() {
@@ -62,8 +78,16 @@ impl Anchors {
                 Some(a) if !self.lost[i] => a,
                 slot => slot.insert(x),
             };
-            let moved = x.trans - anchor.trans;
-            let turned = log(&(x.rot * anchor.rot.transpose()));
+            let mut moved = x.trans - anchor.trans;
+            if moved.norm() > LEASH {
+                moved *= LEASH / moved.norm();
+                anchor.trans = x.trans - moved;
+            }
+            let mut turned = log(&(x.rot * anchor.rot.transpose()));
+            if turned.norm() > LEASH_TURN {
+                turned *= LEASH_TURN / turned.norm();
+                anchor.rot = Rotation3::from_scaled_axis(-turned).matrix() * x.rot;
+            }
             let w = &mut self.wrench[6 * i..6 * i + 6];
             for k in 0..3 {
                 w[k] = self.force * moved[k];
@@ -105,7 +129,57 @@ fn log(r: &Matrix3<f64>) -> Vector3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Rotation3;
+    use crate::model::{builtin, BaseKind};
+
+    /// The built-in humanoid's soles after the base moved by `dx` along x and turned by
+    /// `yaw` about z from the stance.
+    fn aim(anchors: &mut Anchors, model: &Model, dx: f64, yaw: f64) -> Vec<f64> {
+        let mut q = builtin::humanoid_stance(model);
+        q[0] += dx;
+        q[5] = (0.5 * yaw).sin();
+        q[6] = (0.5 * yaw).cos();
+        let mut data = Data::new(model);
+        kinematics::forward_kinematics(model, &mut data, &q);
+        let soles = ["l_sole", "r_sole"].map(|f| model.frame_id(f).unwrap());
+        anchors.update(model, &data, soles.into_iter());
+        anchors.wrench().to_vec()
+    }
+
+    #[test]
+    fn a_sole_is_pushed_back_by_its_stiffness_and_drags_its_anchor_beyond_the_leash() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut a = Anchors::new(2, 3000.0, 600.0);
+        assert!(aim(&mut a, &model, 0.0, 0.0).iter().all(|&w| w == 0.0));
+        // 5 mm along x: the floor is asked to push each sole along +x (away from its anchor).
+        let w = aim(&mut a, &model, 0.005, 0.0);
+        for s in 0..2 {
+            assert!((w[6 * s] - 3000.0 * 0.005).abs() < 1e-9, "{w:?}");
+            assert!(
+                w[6 * s + 1].abs() < 1e-9 && w[6 * s + 5].abs() < 1e-9,
+                "{w:?}"
+            );
+        }
+        // 0.1 m: held at the leash, the anchors dragged to 0.08 m; back to 0.09 m: 0.01 m.
+        let w = aim(&mut a, &model, 0.1, 0.0);
+        assert!((w[0] - 3000.0 * LEASH).abs() < 1e-9, "{w:?}");
+        let w = aim(&mut a, &model, 0.09, 0.0);
+        assert!((w[0] - 3000.0 * 0.01).abs() < 1e-9, "{w:?}");
+        // Turned about z: the moment follows k_m θ up to the leash (the soles also moved).
+        a.reset();
+        aim(&mut a, &model, 0.0, 0.0);
+        let w = aim(&mut a, &model, 0.0, 0.02);
+        assert!((w[5] - 600.0 * 0.02).abs() < 1e-9, "{w:?}");
+        let w = aim(&mut a, &model, 0.0, 0.3);
+        assert!((w[5] - 600.0 * LEASH_TURN).abs() < 1e-9, "{w:?}");
+        let w = aim(&mut a, &model, 0.0, 0.28);
+        assert!((w[5] - 600.0 * (LEASH_TURN - 0.02)).abs() < 1e-9, "{w:?}");
+        // Lost: the anchor follows the sole; back, it stays where the sole was set down.
+        a.set_lost(0, true);
+        assert!(aim(&mut a, &model, 0.0, 0.0)[..6].iter().all(|&w| w == 0.0));
+        a.set_lost(0, false);
+        let w = aim(&mut a, &model, 0.004, 0.0);
+        assert!((w[0] - 3000.0 * 0.004).abs() < 1e-9, "{w:?}");
+    }
 
     #[test]
     fn log_inverts_the_rotation_vector_and_is_finite_at_the_identity() {

@@ -360,6 +360,9 @@ impl Law for WholeBody {
         for p in &mut self.behavior.hierarchy.primitives {
             p.latched = false;
         }
+        if let Some(c) = &mut self.behavior.hierarchy.contact {
+            c.anchors.reset();
+        }
     }
 
     fn set_supports_lost(&mut self, lost: &[bool]) {
