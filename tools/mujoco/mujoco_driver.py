@@ -550,6 +550,10 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
         "max_slip_m": slip,
         "max_slip_after_half_s_m": late_slip,
         "max_sole_turn_rad": turn,
+        "sole_moved_m": [(frame_pos(m, d, frames, f) - f0)[:2].tolist()
+                         for f, f0 in zip(("l_sole", "r_sole"), feet0)],
+        "sole_turned_rad": [float(np.angle(np.exp(1j * (sole_yaw(m, d, frames, f) - y0))))
+                            for f, y0 in zip(("l_sole", "r_sole"), yaw0)],
         "max_torque_step_nm": step_max,
         "max_torque_step_joint": step_joint,
         "max_torque_step_at_s": step_t,
