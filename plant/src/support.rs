@@ -108,8 +108,11 @@ pub struct SupportState {
     /// Distance of the frame from its pose at reset (anchored: its anchor) at the end of
     /// the cycle, m.
     pub drift: f64,
-    /// Angle the sole turned about the world's z axis since its pose at reset, rad (≥ 0).
+    /// Angle the sole turned about the world's z axis since its pose at reset, rad
+    /// (counter-clockwise positive).
     pub turn: f64,
+    /// Its frame's move from its pose at reset, world axes, m.
+    pub moved: [f64; 3],
     /// The ground bears on the foot (anchored supports: always).
     pub in_contact: bool,
     /// Angle between the sole's normal and the world's z axis at the end of the cycle, rad.
@@ -125,7 +128,7 @@ pub struct SupportState {
 pub struct SupportExtremes {
     /// Largest [`SupportState::drift`], m.
     pub drift: f64,
-    /// Largest [`SupportState::turn`], rad.
+    /// Largest |[`SupportState::turn`]|, rad.
     pub turn: f64,
     /// Floor: distance the loaded sole slid over the ground (its fastest loaded corner's
     /// speed integrated while in contact), m.
@@ -374,13 +377,11 @@ impl Support {
         let pose = kinematics::frame_placement(model, data, self.frame);
         let drift = (pose.trans - self.anchor.trans).norm();
         let (x, x0) = (pose.rot.column(0), self.anchor.rot.column(0));
-        let turn = (x0.x * x.y - x0.y * x.x)
-            .atan2(x0.x * x.x + x0.y * x.y)
-            .abs();
+        let turn = (x0.x * x.y - x0.y * x.x).atan2(x0.x * x.x + x0.y * x.y);
         let tilt = pose.rot[(2, 2)].clamp(-1.0, 1.0).acos();
         let e = &mut self.extremes;
         e.drift = e.drift.max(drift);
-        e.turn = e.turn.max(turn);
+        e.turn = e.turn.max(turn.abs());
         e.tilt = e.tilt.max(tilt);
         e.normal_force = e.normal_force.min(w.normal);
         e.penetration = e.penetration.max(penetration);
@@ -397,6 +398,7 @@ impl Support {
             flags,
             drift,
             turn,
+            moved: (pose.trans - self.anchor.trans).into(),
             in_contact,
             tilt,
             slip_speed,

@@ -308,6 +308,10 @@ struct RunSummary {
     max_support_drift_m: f64,
     /// Largest angle a sole turned on the floor (about z) from where it started, rad.
     max_sole_turn_rad: f64,
+    /// Each sole at the end: its move (x, y, m) and turn (rad, counter-clockwise) from
+    /// where it started.
+    sole_moved_m: Vec<[f64; 2]>,
+    sole_turned_rad: Vec<f64>,
     compute_us_median: f64,
     compute_us_max: f64,
     nan: bool,
@@ -686,6 +690,12 @@ impl Tally {
             support_flags: supports,
             max_support_drift_m: plant.max_support_drift(),
             max_sole_turn_rad: plant.max_support_turn(),
+            sole_moved_m: plant
+                .supports()
+                .iter()
+                .map(|s| [s.state().moved[0], s.state().moved[1]])
+                .collect(),
+            sole_turned_rad: plant.supports().iter().map(|s| s.state().turn).collect(),
             compute_us_median: compute.get(compute.len() / 2).copied().unwrap_or(0.0),
             compute_us_max: compute.last().copied().unwrap_or(0.0),
             nan: self.nan,
