@@ -4,7 +4,7 @@
 //! (MuJoCo's soft friction, rubber soles) lets it creep, at a rate that grows with the
 //! tangential load: under the internal twist the hierarchy leaves to chance the feet turned
 //! 0.2 rad in two minutes, the hips met their limits and the robot fell (docs/contact.md,
-//! "Creep"). Each sole keeps the pose it had when it was set down (its anchor), and asks the
+//! "Anchors"). Each sole keeps the pose it had when it was set down (its anchor), and asks the
 //! floor for the tangential wrench that makes it creep back:
 //!
 //! ```text
@@ -25,8 +25,9 @@
 //! is millimetres; a sole that slid further (a real slip, a state estimate that jumped) is
 //! not pushed back with a force growing with the slide, which only friction could refuse.
 
+use crate::model::spatial::log3;
 use crate::model::{kinematics, Data, FrameId, Model, Se3};
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::Rotation3;
 
 /// How far a sole may be from its anchor before it drags it along, m.
 pub const LEASH: f64 = 0.02;
@@ -83,7 +84,7 @@ impl Anchors {
                 moved *= LEASH / moved.norm();
                 anchor.trans = x.trans - moved;
             }
-            let mut turned = log(&(x.rot * anchor.rot.transpose()));
+            let mut turned = log3(&(x.rot * anchor.rot.transpose()));
             if turned.norm() > LEASH_TURN {
                 turned *= LEASH_TURN / turned.norm();
                 anchor.rot = Rotation3::from_scaled_axis(-turned).matrix() * x.rot;
@@ -99,30 +100,6 @@ impl Anchors {
     /// w* of the last [`Anchors::update`], six entries a sole.
     pub fn wrench(&self) -> &[f64] {
         &self.wrench
-    }
-
-    /// Each sole's anchor (None before the first cycle).
-    pub fn poses(&self) -> &[Option<Se3>] {
-        &self.poses
-    }
-}
-
-/// The rotation vector of a rotation matrix (log, axis × angle), well defined at and near
-/// the identity where a sole turns little: θ = atan2(|s|, (tr − 1) / 2) with s the axis
-/// scaled by sin θ, so a trace a rounding above 3 gives 0, not acos(> 1) = NaN.
-fn log(r: &Matrix3<f64>) -> Vector3<f64> {
-    let s = 0.5
-        * Vector3::new(
-            r[(2, 1)] - r[(1, 2)],
-            r[(0, 2)] - r[(2, 0)],
-            r[(1, 0)] - r[(0, 1)],
-        );
-    let sin = s.norm();
-    let angle = sin.atan2(0.5 * (r.trace() - 1.0));
-    if sin < 1e-12 {
-        s
-    } else {
-        s * (angle / sin)
     }
 }
 
@@ -179,21 +156,5 @@ mod tests {
         a.set_lost(0, false);
         let w = aim(&mut a, &model, 0.004, 0.0);
         assert!((w[0] - 3000.0 * 0.004).abs() < 1e-9, "{w:?}");
-    }
-
-    #[test]
-    fn log_inverts_the_rotation_vector_and_is_finite_at_the_identity() {
-        for v in [
-            Vector3::new(0.3, -0.2, 0.1),
-            Vector3::new(0.0, 0.0, 1e-9),
-            Vector3::new(0.0, 0.0, 3.0),
-            Vector3::new(-1.2, 0.4, 0.9),
-        ] {
-            let r = Rotation3::from_scaled_axis(v);
-            assert!((log(r.matrix()) - v).norm() < 1e-12, "{v}");
-        }
-        // The identity with its trace rounded above 3.
-        let r = Matrix3::identity() * (1.0 + 1e-15);
-        assert_eq!(log(&r), Vector3::zeros());
     }
 }

@@ -2,8 +2,8 @@
 //! Jacobian J_k, the drift J̇_k v and a reference ẍ_ref,k from the PD with velocity
 //! saturation of Eq. 27–28 on the potential of Eq. 25–26.
 
-use crate::model::{kinematics, Data, FrameId, Model};
-use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, Vector3};
+use crate::model::{kinematics, spatial, Data, FrameId, Model};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// Gains of the PD of Eq. 27–28.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -394,8 +394,8 @@ impl Primitive {
                 let drift = kinematics::frame_drift(model, data, frame);
                 let err = if angular {
                     let goal = Matrix3::from_row_slice(&self.goal[..9]);
-                    // ω-direction error: log(R_goal Rᵀ) in world axes.
-                    Rotation3::from_matrix_unchecked(goal * x.rot.transpose()).scaled_axis()
+                    // ω-direction error: log(R_goal Rᵀ) in world axes (finite at the goal).
+                    spatial::log3(&(goal * x.rot.transpose()))
                 } else {
                     let goal = Vector3::new(self.goal[0], self.goal[1], self.goal[2]);
                     let goal = match &self.reach {
@@ -505,6 +505,48 @@ mod tests {
             let bounded = rows.xddot_ref.rows(0, 3);
             assert!((bounded.norm() - expect).abs() < 1e-9, "{bounded}");
             assert!((bounded.dot(&free) / (bounded.norm() * free.norm()) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// An orientation held within 1e-8 rad of its goal has a finite error of that size:
+    /// nalgebra's `scaled_axis` read acos((tr − 1)/2) of a product whose trace rounds above
+    /// 3 there and gave NaN for about a quarter of random orientations (a NaN torque: the
+    /// law's error, the output SAFE).
+    #[test]
+    fn an_orientation_at_its_goal_has_a_finite_error() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let v = vec![0.0; model.nv];
+        let frame = model.frame_id("r_palm").expect("built-in frame");
+        let gains = Gains {
+            kp: 100.0,
+            kv: 20.0,
+            v_max: 0.3,
+        };
+        let mut rows = TaskRows::new(3, model.nv);
+        let mut seed = 7u64;
+        for _ in 0..200 {
+            let q = configuration::random_configuration(&model, || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            });
+            dynamics::compute_all_terms(&model, &mut data, &q, &v);
+            let r = kinematics::frame_placement(&model, &data, frame).rot;
+            let tilt = crate::model::spatial::axis_angle(&Vector3::new(0.6, 0.0, 0.8), 1e-8);
+            let goal = tilt * r;
+            let mut hand = Primitive::new(
+                &model,
+                "hand",
+                PrimitiveKind::FrameOrientation { frame },
+                gains,
+                goal.transpose().as_slice().to_vec(),
+            );
+            rows.rows = 0;
+            hand.evaluate(&model, &data, &q, &v, &mut rows);
+            let err = rows.error.rows(0, 3);
+            assert!((err.norm() - 1e-8).abs() < 1e-12, "{err}");
         }
     }
 

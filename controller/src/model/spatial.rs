@@ -78,6 +78,40 @@ pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     )
 }
 
+/// The rotation vector (axis × angle, |·| ≤ π) of a rotation matrix: the inverse of
+/// [`axis_angle`]. θ = atan2(|s|, (tr − 1)/2) with s = axis sin θ from the skew part, so a
+/// product R Rᵀ whose trace rounds above 3 gives ≈ 0, not acos(> 1) = NaN; near π, where s
+/// vanishes, the axis comes from the symmetric part (R + Rᵀ)/2 = cos θ I + (1 − cos θ) a aᵀ.
+pub fn log3(r: &Matrix3<f64>) -> Vector3<f64> {
+    let s = 0.5
+        * Vector3::new(
+            r[(2, 1)] - r[(1, 2)],
+            r[(0, 2)] - r[(2, 0)],
+            r[(1, 0)] - r[(0, 1)],
+        );
+    let (sin, cos) = (s.norm(), (0.5 * (r.trace() - 1.0)).clamp(-1.0, 1.0));
+    let angle = sin.atan2(cos);
+    if cos > 0.0 || sin > 1e-6 {
+        // θ / sin θ, → 1 at the identity.
+        return if sin < 1e-12 { s } else { s * (angle / sin) };
+    }
+    let k = (0..3)
+        .max_by(|&i, &j| r[(i, i)].total_cmp(&r[(j, j)]))
+        .unwrap_or(0);
+    let b = 0.5 * (r + r.transpose());
+    let mut axis = Vector3::new(b[(0, k)], b[(1, k)], b[(2, k)]);
+    axis[k] -= cos;
+    let n = axis.norm();
+    if n == 0.0 || !n.is_finite() {
+        return Vector3::zeros();
+    }
+    axis /= n;
+    if axis.dot(&s) < 0.0 {
+        axis = -axis;
+    }
+    axis * angle
+}
+
 /// A spatial motion (twist or acceleration) at the world origin.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Motion {
@@ -271,5 +305,37 @@ impl std::ops::AddAssign for WorldInertia {
         self.m += o.m;
         self.mc += o.mc;
         self.io += o.io;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log3_inverts_axis_angle_over_the_whole_range() {
+        let axes = [
+            Vector3::new(0.0, 0.0, 1.0),
+            Vector3::new(0.6, -0.8, 0.0),
+            Vector3::new(1.0, 2.0, -2.0) / 3.0,
+            Vector3::new(-0.36, 0.48, 0.8),
+        ];
+        let pi = std::f64::consts::PI;
+        for a in axes {
+            for angle in [1e-12, 1e-7, 0.04, 0.3, 1.5, 3.0, pi - 1e-5, pi - 1e-8] {
+                let got = log3(&axis_angle(&a, angle));
+                assert!((got - a * angle).norm() < 1e-7, "{a} {angle}: {got}");
+            }
+            // At π both signs are the same rotation.
+            let got = log3(&axis_angle(&a, pi));
+            assert!((got.norm() - pi).abs() < 1e-9 && got.normalize().dot(&a).abs() > 1.0 - 1e-9);
+        }
+        // The identity with its trace rounded above 3, and R Rᵀ of a rotation.
+        assert_eq!(
+            log3(&(Matrix3::identity() * (1.0 + 1e-15))),
+            Vector3::zeros()
+        );
+        let r = axis_angle(&axes[2], 0.7);
+        assert!(log3(&(r * r.transpose())).norm() < 1e-15);
     }
 }
