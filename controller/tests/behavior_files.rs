@@ -71,6 +71,32 @@ fn feet_center_goal_latches_between_the_soles() {
         p.goal[0] > 0.05,
         "the goal follows the soles, which moved with the base"
     );
+    // Soles that crept 50 mm along x drag their anchors 30 mm (the leash is 20 mm): the goal
+    // follows the anchors, one cycle behind; not while a sole is lost.
+    let start = [p.goal[0], p.goal[1]];
+    let goal_after = |b: &mut controller::control::Behavior, dx: f64, cycles: usize| {
+        let mut q = q.clone();
+        q[0] += dx;
+        let mut data = Data::new(&model);
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        for _ in 0..cycles {
+            b.hierarchy.update(&model, &data, &q, &v);
+        }
+        let g = &b.hierarchy.primitives[cog].goal;
+        [g[0], g[1]]
+    };
+    let drag = 0.05 - controller::control::anchor::LEASH;
+    b.hierarchy.contact.as_mut().unwrap().set_lost(1, true);
+    let g = goal_after(&mut b, 0.05, 2);
+    assert_eq!(g, start, "followed with a sole lost");
+    b.hierarchy.contact.as_mut().unwrap().set_lost(1, false);
+    let g = goal_after(&mut b, 0.05, 2);
+    // The lost sole's anchor followed it the whole 50 mm, the other was dragged 30 mm.
+    assert!(
+        (g[0] - start[0] - 0.5 * (0.05 + drag)).abs() < 1e-12,
+        "{g:?} from {start:?}"
+    );
+    assert!((g[1] - start[1]).abs() < 1e-12, "{g:?} from {start:?}");
 }
 
 fn error_of(model: &controller::model::Model, text: &str) -> SpecError {

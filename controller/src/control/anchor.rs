@@ -97,6 +97,16 @@ impl Anchors {
         }
     }
 
+    /// The mean position of the anchors (None before every sole has one).
+    pub fn centre(&self) -> Option<nalgebra::Vector3<f64>> {
+        let w = 1.0 / self.poses.len().max(1) as f64;
+        self.poses
+            .iter()
+            .try_fold(nalgebra::Vector3::zeros(), |c, p| {
+                Some(c + p.as_ref()?.trans * w)
+            })
+    }
+
     /// w* of the last [`Anchors::update`], six entries a sole.
     pub fn wrench(&self) -> &[f64] {
         &self.wrench

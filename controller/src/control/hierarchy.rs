@@ -296,6 +296,14 @@ impl Hierarchy {
     /// others, for the report only, wait for [`Hierarchy::spectra`], so that an RT loop can
     /// send the torque first.
     pub fn control(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {
+        // A COG goal between the soles follows their anchors (docs/contact.md, "Anchors").
+        if let (Some(c), Some(s)) = (&self.contact, &self.support) {
+            if let Some(centre) = c.anchors.centre().filter(|_| !c.lost().any(|l| l)) {
+                for p in &mut self.primitives {
+                    p.follow(&s.frames, &centre);
+                }
+            }
+        }
         let ws = &mut self.ws;
         let n = ws.n;
         let space: &mut dyn Reduced = match &mut self.support {

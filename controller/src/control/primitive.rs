@@ -70,7 +70,9 @@ pub enum GoalSource {
     Given,
     /// Latched from the state at the first evaluation: hold where it is.
     Current,
-    /// COG only: latched at the first evaluation as the mean x-y of these (support) frames.
+    /// COG only: latched at the first evaluation as the mean x-y of these (support) frames;
+    /// with contact cones, then the mean of their anchors while every sole is in contact
+    /// (it follows soles that crept far enough to drag them: docs/contact.md, "Anchors").
     Between(Vec<FrameId>),
 }
 
@@ -270,6 +272,17 @@ impl Primitive {
             (GoalSource::Current, PrimitiveKind::JointLimits { .. }) => {}
         }
         self.latched = true;
+    }
+
+    /// A latched goal between `frames` moved to `centre` (their anchors' mean); other goals
+    /// untouched.
+    pub fn follow(&mut self, frames: &[FrameId], centre: &Vector3<f64>) {
+        if let GoalSource::Between(between) = &self.goal_source {
+            if self.latched && between.as_slice() == frames {
+                let n = self.goal.len().min(3);
+                self.goal[..n].copy_from_slice(&centre.as_slice()[..n]);
+            }
+        }
     }
 
     /// Most rows the primitive can produce.
