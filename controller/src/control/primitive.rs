@@ -490,6 +490,13 @@ mod tests {
     use super::*;
     use crate::model::{builtin, configuration, dynamics, BaseKind};
 
+    /// The paper files' hand gains.
+    const HAND: Gains = Gains {
+        kp: 100.0,
+        kv: 20.0,
+        v_max: 0.3,
+    };
+
     /// `a_max` scales ẍ_ref down to its bound along the same direction, and leaves it alone
     /// below the bound; a far goal's Eq. 28 reference (kv·v_max = 6 m/s² here) is the case.
     #[test]
@@ -500,11 +507,7 @@ mod tests {
         let v = vec![0.0; model.nv];
         dynamics::compute_all_terms(&model, &mut data, &q, &v);
         let frame = model.frame_id("r_palm").expect("built-in frame");
-        let gains = Gains {
-            kp: 100.0,
-            kv: 20.0,
-            v_max: 0.3,
-        };
+        let gains = HAND;
         let mut rows = TaskRows::new(3, model.nv);
         let kind = PrimitiveKind::FramePosition { frame };
         let mut hand = Primitive::new(&model, "hand", kind, gains, vec![1.0, -1.0, 2.0]);
@@ -531,11 +534,7 @@ mod tests {
         let mut data = Data::new(&model);
         let v = vec![0.0; model.nv];
         let frame = model.frame_id("r_palm").expect("built-in frame");
-        let gains = Gains {
-            kp: 100.0,
-            kv: 20.0,
-            v_max: 0.3,
-        };
+        let gains = HAND;
         let mut rows = TaskRows::new(3, model.nv);
         let mut seed = 7u64;
         for _ in 0..200 {
