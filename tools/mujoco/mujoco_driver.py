@@ -447,7 +447,10 @@ def loop(m, d, frames, joints, link, own, ctl, behavior, goal, behavior_name, se
     cog_max, slip, fell, fell_t, lost, missed = 0.0, 0.0, False, None, 0, 0
     turn = 0.0
     pending, sent = [], 0
+    progress = max(cycles // 10, 1) if seconds >= 30 else 0  # long runs say how far they are
     for k in range(cycles):
+        if progress and k % progress == 0 and k:
+            print(f"  {behavior_name}: {d.time:.0f} of {seconds:.0f} s", file=sys.stderr, flush=True)
         if changes and sent + 1 < len(changes[3]) and d.time >= (sent + 1) * changes[2] - 1e-9:
             sent += 1
             wbc, domain, _, goals = changes
