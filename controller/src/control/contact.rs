@@ -322,12 +322,13 @@ impl Contact {
             return true;
         }
         self.dynamics(model, data);
-        self.anchors
-            .update(model, data, self.soles.iter().map(|s| s.frame));
         self.wrench(model, data, torque);
         self.x.fill(0.0);
         self.internal_basis(model);
         if untwist {
+            // The aim is the untwist's alone: once a cycle, not again on a blended torque.
+            self.anchors
+                .update(model, data, self.soles.iter().map(|s| s.frame));
             self.report.untwisted = self.untwist(model, data, torque);
         }
         // Every row holding as it is: nothing to add (the QP's answer would be x = 0).
