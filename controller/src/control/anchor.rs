@@ -34,12 +34,9 @@ pub const LEASH: f64 = 0.02;
 /// How far a sole may be turned from its anchor before it turns it along, rad.
 pub const LEASH_TURN: f64 = 0.1;
 
-/// The soles' anchors, the stiffness of the wrench that brings them back, and that wrench.
+/// The soles' anchors and the wrench that brings the soles back to them.
 #[derive(Clone, Debug)]
 pub struct Anchors {
-    /// N per m of creep, and N·m per rad of turn (0: the untwist aims at zero).
-    pub force: f64,
-    pub moment: f64,
     poses: Vec<Option<Se3>>,
     lost: Vec<bool>,
     /// w*, six entries a sole (force then moment, world axes).
@@ -48,10 +45,8 @@ pub struct Anchors {
 
 impl Anchors {
     /// For `soles` soles, none set down yet (the first cycle anchors each where it is).
-    pub fn new(soles: usize, force: f64, moment: f64) -> Self {
+    pub fn new(soles: usize) -> Self {
         Self {
-            force,
-            moment,
             poses: vec![None; soles],
             lost: vec![false; soles],
             wrench: vec![0.0; 6 * soles],
@@ -71,8 +66,15 @@ impl Anchors {
         self.poses.fill(None);
     }
 
-    /// w* this cycle for the soles at `frames` (after the kinematics of `data`).
-    pub fn update(&mut self, model: &Model, data: &Data, frames: impl Iterator<Item = FrameId>) {
+    /// w* this cycle for the soles at `frames` (after the kinematics of `data`), at `force`
+    /// N per m of creep and `moment` N·m per rad of turn (0 and 0: the untwist aims at zero).
+    pub fn update(
+        &mut self,
+        model: &Model,
+        data: &Data,
+        frames: impl Iterator<Item = FrameId>,
+        (force, moment): (f64, f64),
+    ) {
         for (i, f) in frames.enumerate() {
             let x = kinematics::frame_placement(model, data, f);
             let anchor = match &mut self.poses[i] {
@@ -91,8 +93,8 @@ impl Anchors {
             }
             let w = &mut self.wrench[6 * i..6 * i + 6];
             for k in 0..3 {
-                w[k] = self.force * moved[k];
-                w[3 + k] = self.moment * turned[k];
+                w[k] = force * moved[k];
+                w[3 + k] = moment * turned[k];
             }
         }
     }
@@ -128,14 +130,14 @@ mod tests {
         let mut data = Data::new(model);
         kinematics::forward_kinematics(model, &mut data, &q);
         let soles = ["l_sole", "r_sole"].map(|f| model.frame_id(f).unwrap());
-        anchors.update(model, &data, soles.into_iter());
+        anchors.update(model, &data, soles.into_iter(), (3000.0, 600.0));
         anchors.wrench().to_vec()
     }
 
     #[test]
     fn a_sole_is_pushed_back_by_its_stiffness_and_drags_its_anchor_beyond_the_leash() {
         let model = builtin::humanoid(BaseKind::Floating);
-        let mut a = Anchors::new(2, 3000.0, 600.0);
+        let mut a = Anchors::new(2);
         assert!(aim(&mut a, &model, 0.0, 0.0).iter().all(|&w| w == 0.0));
         // 5 mm along x: the floor is asked to push each sole along +x (away from its anchor).
         let w = aim(&mut a, &model, 0.005, 0.0);

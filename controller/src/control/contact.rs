@@ -231,7 +231,7 @@ impl Contact {
         let rows = qp_rows(soles.len(), na, parts);
         let local = soles.iter().map(|s| cone_rows(&spec, s)).collect();
         Self {
-            anchors: Anchors::new(soles.len(), spec.anchor_force, spec.anchor_moment),
+            anchors: Anchors::new(soles.len()),
             report: ContactReport {
                 soles: vec![SoleReport::default(); soles.len()],
                 scale: vec![1.0; parts],
@@ -327,8 +327,9 @@ impl Contact {
         self.internal_basis(model);
         if untwist {
             // The aim is the untwist's alone: once a cycle, not again on a blended torque.
-            self.anchors
-                .update(model, data, self.soles.iter().map(|s| s.frame));
+            let stiffness = (self.spec.anchor_force, self.spec.anchor_moment);
+            let frames = self.soles.iter().map(|s| s.frame);
+            self.anchors.update(model, data, frames, stiffness);
             self.report.untwisted = self.untwist(model, data, torque);
         }
         // Every row holding as it is: nothing to add (the QP's answer would be x = 0).
