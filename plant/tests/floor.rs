@@ -4,7 +4,8 @@
 //! still stands without creeping or chattering, solved exactly without sweeping; runs are
 //! bit-identical. With compliant friction (`creep`) the sticking box creeps at creep ×
 //! its corners' friction force, the sliding one keeps Coulomb's acceleration, and the
-//! humanoid under an internal shear creeps, still solved without sweeping.
+//! humanoid under an internal shear creeps, still solved without sweeping. Pushed over, the
+//! fallen humanoid stays finite and gains no energy beyond its torque's work.
 
 mod common;
 
@@ -242,6 +243,167 @@ fn the_passive_humanoid_collapses_and_is_reported_fallen() {
         anchored.step(&tau).unwrap();
     }
     assert!(!anchored.fallen());
+}
+
+/// Extra torques (joint, N·m) that push the held humanoid over: both hip rolls one way or
+/// the other (a sustained sideways push), both hip pitches either way, one knee.
+const PUSHES: [&[(&str, f64)]; 6] = [
+    &[("l_hip_roll", 20.0), ("r_hip_roll", 20.0)],
+    &[("l_hip_roll", -20.0), ("r_hip_roll", -20.0)],
+    &[("l_hip_pitch", 40.0), ("r_hip_pitch", 40.0)],
+    &[("l_hip_pitch", -40.0), ("r_hip_pitch", -40.0)],
+    &[("l_knee", -60.0)],
+    &[("torso_yaw", 30.0)],
+];
+
+/// One cycle of a pushed run: the energy after it and the work the applied torque did on
+/// the joints in it (τ · Δq_joints), J.
+struct Cycle {
+    energy: f64,
+    work: f64,
+}
+
+/// The held humanoid (static torque and [`pd_torque`]) on a floor of `creep`, pushed by
+/// `push`; once fallen, limp (zero torque) if `limp`. Steps until `fell_at + after` (or
+/// 6 s without a fall) and returns the cycles, the plant, and the energy at reset; stops
+/// at the first step error.
+fn pushed_over(
+    push: &[(&str, f64)],
+    creep: f64,
+    limp: bool,
+    after: u64,
+) -> (Vec<Cycle>, Result<(), plant::PlantError>, Plant, f64) {
+    let config = PlantConfig {
+        ground: Ground::Floor(FloorConfig {
+            creep,
+            ..FloorConfig::default()
+        }),
+        ..PlantConfig::default()
+    };
+    let (model, mut plant, q0, tau0) = held_humanoid(config);
+    let push: Vec<(usize, f64)> = push
+        .iter()
+        .map(|(n, t)| (model.joint_index(n).unwrap(), *t))
+        .collect();
+    let na = plant.na();
+    let iq = model.nq - na;
+    let mut tau = vec![0.0; na];
+    let e0 = plant.energy();
+    let mut cycles = Vec::new();
+    while plant
+        .fell_at()
+        .map_or(plant.cycle() < 6000, |k| plant.cycle() < k + after)
+    {
+        pd_torque(&plant, &tau0, &q0, &mut tau);
+        for &(j, t) in &push {
+            tau[j] += t;
+        }
+        if limp && plant.fell_at().is_some() {
+            tau.fill(0.0);
+        }
+        let before: Vec<f64> = plant.q()[iq..].to_vec();
+        if let Err(e) = plant.step(&tau) {
+            return (cycles, Err(e), plant, e0);
+        }
+        let work = (plant
+            .applied_torque()
+            .iter()
+            .zip(&plant.q()[iq..])
+            .zip(&before))
+        .map(|((t, q), b)| t * (q - b))
+        .sum();
+        cycles.push(Cycle {
+            energy: plant.energy(),
+            work,
+        });
+    }
+    (cycles, Ok(()), plant, e0)
+}
+
+/// Pushed over, then limp: for 3 s after the fall the state stays finite (every step
+/// succeeds) and the robot gains no energy, on the rigid and the creeping floor.
+#[test]
+fn a_fallen_humanoid_stays_finite_and_gains_no_energy() {
+    for creep in [0.0, 1e-3] {
+        for push in PUSHES {
+            let (cycles, stepped, plant, _) = pushed_over(push, creep, true, 3000);
+            let fell = plant.fell_at().expect("the push fells the robot");
+            stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}: {e} (fell at {fell})"));
+            let at_fall = cycles[fell as usize - 1].energy;
+            let most = cycles[fell as usize..]
+                .iter()
+                .map(|c| c.energy)
+                .fold(f64::MIN, f64::max);
+            println!(
+                "{push:?}, creep {creep}: fell at {fell}, energy {at_fall:.1} J then at most \
+                 {most:.1} J, {:.1} J 3 s later",
+                cycles[cycles.len() - 1].energy
+            );
+            assert!(
+                most <= at_fall + 1.0,
+                "{push:?}, creep {creep}: gained energy"
+            );
+        }
+    }
+}
+
+/// The divergence of a fallen humanoid still held by [`pd_torque`] comes from the torque,
+/// not from the plant: up to 100 cycles after the fall, while the energy grows by orders
+/// of magnitude, the plant's energy never exceeds what it started with plus the work the
+/// applied torque did (floor, stops and integration only dissipate). The torque pumps it:
+/// the PD's explicit damping k_d = 10 N·m·s/rad on a lifted foot's ankle roll (effective
+/// inertia I ≈ 1.1e-3 kg·m²) scales its velocity by 1 − h k_d / I ≈ −8 a cycle; at 1 ms
+/// it is stable only below 2 I / h ≈ 2.2 N·m·s/rad.
+#[test]
+fn a_fallen_humanoid_gains_only_the_work_of_its_torque() {
+    use controller::model::{dynamics, Data};
+    let (model, plant, _, _) = held_humanoid(PlantConfig::default());
+    let a = dynamics::crba(&model, &mut Data::new(&model), plant.q()).clone();
+    let mobility = a.try_inverse().expect("A is invertible");
+    let roll = model.nv - plant.na() + model.joint_index("l_ankle_roll").unwrap();
+    let inertia = 1.0 / mobility[(roll, roll)];
+    let bound = 2.0 * inertia / plant.dt();
+    println!("ankle roll: effective inertia {inertia:.3e} kg·m², damping bound {bound:.2}");
+    assert!(bound < 10.0 && bound > 1.0);
+    let (cycles, _, plant, e0) = pushed_over(PUSHES[0], 0.0, false, 100);
+    let fell = plant.fell_at().expect("the push fells the robot");
+    assert_eq!(
+        cycles.len() as u64,
+        fell + 100,
+        "diverged within 100 cycles of the fall"
+    );
+    let mut work = 0.0;
+    let mut excess = f64::MIN;
+    for c in &cycles {
+        work += c.work;
+        excess = excess.max(c.energy - e0 - work);
+    }
+    let last = cycles[cycles.len() - 1].energy;
+    println!(
+        "fell at {fell}: energy {e0:.1} J at reset, {last:.1} J 100 cycles after the fall; the \
+         torque's work {work:.1} J; largest energy beyond reset + work {excess:.3e} J"
+    );
+    assert!(
+        last > 2.0 * e0,
+        "the PD no longer pumps the fallen robot: update this test"
+    );
+    assert!(excess <= 1e-3, "the plant made energy: {excess} J");
+}
+
+/// The report this file answers: the humanoid held by [`pd_torque`] and pushed sideways
+/// (20 N·m on both hip rolls) falls at cycle 1596 and diverges at 1791.
+#[test]
+#[ignore = "the command diverges, not the plant: pd_torque's explicit damping (10 N·m·s/rad) \
+            exceeds 2 I / h (2.2 at 1 ms) of a lifted foot's ankle roll; see \
+            a_fallen_humanoid_gains_only_the_work_of_its_torque"]
+fn the_pushed_humanoid_held_by_the_pd_stays_finite_after_falling() {
+    for creep in [0.0, 1e-3] {
+        for push in PUSHES {
+            let (_, stepped, plant, _) = pushed_over(push, creep, false, 3000);
+            assert!(plant.fell_at().is_some());
+            stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}: {e}"));
+        }
+    }
 }
 
 /// Held by its static torque and a joint PD for 10 s on the floor: the soles neither creep
