@@ -615,7 +615,12 @@ impl Plant {
 }
 
 /// The safe fallback torque of a driver: pure joint damping `out = −kd · q̇`, from the
-/// actuated joint velocities (e.g. [`Plant::measured_joint_velocities`]).
+/// actuated joint velocities (e.g. [`Plant::measured_joint_velocities`]). Held over a
+/// period h it damps only while kd < 2 I / h for the lightest joint mode I: the built-in
+/// humanoid's lifted foot rolls on 1.1e-3 kg·m² (2.2 N·m·s/rad at 1 ms), and a fallen
+/// one's straight arm spins on about 1e-4 kg·m² (0.2 N·m·s/rad). Above that bound the
+/// torque pumps energy into such a mode whenever the robot reaches it, and the state can
+/// diverge.
 pub fn safe_damping(joint_velocities: &[f64], kd: f64, out: &mut [f64]) -> Result<(), PlantError> {
     if out.len() != joint_velocities.len() {
         return Err(PlantError::Length {

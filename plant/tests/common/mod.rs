@@ -117,7 +117,9 @@ pub fn all_knobs(seed: u64) -> plant::PlantConfig {
     }
 }
 
-/// Static torque plus a joint PD on the measured state about `q_ref`.
+/// Static torque plus a joint PD on the measured state about `q_ref`. Its damping
+/// (10 N·m·s/rad, explicit at the period) is stable only with the feet on the floor: a
+/// lifted foot's ankle roll needs less than 2 I / h ≈ 2.2 at 1 ms.
 pub fn pd_torque(p: &plant::Plant, tau0: &[f64], q_ref: &[f64], out: &mut [f64]) {
     let model = p.model();
     let na = p.na();
