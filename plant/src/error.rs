@@ -92,6 +92,13 @@ pub enum PlantError {
         /// Index in the torque command.
         index: usize,
     },
+    /// The damping gain of [`Plant::step_damped`](crate::Plant::step_damped) is negative
+    /// or not finite.
+    #[error("damping gain {kd} N·m·s/rad is not finite and ≥ 0")]
+    InvalidDamping {
+        /// The gain given.
+        kd: f64,
+    },
     /// An initial q or v is malformed (length, finite, unit quaternion).
     #[error("initial state: {0}")]
     State(#[from] ConfigError),

@@ -39,13 +39,16 @@ pub(crate) fn true_model(nominal: &Model, knobs: &Knobs) -> Result<Model, PlantE
 /// humanoid's joints to settle at 1 ms, and a fixed number keeps runs deterministic.
 const FRICTION_SWEEPS: usize = 8;
 
-/// The joint friction solve with its preallocated impulses.
+/// The joint friction solve with its preallocated impulses. It also carries a step's
+/// implicit joint damping (a drive's damping mode), solved as extra viscous friction.
 #[derive(Clone, Debug)]
 pub(crate) struct Friction {
     params: JointFriction,
     /// Velocity index of joint 0.
     v0: usize,
     impulse: Vec<f64>,
+    /// The damping's share of the last substep's impulse per joint, N·m·s.
+    damping_impulse: Vec<f64>,
 }
 
 impl Friction {
@@ -55,7 +58,14 @@ impl Friction {
             params,
             v0: model.nv - na,
             impulse: vec![0.0; na],
+            damping_impulse: vec![0.0; na],
         }
+    }
+
+    /// The implicit damping's impulse per joint in the last [`apply`](Self::apply), N·m·s
+    /// (zero when it had no damping).
+    pub(crate) fn damping_impulse(&self) -> &[f64] {
+        &self.damping_impulse
     }
 
     /// Apply the friction impulses of one substep of length `h` to the new velocity `v`.
@@ -63,18 +73,27 @@ impl Friction {
     /// g = (G)_jj, the new velocity v' = u + g p and the impulse p = −h φ(v') (φ the friction
     /// law) are solved exactly: stick (or creep in the linear zone) if that needs no more
     /// than the Coulomb bound, otherwise slide with the bound.
+    ///
+    /// `damping` (N·m·s/rad, ≥ 0) adds −damping·v' to every joint's viscous friction: the
+    /// damping on the new velocity, (A + h·damping·SᵀS) v' = A u in the limit of the
+    /// sweeps. Each joint's update minimises ½ v'ᵀA v' + (h/2) c v'_j² exactly over its
+    /// impulse, so every sweep takes kinetic energy out, whatever the gain.
     pub(crate) fn apply(
         &mut self,
         response: &mut ImpulseResponse,
         dynamics: &Dynamics,
         v: &mut [f64],
         h: f64,
+        damping: f64,
     ) {
         let JointFriction {
-            viscous,
             coulomb,
             coulomb_velocity,
+            ..
         } = self.params;
+        // Exactly the configured coefficient without damping (x + 0.0 == x for x ≥ 0).
+        let viscous = self.params.viscous + damping;
+        self.damping_impulse.fill(0.0);
         if viscous == 0.0 && coulomb == 0.0 {
             return;
         }
@@ -104,6 +123,10 @@ impl Friction {
                     (u - g * bound * u.signum()) / (1.0 + g * h * viscous)
                 };
                 let p = (vj - u) / g;
+                if damping > 0.0 {
+                    // p = −h (coulomb part + viscous·vj): the damping's share is −h·damping·vj.
+                    self.damping_impulse[j] = -h * damping * vj;
+                }
                 let dp = p - self.impulse[j];
                 for (x, c) in v.iter_mut().zip(col) {
                     *x += c * dp;

@@ -19,7 +19,8 @@
 //!   momentum-conserving impulses that keep the supports; every cycle of contact is
 //!   counted per joint with the overshoot it prevented ([`JointCounters`]).
 //! - **Realism knobs** ([`Knobs`]): model mismatch (mass scale, payload), joint friction
-//!   (implicit viscous and Coulomb), sensor noise on the measured state, command delay,
+//!   (implicit viscous and Coulomb; [`Plant::step_damped`] adds a drive's damping the
+//!   same way), sensor noise on the measured state, command delay,
 //!   torque limits. All off by default; the noise is seeded and re-seeded at reset, so
 //!   runs are bit-identical.
 //!
@@ -31,10 +32,9 @@
 //!
 //! let model = builtin::humanoid(BaseKind::Floating);
 //! let mut plant = Plant::new(&model, PlantConfig::default())?; // l_sole, r_sole on the floor
-//! let mut tau = vec![0.0; plant.na()];
+//! let tau = vec![0.0; plant.na()];
 //! for _ in 0..10 {
-//!     plant::safe_damping(plant.measured_joint_velocities(), 5.0, &mut tau)?;
-//!     plant.step(&tau)?;
+//!     plant.step_damped(&tau, 5.0)?; // zero torque, a drive's damping at 5 N·m·s/rad
 //! }
 //! assert_eq!(plant.cycle(), 10);
 //! let left = &plant.supports()[0];
@@ -123,6 +123,8 @@ pub struct Plant {
     tau_full: Vec<f64>,
     gamma: Vec<f64>,
     wrench_sum: Vec<f64>,
+    /// The implicit damping's impulse per joint summed over a step's substeps, N·m·s.
+    damping_sum: Vec<f64>,
 }
 
 impl Plant {
@@ -223,6 +225,7 @@ impl Plant {
             tau_full: v0.clone(),
             gamma: vec![0.0; 6 * nc],
             wrench_sum: vec![0.0; 6 * nc],
+            damping_sum: vec![0.0; na],
             config,
             model,
         };
@@ -288,6 +291,27 @@ impl Plant {
     /// Advance one control period with the actuated joint torques `tau` (nv − base_nv
     /// entries, joint order of the model). On error nothing changes.
     pub fn step(&mut self, tau: &[f64]) -> Result<(), PlantError> {
+        self.step_with(tau, 0.0)
+    }
+
+    /// [`step`](Self::step) with joint damping −kd·q̇ on every actuated joint added to
+    /// `tau`, as a drive's damping mode applies it in its fast local loop: implicitly, on
+    /// the new velocity of each substep (A + h·kd·SᵀS), solved with the joint friction
+    /// before the stops and the floor. It takes energy out at any gain, where the torque
+    /// −kd·q̇ held over the period ([`safe_damping`]) pumps a light joint mode I once
+    /// kd > 2 I / h. It acts on the true velocity at once (no sensor noise, no command
+    /// delay, no torque limit); [`applied_torque`](Self::applied_torque) includes its mean
+    /// torque over the period. kd must be finite and ≥ 0; at kd = 0 this is exactly
+    /// [`step`](Self::step).
+    pub fn step_damped(&mut self, tau: &[f64], kd: f64) -> Result<(), PlantError> {
+        if !(kd.is_finite() && kd >= 0.0) {
+            return Err(PlantError::InvalidDamping { kd });
+        }
+        self.step_with(tau, kd)
+    }
+
+    /// One period with the command `tau` and the implicit damping gain `kd` (≥ 0).
+    fn step_with(&mut self, tau: &[f64], kd: f64) -> Result<(), PlantError> {
         let na = self.na();
         if tau.len() != na {
             return Err(PlantError::TorqueLength {
@@ -301,7 +325,13 @@ impl Plant {
         self.limits.begin();
         self.tau_cmd.copy_from_slice(self.delay.applied(tau));
         self.limits.clip(&mut self.tau_cmd);
-        self.integrate()?;
+        self.integrate(kd)?;
+        if kd > 0.0 {
+            let inv = 1.0 / self.config.dt;
+            for (t, p) in self.tau_cmd.iter_mut().zip(&self.damping_sum) {
+                *t += p * inv;
+            }
+        }
         std::mem::swap(&mut self.applied, &mut self.tau_cmd);
         std::mem::swap(&mut self.q, &mut self.q_work);
         std::mem::swap(&mut self.v, &mut self.v_work);
@@ -382,13 +412,15 @@ impl Plant {
     }
 
     /// The substeps of one cycle from (q, v) into the scratch (q_work, v_work), summing the
-    /// support wrenches into `wrench_sum`.
-    fn integrate(&mut self) -> Result<(), PlantError> {
+    /// support wrenches into `wrench_sum` and, with damping `kd` > 0, its impulses into
+    /// `damping_sum`.
+    fn integrate(&mut self, kd: f64) -> Result<(), PlantError> {
         let h = self.config.dt / self.config.substeps as f64;
         let base = self.model.nv - self.tau_cmd.len();
         self.q_work.copy_from_slice(&self.q);
         self.v_work.copy_from_slice(&self.v);
         self.wrench_sum.fill(0.0);
+        self.damping_sum.fill(0.0);
         self.floor_cycle.fill(FloorCycle::default());
         for _ in 0..self.config.substeps {
             self.tau_full[..base].fill(0.0);
@@ -440,7 +472,16 @@ impl Plant {
                 support_jacobian: &self.contact_data.jacobian,
             };
             self.friction
-                .apply(&mut self.response, &dynamics, &mut self.v_work, h);
+                .apply(&mut self.response, &dynamics, &mut self.v_work, h, kd);
+            if kd > 0.0 {
+                for (s, p) in self
+                    .damping_sum
+                    .iter_mut()
+                    .zip(self.friction.damping_impulse())
+                {
+                    *s += p;
+                }
+            }
             if let Some(floor) = &mut self.floor {
                 // The stops are solved with the floor (see the floor module).
                 self.limits
@@ -553,8 +594,8 @@ impl Plant {
         &self.v_meas[self.model.nv - self.na()..]
     }
 
-    /// The actuated torque applied in the last cycle, after delay and clipping (friction
-    /// not included).
+    /// The actuated torque applied in the last cycle, after delay and clipping, plus the
+    /// mean torque of [`step_damped`](Self::step_damped)'s damping (friction not included).
     pub fn applied_torque(&self) -> &[f64] {
         &self.applied
     }
@@ -620,7 +661,7 @@ impl Plant {
 /// humanoid's lifted foot rolls on 1.1e-3 kg·m² (2.2 N·m·s/rad at 1 ms), and a fallen
 /// one's straight arm spins on about 1e-4 kg·m² (0.2 N·m·s/rad). Above that bound the
 /// torque pumps energy into such a mode whenever the robot reaches it, and the state can
-/// diverge.
+/// diverge; [`Plant::step_damped`] applies the damping implicitly, stable at any gain.
 pub fn safe_damping(joint_velocities: &[f64], kd: f64, out: &mut [f64]) -> Result<(), PlantError> {
     if out.len() != joint_velocities.len() {
         return Err(PlantError::Length {
