@@ -37,7 +37,7 @@ fn stepping_the_humanoid_with_every_knob_allocates_nothing() {
         let mut bad = tau.clone();
         bad[0] = f64::NAN;
         let mut fallback = tau.clone();
-        let mut results = Vec::with_capacity(1010);
+        let mut results = Vec::with_capacity(1020);
         let n = count(|| {
             for _ in 0..1000 {
                 results.push(plant.step(&tau).is_ok());
@@ -47,6 +47,10 @@ fn stepping_the_humanoid_with_every_knob_allocates_nothing() {
             results.push(
                 plant::safe_damping(plant.measured_joint_velocities(), 2.0, &mut fallback).is_ok(),
             );
+            for _ in 0..10 {
+                results.push(plant.step_damped(&tau, 5.0).is_ok());
+            }
+            results.push(plant.step_damped(&tau, f64::NAN).is_err());
         });
         assert!(results.iter().all(|&ok| ok));
         assert!(
@@ -93,7 +97,7 @@ fn stepping_a_fixed_base_arm_allocates_nothing() {
     assert!(plant.joint_counters().total_hard_stops() > 0);
 }
 
-/// The plant behind the driver's fallback, as wbc-plant uses it.
+/// The plant behind the driver's fallback, as wbc-plant uses it: damping implicitly.
 struct Damped(Plant);
 
 impl Hardware for Damped {
@@ -102,10 +106,14 @@ impl Hardware for Damped {
         Ok(())
     }
     fn write(&mut self, _: u64, tau: &[f64], out: Output) -> Result<Output, Self::Error> {
-        self.0.step(tau).map(|()| out)
+        match out {
+            Output::Damp => self.0.step_damped(tau, 2.0),
+            _ => self.0.step(tau),
+        }
+        .map(|()| out)
     }
     fn damp(&mut self, tau: &mut [f64]) {
-        let _ = plant::safe_damping(self.0.measured_joint_velocities(), 2.0, tau);
+        tau.fill(0.0);
     }
     fn limit(&mut self, _: u64, tau: &mut [f64]) {
         tau.iter_mut().for_each(|t| *t = t.clamp(-50.0, 50.0));

@@ -58,7 +58,8 @@ struct Args {
     /// Realtime: after a miss hold the last good torque this many cycles, then damp.
     #[arg(long, default_value_t = 3, value_name = "N")]
     hold_cycles: u32,
-    /// Safe damping torque −kd·q̇ of the fallback and of safe commands (N·m·s/rad).
+    /// Safe damping −kd·q̇ of the fallback and of safe commands (N·m·s/rad), applied as a
+    /// drive's damping mode: implicitly, stable at any gain (Plant::step_damped).
     #[arg(long, default_value_t = 2.0, value_name = "KD", value_parser = input::f64_in(0.0, 1e6))]
     damping: f64,
     /// Stop after this many cycles (default: run until SIGINT/SIGTERM).
@@ -121,8 +122,8 @@ struct SimHardware {
     /// Per joint, the largest |τ| applied from a command: its URDF effort, or
     /// [`EFFORT_WITHOUT_LIMIT`] when the URDF gives none.
     effort: Vec<f64>,
-    /// Safe damping of a cycle whose commanded step the physics refused.
-    damped: Vec<f64>,
+    /// Zero torque, for the damped step of a cycle whose commanded step the physics refused.
+    zero: Vec<f64>,
     hard_stops_before: u64,
     inject_nan_at: Option<u64>,
     log: Option<StateLog>,
@@ -195,14 +196,6 @@ fn knobs(a: &Args) -> anyhow::Result<Knobs> {
     })
 }
 
-/// Safe damping τ = −kd·q̇ from the plant's measured joint velocities (zero torque should
-/// `tau` not have one entry per joint, which the driver's dof rules out).
-fn damping(plant: &Plant, kd: f64, tau: &mut [f64]) {
-    if plant::safe_damping(plant.measured_joint_velocities(), kd, tau).is_err() {
-        tau.fill(0.0);
-    }
-}
-
 impl Hardware for SimHardware {
     type Error = anyhow::Error;
 
@@ -240,12 +233,18 @@ impl Hardware for SimHardware {
         Ok(())
     }
 
-    /// Steps the plant with `tau`. When the physics refuses that torque (the plant is left
-    /// unchanged) the cycle is stepped with safe damping instead: no command can end the
-    /// driver. Only a failing damped step is an error.
+    /// Steps the plant with `tau`, with the safe damping on top for [`Output::Damp`]
+    /// (implicit, as a drive's local loop applies it). When the physics refuses that step
+    /// (the plant is left unchanged) the cycle is stepped with safe damping alone instead:
+    /// no command can end the driver. Only a failing damped step is an error.
     fn write(&mut self, seq: u64, tau: &[f64], output: Output) -> anyhow::Result<Output> {
         let t0 = now_ns();
-        let applied = match self.plant.step(tau) {
+        let stepped = if output == Output::Damp {
+            self.plant.step_damped(tau, self.damping)
+        } else {
+            self.plant.step(tau)
+        };
+        let applied = match stepped {
             Ok(()) => output,
             Err(e) => {
                 self.stats.failed_steps += 1;
@@ -254,10 +253,11 @@ impl Hardware for SimHardware {
                         "{WHO}: error: stepping the plant at cycle {seq} failed ({e}): stepped with safe damping instead (counted in failed_steps)"
                     );
                 }
-                damping(&self.plant, self.damping, &mut self.damped);
-                self.plant.step(&self.damped).with_context(|| {
-                    format!("stepping the plant at cycle {seq} with safe damping")
-                })?;
+                self.plant
+                    .step_damped(&self.zero, self.damping)
+                    .with_context(|| {
+                        format!("stepping the plant at cycle {seq} with safe damping")
+                    })?;
                 Output::Damp
             }
         };
@@ -276,8 +276,11 @@ impl Hardware for SimHardware {
         Ok(applied)
     }
 
+    /// No torque of its own: [`write`](Self::write) steps [`Output::Damp`] with the plant's
+    /// implicit damping, which a torque −kd·q̇ held over the period could not match (it
+    /// pumps a light joint mode once kd > 2 I / h).
     fn damp(&mut self, tau: &mut [f64]) {
-        damping(&self.plant, self.damping, tau);
+        tau.fill(0.0);
     }
 
     fn limit(&mut self, seq: u64, tau: &mut [f64]) {
@@ -412,7 +415,7 @@ fn real_main() -> anyhow::Result<()> {
         floating,
         damping: args.damping,
         effort: intake_efforts(&model),
-        damped: vec![0.0; na],
+        zero: vec![0.0; na],
         hard_stops_before: 0,
         inject_nan_at: args.inject_nan_at,
         log,
@@ -481,13 +484,8 @@ mod tests {
             if let Err(e) = plant.step(&tau) {
                 failed += 1;
                 // The driver then steps damping; that must work from where the plant is.
-                let damped: Vec<f64> = plant
-                    .measured_joint_velocities()
-                    .iter()
-                    .map(|v| -2.0 * v)
-                    .collect();
                 plant
-                    .step(&damped)
+                    .step_damped(&vec![0.0; effort.len()], 2.0)
                     .unwrap_or_else(|e2| panic!("cycle {k}: {e}, then damping: {e2}"));
             }
             assert!(plant.q().iter().all(|x| x.is_finite()), "cycle {k}");
