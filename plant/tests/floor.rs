@@ -263,14 +263,25 @@ struct Cycle {
     work: f64,
 }
 
+/// What the pushed humanoid gets once fallen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum AfterFall {
+    /// Still the held torque and the push.
+    Held,
+    /// Zero torque.
+    Limp,
+    /// Zero torque and the plant's implicit damping at this gain, N·m·s/rad.
+    Damped(f64),
+}
+
 /// The held humanoid (static torque and [`pd_torque`]) on a floor of `creep`, pushed by
-/// `push`; once fallen, limp (zero torque) if `limp`. Steps until `fell_at + after` (or
+/// `push`; once fallen, what `after_fall` says. Steps until `fell_at + after` (or
 /// 6 s without a fall) and returns the cycles, the plant, and the energy at reset; stops
 /// at the first step error.
 fn pushed_over(
     push: &[(&str, f64)],
     creep: f64,
-    limp: bool,
+    after_fall: AfterFall,
     after: u64,
 ) -> (Vec<Cycle>, Result<(), plant::PlantError>, Plant, f64) {
     let config = PlantConfig {
@@ -298,11 +309,15 @@ fn pushed_over(
         for &(j, t) in &push {
             tau[j] += t;
         }
-        if limp && plant.fell_at().is_some() {
+        let mut kd = 0.0;
+        if after_fall != AfterFall::Held && plant.fell_at().is_some() {
             tau.fill(0.0);
+            if let AfterFall::Damped(gain) = after_fall {
+                kd = gain;
+            }
         }
         let before: Vec<f64> = plant.q()[iq..].to_vec();
-        if let Err(e) = plant.step(&tau) {
+        if let Err(e) = plant.step_damped(&tau, kd) {
             return (cycles, Err(e), plant, e0);
         }
         let work = (plant
@@ -326,7 +341,7 @@ fn pushed_over(
 fn a_fallen_humanoid_stays_finite_and_gains_no_energy() {
     for creep in [0.0, 1e-3] {
         for push in PUSHES {
-            let (cycles, stepped, plant, _) = pushed_over(push, creep, true, 3000);
+            let (cycles, stepped, plant, _) = pushed_over(push, creep, AfterFall::Limp, 3000);
             let fell = plant.fell_at().expect("the push fells the robot");
             stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}: {e} (fell at {fell})"));
             let at_fall = cycles[fell as usize - 1].energy;
@@ -365,7 +380,7 @@ fn a_fallen_humanoid_gains_only_the_work_of_its_torque() {
     let bound = 2.0 * inertia / plant.dt();
     println!("ankle roll: effective inertia {inertia:.3e} kg·m², damping bound {bound:.2}");
     assert!(bound < 10.0 && bound > 1.0);
-    let (cycles, _, plant, e0) = pushed_over(PUSHES[0], 0.0, false, 100);
+    let (cycles, _, plant, e0) = pushed_over(PUSHES[0], 0.0, AfterFall::Held, 100);
     let fell = plant.fell_at().expect("the push fells the robot");
     assert_eq!(
         cycles.len() as u64,
@@ -390,18 +405,34 @@ fn a_fallen_humanoid_gains_only_the_work_of_its_torque() {
     assert!(excess <= 1e-3, "the plant made energy: {excess} J");
 }
 
-/// The report this file answers: the humanoid held by [`pd_torque`] and pushed sideways
-/// (20 N·m on both hip rolls) falls at cycle 1596 and diverges at 1791.
+/// The report this file answers, as a driver meets it: pushed over while held by
+/// [`pd_torque`] (which pumps the fallen robot, see
+/// a_fallen_humanoid_gains_only_the_work_of_its_torque), then given the plant's implicit
+/// damping at 2 and 20 N·m·s/rad: every step succeeds for 3 s and the energy never rises
+/// above what it was at the fall.
 #[test]
-#[ignore = "the command diverges, not the plant: pd_torque's explicit damping (10 N·m·s/rad) \
-            exceeds 2 I / h (2.2 at 1 ms) of a lifted foot's ankle roll; see \
-            a_fallen_humanoid_gains_only_the_work_of_its_torque"]
-fn the_pushed_humanoid_held_by_the_pd_stays_finite_after_falling() {
+fn the_pushed_humanoid_damped_after_falling_stays_finite() {
     for creep in [0.0, 1e-3] {
         for push in PUSHES {
-            let (_, stepped, plant, _) = pushed_over(push, creep, false, 3000);
-            assert!(plant.fell_at().is_some());
-            stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}: {e}"));
+            for kd in [2.0, 20.0] {
+                let (cycles, stepped, plant, _) =
+                    pushed_over(push, creep, AfterFall::Damped(kd), 3000);
+                let fell = plant.fell_at().expect("the push fells the robot");
+                stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}, kd {kd}: {e}"));
+                let at_fall = cycles[fell as usize - 1].energy;
+                let most = cycles[fell as usize..]
+                    .iter()
+                    .map(|c| c.energy)
+                    .fold(f64::MIN, f64::max);
+                println!(
+                    "{push:?}, creep {creep}, kd {kd}: fell at {fell}, {at_fall:.1} J, then at \
+                     most {most:.1} J"
+                );
+                assert!(
+                    most <= at_fall + 1e-6,
+                    "{push:?}, creep {creep}, kd {kd}: gained energy"
+                );
+            }
         }
     }
 }
