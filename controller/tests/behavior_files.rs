@@ -133,12 +133,15 @@ fn anchor_stiffness_is_read_from_contact() {
         1,
     );
     let b = Behavior::from_toml_str(&model, &text, "test.toml").unwrap();
-    let a = &b.hierarchy.contact.as_ref().unwrap().anchors;
-    assert_eq!((a.force, a.moment), (120.0, 0.0));
+    let c = &b.hierarchy.contact.as_ref().unwrap().spec;
+    assert_eq!((c.anchor_force, c.anchor_moment), (120.0, 0.0));
     let b = Behavior::from_toml_str(&model, PAPER_EQ31, "test.toml").unwrap();
-    let spec = controller::control::contact::ContactSpec::default();
-    let a = &b.hierarchy.contact.as_ref().unwrap().anchors;
-    assert_eq!((a.force, a.moment), (spec.anchor_force, spec.anchor_moment));
+    let default = controller::control::contact::ContactSpec::default();
+    let c = &b.hierarchy.contact.as_ref().unwrap().spec;
+    assert_eq!(
+        (c.anchor_force, c.anchor_moment),
+        (default.anchor_force, default.anchor_moment)
+    );
 }
 
 #[test]
