@@ -351,12 +351,18 @@ impl Hierarchy {
             self.torque += self.parts.column(k);
         }
         if !self.effort.is_empty() {
-            saturate(
-                &self.parts,
-                &self.effort,
-                self.torque.as_mut_slice(),
-                &mut self.saturation,
-            );
+            if self.contact.is_some() {
+                // The contact step keeps the limits in its QP with the cones, each part at
+                // its price (continuous; the staged saturation is not).
+                self.saturation.flag(self.torque.as_slice(), &self.effort);
+            } else {
+                saturate(
+                    &self.parts,
+                    &self.effort,
+                    self.torque.as_mut_slice(),
+                    &mut self.saturation,
+                );
+            }
         }
         self.before_contact.copy_from(&self.torque);
         self.contact_step(model, data, true);

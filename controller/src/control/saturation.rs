@@ -28,6 +28,20 @@ impl Saturation {
             clipped: false,
         }
     }
+
+    /// Which joints of `total` exceed their effort, nothing scaled (the contact step keeps
+    /// the limits itself, [`Contact::give_way`](super::contact::Contact::give_way)).
+    /// Whether any does.
+    pub fn flag(&mut self, total: &[f64], effort: &[f64]) -> bool {
+        self.scale.fill(1.0);
+        self.clipped = false;
+        self.joints_over = 0;
+        for ((flag, t), e) in self.joint.iter_mut().zip(total).zip(effort) {
+            *flag = t.abs() > *e;
+            self.joints_over += *flag as usize;
+        }
+        self.joints_over > 0
+    }
 }
 
 fn within(x: &[f64], effort: &[f64]) -> bool {
@@ -36,15 +50,13 @@ fn within(x: &[f64], effort: &[f64]) -> bool {
 
 /// Limit `total` (= Σ of the columns of `parts`, top first) to |τ_j| ≤ `effort[j]` by scaling
 /// the lowest columns first; column 0 (the base torque: h for a fixed base) is never scaled.
+///
+/// Not continuous where removing a part moves another joint over its limit: the first
+/// stage that fits can then jump from a low part to a high one as the state moves (a
+/// 70 N·m step on the humanoid, docs/continuity.md, "Engaged by a lead").
+/// With contact cones the hierarchy leaves the limits to the contact step's QP instead.
 pub fn saturate(parts: &DMatrix<f64>, effort: &[f64], total: &mut [f64], out: &mut Saturation) {
-    out.scale.fill(1.0);
-    out.clipped = false;
-    out.joints_over = 0;
-    for ((flag, t), e) in out.joint.iter_mut().zip(total.iter()).zip(effort) {
-        *flag = t.abs() > *e;
-        out.joints_over += *flag as usize;
-    }
-    if out.joints_over == 0 {
+    if !out.flag(total, effort) {
         return;
     }
     for k in (1..parts.ncols()).rev() {
