@@ -134,6 +134,9 @@ pub struct ContactReport {
     /// the scales bring the wrenches as close to their cones as they can (some wrench is
     /// outside).
     pub infeasible: bool,
+    /// Not even the relaxed cones let the lowered parts meet the torque limits: the torque
+    /// was clipped to them ([`Contact::give_way`]).
+    pub clipped: bool,
 }
 
 /// Rows per sole: f_z ≥ f_min, 4 friction, 4 centre of pressure, 8 yaw.
@@ -317,6 +320,7 @@ impl Contact {
         r.untwisted = false;
         r.scaled = false;
         r.infeasible = false;
+        r.clipped = false;
         r.scale.copy_from_slice(scale);
         if self.m == 0 {
             return true;
@@ -443,6 +447,7 @@ impl Contact {
         } else {
             // Not even the torque limits can be met with the cones relaxed: clip to them.
             self.report.scaled = true;
+            self.report.clipped = true;
             for (t, e) in torque.iter_mut().zip(effort) {
                 *t = t.clamp(-e, *e);
             }

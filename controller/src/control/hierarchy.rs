@@ -350,19 +350,35 @@ impl Hierarchy {
         for k in 0..self.parts.ncols() {
             self.torque += self.parts.column(k);
         }
-        if !self.effort.is_empty() {
-            if self.contact.is_some() {
-                // The contact step keeps the limits in its QP with the cones, each part at
-                // its price (continuous; the staged saturation is not).
-                self.saturation.flag(self.torque.as_slice(), &self.effort);
-            } else {
-                saturate(
-                    &self.parts,
-                    &self.effort,
-                    self.torque.as_mut_slice(),
-                    &mut self.saturation,
-                );
+        let limited = !self.effort.is_empty();
+        if limited && self.contact.is_some() {
+            // The contact step keeps the limits in its QP with the cones, each part at its
+            // price (continuous; the staged saturation is not).
+            self.saturation.flag(self.torque.as_slice(), &self.effort);
+            self.before_contact.copy_from(&self.torque);
+            self.contact_step(model, data, true);
+            if !self.contact.as_ref().is_some_and(|c| c.report.clipped) {
+                return &self.torque;
             }
+            // Lowering every level's motion left the torque over its limits (what the
+            // levels hold is too much): outside the feasible set there is no continuity to
+            // keep, so the whole contributions are scaled in stages, then the step again.
+            if self.split {
+                self.parts.copy_from(&self.ws.full);
+                self.split = false;
+            }
+            self.torque.fill(0.0);
+            for k in 0..self.parts.ncols() {
+                self.torque += self.parts.column(k);
+            }
+        }
+        if limited {
+            saturate(
+                &self.parts,
+                &self.effort,
+                self.torque.as_mut_slice(),
+                &mut self.saturation,
+            );
         }
         self.before_contact.copy_from(&self.torque);
         self.contact_step(model, data, true);
