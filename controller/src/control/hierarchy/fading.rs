@@ -21,8 +21,8 @@
 //! Dependent rows are not (the one placed first takes their shared direction), so near a
 //! tie (keys within TIE) of a dependent pair, neighbours in the order or not, both orders
 //! are solved and blended, equal halves at the tie, by how close and how dependent the
-//! pair is (how much each one's fade weight changes with the other placed first). One
-//! pair a cycle, the one with the most to blend.
+//! pair is (how much each one's fade weight changes with the other placed first). Every
+//! such pair adds β times its second order's difference from the first.
 //! The levels above and the engaged rows hold exactly in every H_i, hence in the blend
 //! (accelerations are affine in g); the levels below get from each fading direction what
 //! it leaves them, and none of them pushes harder through a half-open direction (a
@@ -85,6 +85,9 @@ pub(super) struct Fading {
     bb: DMatrix<f64>,
     ab: DMatrix<f64>,
     first_acc: DMatrix<f64>,
+    /// The near pairs blended this cycle (positions in the order, β), and the blend's sum.
+    pairs: Vec<(usize, usize, f64)>,
+    sum: DMatrix<f64>,
     spectrum: Vec<f64>,
     /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
     /// i-th row in the order) and its blend over the directions it hands over.
@@ -114,6 +117,8 @@ impl Fading {
             bb: DMatrix::zeros(m, m),
             ab: DMatrix::zeros(m, m),
             first_acc: DMatrix::zeros(n, cols),
+            pairs: Vec::with_capacity(m * m / 2 + 1),
+            sum: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
             part_rank: vec![0; m + 1],
             part_infeasible: vec![false; m + 1],
@@ -209,47 +214,54 @@ impl Fading {
                 let gap = key(order[i]) - key(order[j]);
                 0.5 * (1.0 - smooth(gap / TIE)) * dependent
             };
-            let best = (0..m)
-                .flat_map(|i| {
-                    (i + 1..m)
-                        .take_while(move |&j| near(i, j))
-                        .map(move |j| (i, j))
-                })
-                .map(|(i, j)| (i, j, beta(i, j)))
-                .max_by(|a, b| a.2.total_cmp(&b.2));
-            s.reports[f].ties = best.is_some_and(|(_, _, b)| b > 0.0) as usize;
-            // The pair to blend, and the last kept entry at or before it (H_i entered once).
-            let tie = best.filter(|&(_, _, b)| b > 0.0).map(|(i, j, beta)| {
+            // Every near pair with something to blend. Each adds β (its second order − the
+            // first): the single pair's (1 − β) first + β second, and continuous as pairs
+            // come and go (a pair enters at β = 0), where taking only the pair with the most
+            // to blend switched where two pairs' β crossed (docs/continuity.md).
+            self.pairs.clear();
+            for i in 0..m {
+                for j in (i + 1..m).take_while(|&j| near(i, j)) {
+                    let b = beta(i, j);
+                    if b > 0.0 {
+                        self.pairs.push((i, j, b));
+                    }
+                }
+            }
+            s.reports[f].ties = self.pairs.len();
+            if !self.pairs.is_empty() {
+                self.first_acc.copy_from(&self.acc);
+                self.sum.copy_from(&self.acc);
+            }
+            for t in 0..self.pairs.len() {
+                let (i, j, beta) = self.pairs[t];
+                // The last kept entry at or before the pair (H_p entered once): the second
+                // order shares everything before it with the first.
                 let start = (0..=i).rev().find_map(|p| {
                     self.snap_at[p]
                         .filter(|&k| self.snaps[k].entered == 1)
                         .map(|k| (p, k))
                 });
-                (i, j, beta, start)
-            });
-            match tie {
-                Some((i, j, beta, Some((p, k)))) => {
-                    // From H_p on (p the pair's first or the last near tie before it whose
-                    // entry was kept): (1 − β) of the first order's forces and β of the
-                    // second's, which share everything up to H_p's entry.
-                    self.first_acc.copy_from(&self.acc);
-                    self.acc.copy_from(&self.snaps[k].acc);
-                    self.snaps[k].kept.put(ws);
-                    self.order.swap(i, j);
-                    self.after(ws, s, f, p, 1.0);
-                    self.order.swap(i, j);
-                    for (a, f) in self.acc.iter_mut().zip(self.first_acc.iter()) {
-                        *a = beta * *a + (1.0 - beta) * f;
+                self.order.swap(i, j);
+                match start {
+                    Some((p, k)) => {
+                        self.acc.copy_from(&self.snaps[k].acc);
+                        self.snaps[k].kept.put(ws);
+                        self.after(ws, s, f, p, 1.0);
+                    }
+                    None => {
+                        self.acc.fill(0.0);
+                        self.entry.put(ws);
+                        self.from(ws, s, f, 0, 1.0);
                     }
                 }
-                Some((i, j, beta, None)) => {
-                    self.acc *= 1.0 - beta;
-                    self.entry.put(ws);
-                    self.order.swap(i, j);
-                    self.from(ws, s, f, 0, beta);
-                    self.order.swap(i, j);
+                self.order.swap(i, j);
+                let (sum, first) = (&mut self.sum, &self.first_acc);
+                for ((x, a), f) in sum.iter_mut().zip(self.acc.iter()).zip(first.iter()) {
+                    *x += beta * (a - f);
                 }
-                None => {}
+            }
+            if !self.pairs.is_empty() {
+                self.acc.copy_from(&self.sum);
             }
         }
         ws.cached = outer;
