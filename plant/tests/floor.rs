@@ -274,6 +274,17 @@ enum AfterFall {
     Damped(f64),
 }
 
+/// The floor with tangential creep `creep` (m/s per N; 0: rigid), the rest default.
+fn creeping_floor(creep: f64) -> PlantConfig {
+    PlantConfig {
+        ground: Ground::Floor(FloorConfig {
+            creep,
+            ..FloorConfig::default()
+        }),
+        ..PlantConfig::default()
+    }
+}
+
 /// The held humanoid (static torque and [`pd_torque`]) on a floor of `creep`, pushed by
 /// `push`; once fallen, what `after_fall` says. Steps until `fell_at + after` (or
 /// 6 s without a fall) and returns the cycles, the plant, and the energy at reset; stops
@@ -284,14 +295,7 @@ fn pushed_over(
     after_fall: AfterFall,
     after: u64,
 ) -> (Vec<Cycle>, Result<(), plant::PlantError>, Plant, f64) {
-    let config = PlantConfig {
-        ground: Ground::Floor(FloorConfig {
-            creep,
-            ..FloorConfig::default()
-        }),
-        ..PlantConfig::default()
-    };
-    let (model, mut plant, q0, tau0) = held_humanoid(config);
+    let (model, mut plant, q0, tau0) = held_humanoid(creeping_floor(creep));
     let push: Vec<(usize, f64)> = push
         .iter()
         .map(|(n, t)| (model.joint_index(n).unwrap(), *t))
@@ -501,14 +505,7 @@ fn the_held_humanoid_is_solved_without_sweeping() {
 #[test]
 fn the_sheared_humanoid_creeps_solved_without_sweeping() {
     let run = |creep: f64| {
-        let config = PlantConfig {
-            ground: Ground::Floor(FloorConfig {
-                creep,
-                ..FloorConfig::default()
-            }),
-            ..PlantConfig::default()
-        };
-        let (model, mut plant, q0, tau0) = held_humanoid(config);
+        let (model, mut plant, q0, tau0) = held_humanoid(creeping_floor(creep));
         let rolls = ["l_hip_roll", "r_hip_roll"].map(|n| model.joint_index(n).unwrap());
         let mut tau = vec![0.0; plant.na()];
         let mut swept = 0;
