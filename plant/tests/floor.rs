@@ -339,29 +339,37 @@ fn pushed_over(
     (cycles, Ok(()), plant, e0)
 }
 
-/// Pushed over, then limp: for 3 s after the fall the state stays finite (every step
-/// succeeds) and the robot gains no energy, on the rigid and the creeping floor.
+/// Pushed over, then limp or given the plant's implicit damping at 2 and 20 N·m·s/rad (a
+/// driver's fallback after [`pd_torque`], which pumps the fallen robot, see
+/// a_fallen_humanoid_gains_only_the_work_of_its_torque): for 3 s after the fall every step
+/// succeeds and the robot gains no energy (limp: within 1 J, the floor's push-out of a
+/// penetration; damped: 1e-6 J), on the rigid and the creeping floor.
 #[test]
 fn a_fallen_humanoid_stays_finite_and_gains_no_energy() {
+    let afterwards = [
+        (AfterFall::Limp, 1.0),
+        (AfterFall::Damped(2.0), 1e-6),
+        (AfterFall::Damped(20.0), 1e-6),
+    ];
     for creep in [0.0, 1e-3] {
         for push in PUSHES {
-            let (cycles, stepped, plant, _) = pushed_over(push, creep, AfterFall::Limp, 3000);
-            let fell = plant.fell_at().expect("the push fells the robot");
-            stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}: {e} (fell at {fell})"));
-            let at_fall = cycles[fell as usize - 1].energy;
-            let most = cycles[fell as usize..]
-                .iter()
-                .map(|c| c.energy)
-                .fold(f64::MIN, f64::max);
-            println!(
-                "{push:?}, creep {creep}: fell at {fell}, energy {at_fall:.1} J then at most \
-                 {most:.1} J, {:.1} J 3 s later",
-                cycles[cycles.len() - 1].energy
-            );
-            assert!(
-                most <= at_fall + 1.0,
-                "{push:?}, creep {creep}: gained energy"
-            );
+            for (after_fall, gain) in afterwards {
+                let what = format!("{push:?}, creep {creep}, {after_fall:?}");
+                let (cycles, stepped, plant, _) = pushed_over(push, creep, after_fall, 3000);
+                let fell = plant.fell_at().expect("the push fells the robot");
+                stepped.unwrap_or_else(|e| panic!("{what}: {e} (fell at {fell})"));
+                let at_fall = cycles[fell as usize - 1].energy;
+                let most = cycles[fell as usize..]
+                    .iter()
+                    .map(|c| c.energy)
+                    .fold(f64::MIN, f64::max);
+                println!(
+                    "{what}: fell at {fell}, energy {at_fall:.1} J then at most {most:.1} J, \
+                     {:.1} J 3 s later",
+                    cycles[cycles.len() - 1].energy
+                );
+                assert!(most <= at_fall + gain, "{what}: gained energy");
+            }
         }
     }
 }
@@ -407,38 +415,6 @@ fn a_fallen_humanoid_gains_only_the_work_of_its_torque() {
         "the PD no longer pumps the fallen robot: update this test"
     );
     assert!(excess <= 1e-3, "the plant made energy: {excess} J");
-}
-
-/// The report this file answers, as a driver meets it: pushed over while held by
-/// [`pd_torque`] (which pumps the fallen robot, see
-/// a_fallen_humanoid_gains_only_the_work_of_its_torque), then given the plant's implicit
-/// damping at 2 and 20 N·m·s/rad: every step succeeds for 3 s and the energy never rises
-/// above what it was at the fall.
-#[test]
-fn the_pushed_humanoid_damped_after_falling_stays_finite() {
-    for creep in [0.0, 1e-3] {
-        for push in PUSHES {
-            for kd in [2.0, 20.0] {
-                let (cycles, stepped, plant, _) =
-                    pushed_over(push, creep, AfterFall::Damped(kd), 3000);
-                let fell = plant.fell_at().expect("the push fells the robot");
-                stepped.unwrap_or_else(|e| panic!("{push:?}, creep {creep}, kd {kd}: {e}"));
-                let at_fall = cycles[fell as usize - 1].energy;
-                let most = cycles[fell as usize..]
-                    .iter()
-                    .map(|c| c.energy)
-                    .fold(f64::MIN, f64::max);
-                println!(
-                    "{push:?}, creep {creep}, kd {kd}: fell at {fell}, {at_fall:.1} J, then at \
-                     most {most:.1} J"
-                );
-                assert!(
-                    most <= at_fall + 1e-6,
-                    "{push:?}, creep {creep}, kd {kd}: gained energy"
-                );
-            }
-        }
-    }
 }
 
 /// Held by its static torque and a joint PD for 10 s on the floor: the soles neither creep
