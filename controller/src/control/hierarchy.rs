@@ -346,10 +346,7 @@ impl Hierarchy {
         let base = model.base_nv();
         let damping = (self.damping > 0.0).then_some(&v[base..base + n]);
         self.forces(model, data, damping);
-        self.torque.fill(0.0);
-        for k in 0..self.parts.ncols() {
-            self.torque += self.parts.column(k);
-        }
+        self.sum_parts();
         let limited = !self.effort.is_empty();
         if limited && self.contact.is_some() {
             // The contact step keeps the limits in its QP with the cones, each part at its
@@ -367,10 +364,7 @@ impl Hierarchy {
                 self.parts.copy_from(&self.ws.full);
                 self.split = false;
             }
-            self.torque.fill(0.0);
-            for k in 0..self.parts.ncols() {
-                self.torque += self.parts.column(k);
-            }
+            self.sum_parts();
         }
         if limited {
             saturate(
@@ -383,6 +377,14 @@ impl Hierarchy {
         self.before_contact.copy_from(&self.torque);
         self.contact_step(model, data, true);
         &self.torque
+    }
+
+    /// τ = Σ parts: the base column and every level's Γ_k (Eq. 20).
+    fn sum_parts(&mut self) {
+        self.torque.fill(0.0);
+        for k in 0..self.parts.ncols() {
+            self.torque += self.parts.column(k);
+        }
     }
 
     /// The level forces g_k (Eq. 15–23) and, with `damping` (the actuated velocities), the
