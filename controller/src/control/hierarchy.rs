@@ -57,8 +57,8 @@ pub struct LevelReport {
     /// Directions whose eigenvalue is inside the fade band, handed over to the levels below
     /// (hierarchy/handover.rs): they were solved this many times more.
     pub handing_over: usize,
-    /// How many pairs of dependent rows near a tie had their second order solved and
-    /// blended (hierarchy/fading.rs).
+    /// How many orders of dependent rows near a tie, other than the key order, were solved
+    /// and blended (hierarchy/fading.rs).
     pub ties: usize,
 }
 

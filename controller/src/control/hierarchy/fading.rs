@@ -21,8 +21,10 @@
 //! Dependent rows are not (the one placed first takes their shared direction), so near a
 //! tie (keys within TIE) of a dependent pair, neighbours in the order or not, both orders
 //! are solved and blended, equal halves at the tie, by how close and how dependent the
-//! pair is (how much each one's fade weight changes with the other placed first). Every
-//! such pair adds β times its second order's difference from the first.
+//! pair is (how much each one's fade weight changes with the other placed first): each such
+//! pair is a coin, β for its other order, and the orders the coins allow are blended with
+//! the products of their coins ([`Orders`]), so that a row passing two others at once is as
+//! continuous as a pair trading places.
 //! The levels above and the engaged rows hold exactly in every H_i, hence in the blend
 //! (accelerations are affine in g); the levels below get from each fading direction what
 //! it leaves them, and none of them pushes harder through a half-open direction (a
@@ -46,6 +48,11 @@ const TIE: f64 = 0.01;
 /// Without the pair's own Gram: a pair of rows counts as independent once each one's
 /// eigenvalue is this many times the fade's top.
 const DEPENDENT: f64 = 10.0;
+/// At most this many dependent pairs near a tie are blended (the largest β) and this many
+/// orders of their rows (the heaviest; the key order is the heaviest of all): three rows
+/// near each other have 6, two pairs apart 4.
+const PAIRS: usize = 5;
+const ORDERS: usize = 12;
 /// With it: the two orders of a pair differ where a row's fade weight (Eq. 23) depends on
 /// whether the other is before it; a difference of 1 / ORDERED or more blends in full (a
 /// smoothstep up to it).
@@ -85,8 +92,10 @@ pub(super) struct Fading {
     bb: DMatrix<f64>,
     ab: DMatrix<f64>,
     first_acc: DMatrix<f64>,
-    /// The near pairs blended this cycle (positions in the order, β), and the blend's sum.
-    pairs: Vec<(usize, usize, f64)>,
+    /// The orders blended and their weights, the key order kept while another runs, and
+    /// the blend's sum.
+    orders: Orders,
+    sorted: Vec<usize>,
     sum: DMatrix<f64>,
     spectrum: Vec<f64>,
     /// Each part's rank and feasibility (part 0: none of the level's rows, part i: the
@@ -117,7 +126,8 @@ impl Fading {
             bb: DMatrix::zeros(m, m),
             ab: DMatrix::zeros(m, m),
             first_acc: DMatrix::zeros(n, cols),
-            pairs: Vec::with_capacity(m * m / 2 + 1),
+            orders: Orders::new(m),
+            sorted: Vec::with_capacity(m),
             sum: DMatrix::zeros(n, cols),
             spectrum: vec![0.0; m],
             part_rank: vec![0; m + 1],
@@ -162,12 +172,11 @@ impl Fading {
         // Two rows with nearly equal keys: if one of them is not fully achieved after the
         // other (dependent rows: the one placed first takes a shared direction), both
         // orders, blended with equal halves at the tie, so that their trading places does
-        // not step the torque. Independent rows give the same torque in either order: of
-        // the near pairs (neighbours or not: an independent row between them must not hide
-        // them), the one with the most to blend.
+        // not step the torque (neighbours or not: an independent row between them must not
+        // hide them). Independent rows give the same torque in either order.
         let gaps = |order: &[usize], i: usize| key(order[i]) - key(order[i + 1]);
-        // The second order swapping the pair at j can start at H_j: the parts before it
-        // and their hierarchies are the same in both orders. Every near pair's H_j is kept.
+        // Another order first moving the row at j can start at H_j: the parts before it and
+        // their hierarchies are the same in both orders. Every near pair's H_j is kept.
         self.snap_at[..=m].fill(None);
         self.aa[..m].fill(f64::NAN);
         let mut near = 0;
@@ -214,34 +223,44 @@ impl Fading {
                 let gap = key(order[i]) - key(order[j]);
                 0.5 * (1.0 - smooth(gap / TIE)) * dependent
             };
-            // Every near pair with something to blend. Each adds β (its second order − the
-            // first): the single pair's (1 − β) first + β second, and continuous as pairs
-            // come and go (a pair enters at β = 0), where taking only the pair with the most
-            // to blend switched where two pairs' β crossed (docs/continuity.md).
-            self.pairs.clear();
+            // Each near pair's β: the probability that it comes in the other order. The
+            // orders are blended as one distribution over the coins ([`Orders`]),
+            // continuous as any key passes any other. Superposing pair swaps was not, where
+            // a row passed two others at once (docs/continuity.md, "A three-row near tie").
+            self.orders.pairs.clear();
             for i in 0..m {
                 for j in (i + 1..m).take_while(|&j| near(i, j)) {
                     let b = beta(i, j);
                     if b > 0.0 {
-                        self.pairs.push((i, j, b));
+                        self.orders.pairs.push((i, j, b));
                     }
                 }
             }
-            s.reports[f].ties = self.pairs.len();
-            if !self.pairs.is_empty() {
+            self.orders.keys.clear();
+            self.orders.keys.extend(self.order.iter().map(|&i| key(i)));
+            self.orders.blend_of();
+            let count = self.orders.count;
+            s.reports[f].ties = count - 1;
+            if count > 1 {
                 self.first_acc.copy_from(&self.acc);
                 self.sum.copy_from(&self.acc);
+                self.sorted.clear();
+                self.sorted.extend_from_slice(&self.order);
             }
-            for t in 0..self.pairs.len() {
-                let (i, j, beta) = self.pairs[t];
-                // The last kept entry at or before the pair (H_p entered once): the second
-                // order shares everything before it with the first.
-                let start = (0..=i).rev().find_map(|p| {
+            // Σ w(π) run(π) = first + Σ_{π ≠ key order} w(π) (run(π) − first).
+            for t in 1..count {
+                let (perm, w) = (&self.orders.perms[t], self.orders.weights[t]);
+                let differs = (0..m).find(|&k| perm[k] != k).unwrap_or(m);
+                for (slot, &p) in self.order.iter_mut().zip(perm.iter()) {
+                    *slot = self.sorted[p];
+                }
+                // The last kept entry at or before the first moved row (H_p entered once):
+                // the order shares everything before it with the first.
+                let start = (0..=differs.min(m - 1)).rev().find_map(|p| {
                     self.snap_at[p]
                         .filter(|&k| self.snaps[k].entered == 1)
                         .map(|k| (p, k))
                 });
-                self.order.swap(i, j);
                 match start {
                     Some((p, k)) => {
                         self.acc.copy_from(&self.snaps[k].acc);
@@ -254,13 +273,13 @@ impl Fading {
                         self.from(ws, s, f, 0, 1.0);
                     }
                 }
-                self.order.swap(i, j);
+                self.order.copy_from_slice(&self.sorted);
                 let (sum, first) = (&mut self.sum, &self.first_acc);
                 for ((x, a), f) in sum.iter_mut().zip(self.acc.iter()).zip(first.iter()) {
-                    *x += beta * (a - f);
+                    *x += w * (a - f);
                 }
             }
-            if !self.pairs.is_empty() {
+            if count > 1 {
                 self.acc.copy_from(&self.sum);
             }
         }
@@ -452,5 +471,214 @@ impl Kept {
         copy_block(&self.c, &mut ws.c, ws.r, self.rc);
         (ws.rc, ws.fresh) = (self.rc, self.fresh);
         ws.g_acc.copy_from(&self.g_acc);
+    }
+}
+
+/// The orders of a level's rows blended near its ties, and their weights. Each dependent
+/// pair near a tie (i < j in the key order, β > 0) is a coin: the other order with
+/// probability β. A set of flipped pairs weighs Π β · Π (1 − β) over the pairs flipped and
+/// kept, normalised over the sets that some order satisfies; its order is the first in the
+/// key order that keeps every pair not near a tie and every coin as it fell (independent
+/// rows near a tie are free: either order gives the same torque). The weights are
+/// continuous in the keys: a pair's β is ½ at its tie, where it trades places in the key
+/// order, and 0 where it leaves the tie.
+struct Orders {
+    /// The coins: positions in the key order and β, the PAIRS largest.
+    pairs: Vec<(usize, usize, f64)>,
+    /// The level's keys by position in the key order.
+    keys: Vec<f64>,
+    /// Each order as positions in the key order (the first: the key order itself).
+    perms: Vec<Vec<usize>>,
+    weights: Vec<f64>,
+    count: usize,
+    /// The order being built and which positions it has placed.
+    current: Vec<usize>,
+    placed: Vec<bool>,
+}
+
+impl Orders {
+    fn new(m: usize) -> Self {
+        Orders {
+            pairs: Vec::with_capacity(m * m / 2 + 1),
+            keys: Vec::with_capacity(m),
+            perms: (0..ORDERS).map(|_| vec![0; m]).collect(),
+            weights: vec![0.0; ORDERS],
+            count: 0,
+            current: vec![0; m],
+            placed: vec![false; m],
+        }
+    }
+
+    /// The orders of the m rows with keys `keys` under the coins in `pairs` (the heaviest
+    /// ORDERS of them), with normalised weights.
+    fn blend_of(&mut self) {
+        let m = self.keys.len();
+        // The largest β first (stable), at most PAIRS of them.
+        for i in 1..self.pairs.len() {
+            let mut j = i;
+            while j > 0 && self.pairs[j - 1].2 < self.pairs[j].2 {
+                self.pairs.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        self.pairs.truncate(PAIRS);
+        self.count = 0;
+        let lo = self.pairs.iter().map(|p| p.0).min().unwrap_or(0);
+        let hi = self.pairs.iter().map(|p| p.1).max().unwrap_or(0);
+        for flips in 0..1usize << self.pairs.len() {
+            let w: f64 = (self.pairs.iter().enumerate())
+                .map(|(t, p)| if flips >> t & 1 == 1 { p.2 } else { 1.0 - p.2 })
+                .product();
+            if w > 0.0 && self.arrange(m, lo, hi, flips) {
+                self.keep(m, w);
+            }
+        }
+        let total: f64 = self.weights[..self.count].iter().sum();
+        self.weights[..self.count]
+            .iter_mut()
+            .for_each(|w| *w /= total);
+    }
+
+    /// Whether row x must come before row y (positions in the key order) when the coins
+    /// set in `flips` came up.
+    fn before(&self, x: usize, y: usize, flips: usize) -> bool {
+        let (a, b) = (x.min(y), x.max(y));
+        let coin = self.pairs.iter().position(|p| (p.0, p.1) == (a, b));
+        match coin {
+            Some(t) => (flips >> t & 1 == 1) != (x == a),
+            None => x == a && self.keys[a] - self.keys[b] >= TIE,
+        }
+    }
+
+    /// The first order in the key order where the coins in `flips` fell that way, into
+    /// `current`; false if there is none. Rows outside lo..=hi keep their places: none of
+    /// them has a coin, and every row between that they are near is free of them.
+    fn arrange(&mut self, m: usize, lo: usize, hi: usize, flips: usize) -> bool {
+        for (p, slot) in self.current[..m].iter_mut().enumerate() {
+            *slot = p;
+        }
+        self.placed[lo..=hi].fill(false);
+        for k in lo..=hi {
+            let next = (lo..=hi).find(|&x| {
+                !self.placed[x]
+                    && !(lo..=hi).any(|y| !self.placed[y] && y != x && self.before(y, x, flips))
+            });
+            let Some(x) = next else {
+                return false;
+            };
+            self.placed[x] = true;
+            self.current[k] = x;
+        }
+        true
+    }
+
+    /// The order in `current` with weight w, if there is room or it outweighs the lightest.
+    fn keep(&mut self, m: usize, w: f64) {
+        let slot = if self.count < ORDERS {
+            self.count += 1;
+            self.count - 1
+        } else {
+            let lightest = (1..ORDERS)
+                .min_by(|&a, &b| self.weights[a].total_cmp(&self.weights[b]))
+                .unwrap_or(0);
+            if lightest == 0 || w <= self.weights[lightest] {
+                return;
+            }
+            lightest
+        };
+        self.perms[slot][..m].copy_from_slice(&self.current[..m]);
+        self.weights[slot] = w;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blend's weight of each order of the rows (as row ids), with every pair near a
+    /// tie dependent: β = ½ (1 − s(gap / TIE)); `free` pairs (row ids) are independent.
+    fn weights_by_order(keys: &[f64], free: &[(usize, usize)]) -> Vec<(Vec<usize>, f64)> {
+        let m = keys.len();
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_by(|&a, &b| keys[b].total_cmp(&keys[a]));
+        let mut orders = Orders::new(m);
+        orders.keys.extend(order.iter().map(|&i| keys[i]));
+        for i in 0..m {
+            for j in i + 1..m {
+                let gap = keys[order[i]] - keys[order[j]];
+                let pair = (order[i].min(order[j]), order[i].max(order[j]));
+                if gap < TIE && !free.contains(&pair) {
+                    orders.pairs.push((i, j, 0.5 * (1.0 - smooth(gap / TIE))));
+                }
+            }
+        }
+        orders.blend_of();
+        let mut out: Vec<(Vec<usize>, f64)> = (0..orders.count)
+            .map(|t| {
+                let rows = orders.perms[t][..m].iter().map(|&p| order[p]).collect();
+                (rows, orders.weights[t])
+            })
+            .collect();
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    /// The largest difference between two blends' weights of the same order.
+    fn distance(a: &[(Vec<usize>, f64)], b: &[(Vec<usize>, f64)]) -> f64 {
+        let weight = |set: &[(Vec<usize>, f64)], o: &Vec<usize>| {
+            set.iter().find(|(p, _)| p == o).map_or(0.0, |(_, w)| *w)
+        };
+        a.iter()
+            .chain(b)
+            .map(|(o, _)| (weight(a, o) - weight(b, o)).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// A row passing two rows tied exactly (docs/continuity.md, "A three-row near tie"):
+    /// the weights of the orders change continuously, and at the triple tie all six are
+    /// equal. Pair swaps superposed on the key order jumped by half a swap there.
+    #[test]
+    fn a_row_passing_a_tied_pair_moves_the_weights_continuously() {
+        let at = |c: f64| weights_by_order(&[0.028, 0.028, c, 0.5], &[]);
+        for eps in [1e-6, 1e-9] {
+            let d = distance(&at(0.028 + eps), &at(0.028 - eps));
+            assert!(d < 1e3 * eps, "weights jump by {d} across the tie ({eps})");
+        }
+        let tie = at(0.028);
+        assert_eq!(tie.len(), 6);
+        for (order, w) in &tie {
+            assert_eq!(order[0], 3, "{order:?}: the row far above moved");
+            assert!((w - 1.0 / 6.0).abs() < 1e-12, "{order:?}: {w}");
+        }
+        // Far from the pair, only the pair's two orders, in halves.
+        let apart = at(0.028 - 2.0 * TIE);
+        assert_eq!(apart.len(), 2);
+        assert!(apart
+            .iter()
+            .all(|(o, w)| o[3] == 2 && (w - 0.5).abs() < 1e-12));
+        // Sweeping the third row through: every step of 1e-5 moves the weights by little.
+        let mut last = at(0.028 + 1.5 * TIE);
+        for k in 1..=3000 {
+            let next = at(0.028 + 1.5 * TIE - k as f64 * 1e-5);
+            let d = distance(&last, &next);
+            assert!(d < 0.01, "step {k}: weights jump by {d}");
+            last = next;
+        }
+    }
+
+    /// An independent row between a dependent pair near a tie does not block its blend: the
+    /// pair's other order is there with its β, the row free of both.
+    #[test]
+    fn an_independent_row_between_a_pair_keeps_its_blend() {
+        let (a, n, b) = (0.030, 0.027, 0.025);
+        let blend = weights_by_order(&[a, n, b], &[(0, 1), (1, 2)]);
+        assert_eq!(blend.len(), 2, "{blend:?}");
+        let flipped = blend.iter().find(|(o, _)| {
+            let at = |r: usize| o.iter().position(|&x| x == r);
+            at(2) < at(0)
+        });
+        let beta = 0.5 * (1.0 - smooth((a - b) / TIE));
+        let (_, w) = flipped.expect("the pair's other order is blended");
+        assert!((w - beta).abs() < 1e-12, "{w} against β {beta}");
     }
 }
