@@ -205,17 +205,18 @@ fn mistakes_name_line_and_key() {
         buffer,
         &["`hysteresis` is gone", "buffer"],
     );
-    let stop = line_of("a_stop = 20.0");
+    let lead = line_of("lead = 0.06");
+    expect("lead = 0.06", "lead = -0.01", lead, &["lead", "≥ 0"]);
     expect(
+        "lead = 0.06",
         "a_stop = 20.0",
-        "a_stop = 0.0",
-        stop,
-        &["a_stop", "positive"],
+        lead,
+        &["`a_stop` is gone", "lead"],
     );
-    let misplaced = PAPER_EQ31.replacen("horizontal = true", "a_stop = 5.0", 1);
+    let misplaced = PAPER_EQ31.replacen("horizontal = true", "lead = 0.05", 1);
     let e = error_of(&humanoid(), &misplaced).to_string();
     assert!(
-        e.contains("`a_stop` does not apply") && e.contains("cog"),
+        e.contains("`lead` does not apply") && e.contains("cog"),
         "{e}"
     );
     let twice = format!(

@@ -268,11 +268,12 @@ fn levels_above_and_engaged_rows_stay_exact_while_rows_fade() {
 }
 
 /// Through the contact step's regimes on the humanoid, both hierarchies: the joints' speeds
-/// grow along a fixed direction (0 → 2.75 rad/s at most), and the posture's damping, the
-/// velocity terms and the joint-limit rows engaging by stopping distance (`a_stop`) push
-/// the wrenches out of their cones: inside them, then internal forces, then the lowest parts
-/// scaled (faster, the limit rows' braking leaves no feasible wrench: reported infeasible). The internal forces and the scales are one QP (each scale
-/// at its price): no switch between problems for the torque to jump at.
+/// grow along a fixed direction (0 → 2.4 rad/s at most), and the posture's damping, the
+/// velocity terms and the joint-limit rows engaging by their lead (`lead`) push the wrenches
+/// out of their cones: inside them, then internal forces, then the lowest parts scaled. The
+/// internal forces and the scales are one QP (each scale at its price): no switch between
+/// problems for the torque to jump at. (Faster, from 2.46 rad/s, the limit rows' braking
+/// leaves no feasible wrench: reported infeasible, outside what this test covers.)
 #[test]
 fn the_contact_step_is_continuous_through_its_levers() {
     let model = builtin::humanoid(BaseKind::Floating);
@@ -282,7 +283,7 @@ fn the_contact_step_is_continuous_through_its_levers() {
         .map(|i| if i < base { 0.0 } else { rng.normal() })
         .collect();
     let big = common::max_abs(&dir);
-    dir.iter_mut().for_each(|x| *x *= 2.75 / big);
+    dir.iter_mut().for_each(|x| *x *= 2.4 / big);
     let stance = builtin::humanoid_stance(&model);
     let path = |s: f64| {
         (
@@ -381,8 +382,59 @@ fn a_row_between_a_dependent_pair_keeps_their_blend() {
     hier.primitives[hand]
         .goal
         .copy_from_slice(&[0.98, 0.20, 0.69]);
+    // The path crosses a near tie that is blended.
+    let mut data = Data::new(&model);
+    let blended = (0..=50).any(|k| {
+        let (q, v) = path(k as f64 / 50.0);
+        dynamics::compute_all_terms(&model, &mut data, &q, &v);
+        hier.update(&model, &data, &q, &v);
+        hier.reports[0].ties > 0
+    });
+    assert!(blended, "no near tie blended on the path");
     let (coarse, at) = worst_step(&model, hier, &path, 1.0 / 50.0);
     let (fine, _) = worst_step(&model, hier, &path, 1.0 / 200.0);
     println!("a tour's dependent pair: {coarse:.4} -> {fine:.4} N·m at s = {at:.3}");
     assert_lipschitz("a tour's dependent pair", coarse, fine);
+}
+
+/// The right shoulder at gimbal lock (roll near −π/2: pitch and yaw axes in line, their
+/// self-motion moving only the 0.1 kg link between them), pitch and yaw inside their zones
+/// and the arm turning towards both limits, elbow and torso as where a ten-minute tour on
+/// the creeping floor walked into both stops. Scaled by Λ⁻¹_jj, which that light
+/// self-motion makes huge, the second row looked dependent on the first (row-scaled
+/// eigenvalue 0.0025, weight 0.07: rank 8 of 9); every limit row must be held in full.
+#[test]
+fn a_shoulder_at_gimbal_lock_keeps_both_limit_rows() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let (base_q, base_v) = (model.nq - model.joint_names.len(), model.base_nv());
+    let joint = |n: &str| model.joint_names.iter().position(|x| x == n).unwrap();
+    let mut q = builtin::humanoid_stance(&model);
+    let mut v = vec![0.0; model.nv];
+    let (pitch, roll, yaw) = (
+        joint("r_shoulder_pitch"),
+        joint("r_shoulder_roll"),
+        joint("r_shoulder_yaw"),
+    );
+    q[base_q + pitch] = model.limits[pitch].lower + 0.03;
+    q[base_q + roll] = -1.54;
+    q[base_q + yaw] = model.limits[yaw].upper - 0.03;
+    for (n, x) in [
+        ("r_elbow", 1.674),
+        ("torso_pitch", 0.416),
+        ("torso_yaw", -0.368),
+    ] {
+        q[base_q + joint(n)] = x;
+    }
+    v[base_v + pitch] = -0.28;
+    v[base_v + yaw] = 0.28;
+    let mut data = Data::new(&model);
+    dynamics::compute_all_terms(&model, &mut data, &q, &v);
+    for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+        let mut behavior = paper_sec5(&model, order).unwrap();
+        let hier = &mut behavior.hierarchy;
+        hier.update(&model, &data, &q, &v);
+        let jlc = &hier.reports[0];
+        assert!(jlc.rows >= 2, "{order:?}: {} limit rows", jlc.rows);
+        assert_eq!(jlc.rank, jlc.rows, "{order:?}: a limit row faded");
+    }
 }

@@ -450,7 +450,7 @@ fn soles_on_a_creeping_floor_are_pushed_back() {
 /// every one-cycle step after 50 ms within 1 N·m (0.70 measured). Joints that reach their
 /// buffers fast got their rows late and hard: with the limit rows engaged by position alone
 /// the tour stepped 2.44 N·m (10.2 before the cone's yaw bound was the whole sole's); they
-/// now engage by the distance left after stopping at `a_stop`.
+/// now engage by the distance they have left after `lead` seconds.
 #[test]
 fn a_tour_closing_fast_on_joint_limits_keeps_the_torque_smooth() {
     let goals = [

@@ -22,13 +22,16 @@ pub enum PrimitiveKind {
     /// it only damps). The row is engaged in full within `activation` of the limit and fades
     /// out over the `buffer` beyond ([`TaskRows::activation`], a smoothstep of the
     /// distance), so that the torque is continuous as joints come and go. A joint moving
-    /// towards its limit at speed v is engaged by the distance it would have left after
-    /// stopping at `stop` (rad/s² or m/s²), d − v²/(2·stop): a fast joint's row engages
-    /// early and its braking ramps up gently (∞: by position alone).
+    /// towards its limit at speed v is engaged by the distance it has left after `lead`
+    /// seconds, d − v·lead: a fast joint's row engages early (0: by position alone). The
+    /// row's brake, u·kv·v at engagement u, changes that distance at v·(kv·lead·u − 1) (the
+    /// levels below aside), so the engagement settles towards u = 1/(kv·lead) while the row
+    /// brakes: its own braking never drops it to zero, as a lead by the stopping distance
+    /// v²/(2a) did (docs/continuity.md, "Engaged by a lead").
     JointLimits {
         activation: f64,
         buffer: f64,
-        stop: f64,
+        lead: f64,
     },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
@@ -127,6 +130,9 @@ pub struct TaskRows {
     /// `Some(j)` for a row that is the unit row of actuated joint j (posture, joint limits):
     /// the reductions then skip the product with J.
     pub unit: Vec<Option<usize>>,
+    /// Unit rows measured by their joint's own inertia with the other joints held
+    /// (‖row‖² = 1 / A_jj) rather than with them free (Λ⁻¹_jj): see [`TaskRows::unit_norm2`].
+    pub held: bool,
     /// 6 × nv scratch for frame Jacobians.
     scratch: DMatrix<f64>,
 }
@@ -174,6 +180,7 @@ impl TaskRows {
         self.activation[r] = src.activation[i];
         self.key[r] = src.key[i];
         self.unit[r] = src.unit[i];
+        self.held = src.held;
         self.rows += 1;
     }
 
@@ -187,7 +194,25 @@ impl TaskRows {
             activation: DVector::from_element(capacity, 1.0),
             key: DVector::from_element(capacity, 1.0),
             unit: vec![None; capacity],
+            held: false,
             scratch: DMatrix::zeros(6, nv),
+        }
+    }
+
+    /// The squared norm a unit row of joint j (velocity `base_v + j`) is scaled by, given its
+    /// row of Λ⁻¹ (`free`): 1 / A_jj when `held`. A joint beside a near-massless self-motion
+    /// (a shoulder at gimbal lock: pitch and yaw turning together move only the short link
+    /// between them) has a huge Λ⁻¹_jj, and scaled by it the row of the other joint looks
+    /// nearly dependent on it (row-scaled eigenvalue ≈ the two inertias' ratio) and fades
+    /// (Eq. 23), though both joints are held with finite torques. With the others held the
+    /// scale is the joint's inertia alone, and a row fades only where it is truly dependent
+    /// (a closed chain through the supports: Λ⁻¹ of the row left after the others → 0).
+    pub(crate) fn unit_norm2(&self, data: &Data, base_v: usize, j: usize, free: f64) -> f64 {
+        let a = data.mass_matrix[(base_v + j, base_v + j)];
+        if self.held && a > 0.0 {
+            free.min(1.0 / a)
+        } else {
+            free
         }
     }
 }
@@ -327,8 +352,9 @@ impl Primitive {
             PrimitiveKind::JointLimits {
                 activation,
                 buffer,
-                stop,
+                lead,
             } => {
+                out.held = true;
                 for (j, l) in model.limits.iter().enumerate() {
                     let x = q[base_q + j];
                     // Distance to the nearer limit, the goal on that side and the
@@ -350,9 +376,9 @@ impl Primitive {
                     } else {
                         0.0
                     };
-                    // The distance left after stopping, when moving towards the limit.
+                    // The distance left after `lead` seconds, when moving towards the limit.
                     let closing = (towards * v[base_v + j]).max(0.0);
-                    let left = d - closing * closing / (2.0 * stop);
+                    let left = d - closing * lead;
                     let key = engagement(left, activation, buffer).max(speed);
                     let u = key.min(1.0);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
@@ -562,7 +588,7 @@ mod tests {
         }
     }
 
-    /// The paper files' joint-limit primitive (activation 0.12, buffer 0.2) with `stop`,
+    /// The paper files' joint-limit primitive (activation 0.12, buffer 0.2) with `lead`,
     /// evaluated at q with joint j moving at `speed`: its row for j, if any.
     fn limit_row(
         model: &Model,
@@ -570,7 +596,7 @@ mod tests {
         q: &[f64],
         j: usize,
         speed: f64,
-        stop: f64,
+        lead: f64,
         rows: &mut TaskRows,
     ) -> Option<usize> {
         let gains = Gains {
@@ -581,7 +607,7 @@ mod tests {
         let kind = PrimitiveKind::JointLimits {
             activation: 0.12,
             buffer: 0.2,
-            stop,
+            lead,
         };
         let mut jlc = Primitive::new(model, "jlc", kind, gains, vec![]);
         let mut v = vec![0.0; model.nv];
@@ -637,12 +663,12 @@ mod tests {
         }
     }
 
-    /// `a_stop`: a joint moving towards its limit is engaged by the distance it would have
-    /// left after stopping at that deceleration, d − v²/(2·a_stop); moving away, or without
-    /// `a_stop`, by its position alone. Here 0.45 rad from the upper limit, outside the
+    /// `lead`: a joint moving towards its limit is engaged by the distance it has left after
+    /// `lead` seconds, d − v·lead; moving away, or with no lead, by its position alone.
+    /// Here 0.45 rad from the upper limit, outside the
     /// zone and buffer (0.32 rad), at speeds well below the speed engagement.
     #[test]
-    fn a_joint_closing_on_its_limit_engages_by_its_stopping_distance() {
+    fn a_joint_closing_on_its_limit_engages_by_its_lead() {
         let model = builtin::humanoid(BaseKind::Floating);
         let mut data = Data::new(&model);
         let mut q = configuration::neutral(&model);
@@ -651,18 +677,18 @@ mod tests {
         q[at] = l.upper - 0.45;
         let (activation, buffer) = (0.12, 0.2);
         let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
-        for (stop, speed, left) in [
-            (20.0, 2.0_f64, None),
-            (20.0, 3.0, Some(0.45 - 9.0 / 40.0)),
-            (20.0, -3.0, None),
-            (f64::INFINITY, 3.0, None),
+        for (lead, speed, left) in [
+            (0.06, 2.0_f64, None),
+            (0.06, 3.0, Some(0.45 - 3.0 * 0.06)),
+            (0.06, -3.0, None),
+            (0.0, 3.0, None),
         ] {
             assert!(speed.abs() < SPEED_FROM * l.velocity, "engaged by speed");
-            let row = limit_row(&model, &mut data, &q, j, speed, stop, &mut rows);
+            let row = limit_row(&model, &mut data, &q, j, speed, lead, &mut rows);
             match left {
-                None => assert!(row.is_none(), "stop {stop}, speed {speed}: a row"),
+                None => assert!(row.is_none(), "lead {lead}, speed {speed}: a row"),
                 Some(d) => {
-                    let r = row.unwrap_or_else(|| panic!("stop {stop}, speed {speed}: no row"));
+                    let r = row.unwrap_or_else(|| panic!("lead {lead}, speed {speed}: no row"));
                     let t: f64 = (activation + buffer - d) / buffer;
                     let want = t * t * (3.0 - 2.0 * t);
                     assert!(

@@ -54,7 +54,11 @@ pub(crate) fn scaled_rows_by_row<S: Reduced + ?Sized>(
     for i in 0..task.rows {
         let c = space.row(model, data, task, i, col_mut(out.bt, i, r));
         let b = col(out.bt, i, r);
-        let s = inverse_norm(dot(b, b));
+        let norm2 = match task.unit[i] {
+            Some(j) => task.unit_norm2(data, model.base_nv(), j, dot(b, b)),
+            None => dot(b, b),
+        };
+        let s = inverse_norm(norm2);
         out.se[i] = s * (task.xddot_ref[i] - c - dot(b, &out.g_acc[..r]));
         a_row(out.ct, rc, s, b, 0, col_mut(out.at, i, rc));
     }

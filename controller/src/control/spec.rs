@@ -116,6 +116,8 @@ struct PrimitiveSpec {
     horizontal: Option<bool>,
     activation: Option<Spanned<f64>>,
     buffer: Option<Spanned<f64>>,
+    lead: Option<Spanned<f64>>,
+    /// Replaced by `lead`; kept to say so.
     a_stop: Option<Spanned<f64>>,
     /// Replaced by `buffer`; kept to say so.
     hysteresis: Option<Spanned<f64>>,
@@ -218,6 +220,13 @@ impl Reader<'_> {
                          (rad or m beyond `activation`; default activation / 2)",
                     ));
                 }
+                if let Some(a) = &p.a_stop {
+                    return Err(self.error(
+                        a.span(),
+                        "`a_stop` is gone: a joint closing on its limit now engages by the \
+                         distance it has left after `lead` seconds (the paper files: 0.06)",
+                    ));
+                }
                 let missing = || self.error(at.clone(), "`joint_limits` needs `activation`");
                 let activation =
                     self.positive(p.activation.as_ref().ok_or_else(missing)?, "activation")?;
@@ -227,9 +236,9 @@ impl Reader<'_> {
                         Some(b) => self.positive(b, "buffer")?,
                         None => 0.5 * activation,
                     },
-                    stop: match &p.a_stop {
-                        Some(a) => self.positive(a, "a_stop")?,
-                        None => f64::INFINITY,
+                    lead: match &p.lead {
+                        Some(t) => self.non_negative(t, "lead")?,
+                        None => 0.0,
                     },
                 }
             }
@@ -267,6 +276,7 @@ impl Reader<'_> {
         if !matches!(kind, PrimitiveKind::JointLimits { .. }) {
             unexpected("activation", p.activation.is_some())?;
             unexpected("buffer", p.buffer.is_some())?;
+            unexpected("lead", p.lead.is_some())?;
             unexpected("a_stop", p.a_stop.is_some())?;
             unexpected("hysteresis", p.hysteresis.is_some())?;
         }

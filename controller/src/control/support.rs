@@ -698,7 +698,7 @@ impl Reduced for SupportSpace {
                     (&self.tmp_r.as_slice()[..r], nu, norm2, bg)
                 }
             };
-            let s = inverse_norm(norm2);
+            let s = inverse_norm(task.unit_norm2(data, nb, j, norm2));
             let c = task.drift[i] + self.qdd0[nb + j];
             out.se[i] = s * (task.xddot_ref[i] - c - bg);
             a_row(out.ct, rc, s, b, first, col_mut(out.at, i, rc));
