@@ -666,6 +666,22 @@ mod tests {
         }
     }
 
+    /// Eight rows tied at once: the blend stays bounded (PAIRS coins, ORDERS orders, the key
+    /// order first and heaviest), its weights a distribution.
+    #[test]
+    fn a_wide_tie_is_blended_within_its_bounds() {
+        let blend = weights_by_order(&[0.3; 8], &[]);
+        assert!(blend.len() > 1 && blend.len() <= ORDERS, "{}", blend.len());
+        let total: f64 = blend.iter().map(|(_, w)| w).sum();
+        assert!((total - 1.0).abs() < 1e-12, "weights sum to {total}");
+        let key: Vec<usize> = (0..8).collect();
+        let first = blend
+            .iter()
+            .find(|(o, _)| *o == key)
+            .expect("the key order");
+        assert!(blend.iter().all(|(_, w)| *w <= first.1 && *w > 0.0));
+    }
+
     /// An independent row between a dependent pair near a tie does not block its blend: the
     /// pair's other order is there with its β, the row free of both.
     #[test]
