@@ -213,6 +213,25 @@ fn mistakes_name_line_and_key() {
         lead,
         &["`a_stop` is gone", "lead"],
     );
+    let brake = line_of("brake = 70.0");
+    expect("brake = 70.0", "brake = 0.0", brake, &["brake", "positive"]);
+    expect(
+        "brake = 70.0",
+        "brake = 50.0",
+        brake,
+        &[
+            "`brake` = 50",
+            "elbow`",
+            "velocity limit 10",
+            "at least 69.4",
+        ],
+    );
+    let misplaced = PAPER_EQ31.replacen("horizontal = true", "brake = 70.0", 1);
+    let e = error_of(&humanoid(), &misplaced).to_string();
+    assert!(
+        e.contains("`brake` does not apply") && e.contains("cog"),
+        "{e}"
+    );
     let misplaced = PAPER_EQ31.replacen("horizontal = true", "lead = 0.05", 1);
     let e = error_of(&humanoid(), &misplaced).to_string();
     assert!(

@@ -32,6 +32,10 @@ pub enum PrimitiveKind {
         activation: f64,
         buffer: f64,
         lead: f64,
+        /// Each row's ẍ_ref bounded at ±brake (rad/s² or m/s²; ∞: unbounded), so that a fast
+        /// joint's brake, kv·v, ramps in no steeper than this allows. The behavior file checks
+        /// that it still stops every joint from its velocity limit within the zone.
+        brake: f64,
     },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
@@ -353,6 +357,7 @@ impl Primitive {
                 activation,
                 buffer,
                 lead,
+                ..
             } => {
                 out.held = true;
                 for (j, l) in model.limits.iter().enumerate() {
@@ -480,6 +485,11 @@ impl Primitive {
             let xdot = out.xddot_ref[k];
             out.xddot_ref[k] = -g.kv * (xdot - nu * ratio * out.error[k]);
         }
+        if let PrimitiveKind::JointLimits { brake, .. } = self.kind {
+            for x in out.xddot_ref.rows_mut(r0, n).iter_mut() {
+                *x = x.clamp(-brake, brake);
+            }
+        }
         if self.a_max.is_finite() && !matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
             let mut refs = out.xddot_ref.rows_mut(r0, n);
             let norm = refs.norm();
@@ -596,7 +606,7 @@ mod tests {
         q: &[f64],
         j: usize,
         speed: f64,
-        lead: f64,
+        (lead, brake): (f64, f64),
         rows: &mut TaskRows,
     ) -> Option<usize> {
         let gains = Gains {
@@ -608,6 +618,7 @@ mod tests {
             activation: 0.12,
             buffer: 0.2,
             lead,
+            brake,
         };
         let mut jlc = Primitive::new(model, "jlc", kind, gains, vec![]);
         let mut v = vec![0.0; model.nv];
@@ -641,7 +652,7 @@ mod tests {
                 &q,
                 j,
                 fraction * vmax,
-                f64::INFINITY,
+                (0.0, f64::INFINITY),
                 &mut rows,
             );
             match expect {
@@ -684,7 +695,15 @@ mod tests {
             (0.0, 3.0, None),
         ] {
             assert!(speed.abs() < SPEED_FROM * l.velocity, "engaged by speed");
-            let row = limit_row(&model, &mut data, &q, j, speed, lead, &mut rows);
+            let row = limit_row(
+                &model,
+                &mut data,
+                &q,
+                j,
+                speed,
+                (lead, f64::INFINITY),
+                &mut rows,
+            );
             match left {
                 None => assert!(row.is_none(), "lead {lead}, speed {speed}: a row"),
                 Some(d) => {
@@ -698,6 +717,31 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// `brake`: a limit row's ẍ_ref is bounded at ±brake (here the speed-engaged row of a fast
+    /// joint, whose −kv·v is 256 rad/s²); below the bound the reference is left alone.
+    #[test]
+    fn a_limit_row_brakes_no_harder_than_its_bound() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
+        let speed = 0.8 * model.limits[j].velocity;
+        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
+        for (brake, want) in [
+            (f64::INFINITY, -40.0 * speed),
+            (70.0, -70.0),
+            (300.0, -40.0 * speed),
+        ] {
+            let r = limit_row(&model, &mut data, &q, j, speed, (0.0, brake), &mut rows)
+                .expect("engaged by speed");
+            assert!(
+                (rows.xddot_ref[r] - want).abs() < 1e-9,
+                "brake {brake}: {} against {want}",
+                rows.xddot_ref[r]
+            );
         }
     }
 

@@ -117,6 +117,7 @@ struct PrimitiveSpec {
     activation: Option<Spanned<f64>>,
     buffer: Option<Spanned<f64>>,
     lead: Option<Spanned<f64>>,
+    brake: Option<Spanned<f64>>,
     /// Replaced by `lead`; kept to say so.
     a_stop: Option<Spanned<f64>>,
     /// Replaced by `buffer`; kept to say so.
@@ -153,6 +154,41 @@ impl Reader<'_> {
                 format!("`{key}` must be a positive number, not {v}"),
             ))
         }
+    }
+
+    /// A joint-limit row's `brake`: positive, and enough to stop every bounded joint from its
+    /// velocity limit v within the distance at which its row is engaged in full,
+    /// activation + v·lead (v² / (2·brake) no more than that).
+    fn brake(&self, x: &Spanned<f64>, activation: f64, lead: f64) -> Result<f64, SpecError> {
+        let brake = self.positive(x, "brake")?;
+        let model = self.model;
+        // The joint that needs the most.
+        let worst = (model.joint_names.iter().zip(&model.limits))
+            .filter(|(_, l)| l.lower.is_finite() && l.upper.is_finite())
+            .filter(|(_, l)| l.velocity.is_finite() && l.velocity > 0.0)
+            .map(|(name, l)| {
+                let reach = activation + l.velocity * lead;
+                (
+                    name,
+                    l.velocity,
+                    reach,
+                    l.velocity * l.velocity / (2.0 * reach),
+                )
+            })
+            .max_by(|a, b| a.3.total_cmp(&b.3));
+        if let Some((name, v, reach, needed)) = worst {
+            if brake < needed {
+                return Err(self.error(
+                    x.span(),
+                    format!(
+                        "`brake` = {brake} cannot stop `{name}` from its velocity limit {v} \
+                         within activation + velocity · lead = {reach:.3}: it needs at least \
+                         {needed:.1}"
+                    ),
+                ));
+            }
+        }
+        Ok(brake)
     }
 
     fn non_negative(&self, x: &Spanned<f64>, key: &str) -> Result<f64, SpecError> {
@@ -230,16 +266,22 @@ impl Reader<'_> {
                 let missing = || self.error(at.clone(), "`joint_limits` needs `activation`");
                 let activation =
                     self.positive(p.activation.as_ref().ok_or_else(missing)?, "activation")?;
+                let lead = match &p.lead {
+                    Some(t) => self.non_negative(t, "lead")?,
+                    None => 0.0,
+                };
+                let brake = match &p.brake {
+                    Some(b) => self.brake(b, activation, lead)?,
+                    None => f64::INFINITY,
+                };
                 PrimitiveKind::JointLimits {
                     activation,
                     buffer: match &p.buffer {
                         Some(b) => self.positive(b, "buffer")?,
                         None => 0.5 * activation,
                     },
-                    lead: match &p.lead {
-                        Some(t) => self.non_negative(t, "lead")?,
-                        None => 0.0,
-                    },
+                    lead,
+                    brake,
                 }
             }
             "cog" => {
@@ -277,6 +319,7 @@ impl Reader<'_> {
             unexpected("activation", p.activation.is_some())?;
             unexpected("buffer", p.buffer.is_some())?;
             unexpected("lead", p.lead.is_some())?;
+            unexpected("brake", p.brake.is_some())?;
             unexpected("a_stop", p.a_stop.is_some())?;
             unexpected("hysteresis", p.hysteresis.is_some())?;
         }
