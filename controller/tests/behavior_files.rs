@@ -192,40 +192,35 @@ fn mistakes_name_line_and_key() {
         act,
         &["activation"],
     );
-    let buffer = line_of("buffer = 0.2");
-    expect(
-        "buffer = 0.2",
-        "buffer = 0.0",
-        buffer,
-        &["buffer", "positive"],
-    );
-    expect(
-        "buffer = 0.2",
-        "hysteresis = 0.02",
-        buffer,
-        &["`hysteresis` is gone", "buffer"],
-    );
-    let lead = line_of("lead = 0.06");
-    expect("lead = 0.06", "lead = -0.01", lead, &["lead", "≥ 0"]);
-    expect(
-        "lead = 0.06",
-        "a_stop = 20.0",
-        lead,
-        &["`a_stop` is gone", "lead"],
-    );
-    let brake = line_of("brake = 70.0");
-    expect("brake = 70.0", "brake = 0.0", brake, &["brake", "positive"]);
-    expect(
-        "brake = 70.0",
-        "brake = 50.0",
-        brake,
-        &[
-            "`brake` = 50",
-            "elbow`",
-            "velocity limit 10",
-            "at least 69.4",
-        ],
-    );
+    // The joint-limit keys: each line as shipped, a mistake on it, what the error says.
+    let limit_keys: [(&str, &str, &[&str]); 6] = [
+        ("buffer = 0.2", "buffer = 0.0", &["buffer", "positive"]),
+        (
+            "buffer = 0.2",
+            "hysteresis = 0.02",
+            &["`hysteresis` is gone", "buffer"],
+        ),
+        ("lead = 0.06", "lead = -0.01", &["lead", "≥ 0"]),
+        (
+            "lead = 0.06",
+            "a_stop = 20.0",
+            &["`a_stop` is gone", "lead"],
+        ),
+        ("brake = 70.0", "brake = 0.0", &["brake", "positive"]),
+        (
+            "brake = 70.0",
+            "brake = 50.0",
+            &[
+                "`brake` = 50",
+                "elbow`",
+                "velocity limit 10",
+                "at least 69.4",
+            ],
+        ),
+    ];
+    for (line, mistake, says) in limit_keys {
+        expect(line, mistake, line_of(line), says);
+    }
     let misplaced = PAPER_EQ31.replacen("horizontal = true", "brake = 70.0", 1);
     let e = error_of(&humanoid(), &misplaced).to_string();
     assert!(

@@ -631,7 +631,8 @@ mod tests {
 
     /// A joint far from its limits gets a limit row by its speed alone: none below 0.6 of
     /// its velocity limit, half engaged at 0.7, fully from 0.8, the row braking it (ẍ_ref
-    /// against q̇); the neutral pose keeps every joint out of the position zones here.
+    /// against q̇), no harder than `brake`; the neutral pose keeps every joint out of the
+    /// position zones here.
     #[test]
     fn a_fast_joint_engages_its_limit_row() {
         let model = builtin::humanoid(BaseKind::Floating);
@@ -671,6 +672,18 @@ mod tests {
                     );
                 }
             }
+        }
+        // `brake` bounds the row's ẍ_ref (here −kv·q̇ = −256 rad/s²) at ±brake, and leaves
+        // a reference below the bound alone.
+        let speed = 0.8 * vmax;
+        for (brake, want) in [(70.0, -70.0), (300.0, -40.0 * speed)] {
+            let r = limit_row(&model, &mut data, &q, j, speed, (0.0, brake), &mut rows)
+                .expect("engaged by speed");
+            let got = rows.xddot_ref[r];
+            assert!(
+                (got - want).abs() < 1e-9,
+                "brake {brake}: {got}, not {want}"
+            );
         }
     }
 
@@ -717,31 +730,6 @@ mod tests {
                     );
                 }
             }
-        }
-    }
-
-    /// `brake`: a limit row's ẍ_ref is bounded at ±brake (here the speed-engaged row of a fast
-    /// joint, whose −kv·v is 256 rad/s²); below the bound the reference is left alone.
-    #[test]
-    fn a_limit_row_brakes_no_harder_than_its_bound() {
-        let model = builtin::humanoid(BaseKind::Floating);
-        let mut data = Data::new(&model);
-        let q = configuration::neutral(&model);
-        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
-        let speed = 0.8 * model.limits[j].velocity;
-        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
-        for (brake, want) in [
-            (f64::INFINITY, -40.0 * speed),
-            (70.0, -70.0),
-            (300.0, -40.0 * speed),
-        ] {
-            let r = limit_row(&model, &mut data, &q, j, speed, (0.0, brake), &mut rows)
-                .expect("engaged by speed");
-            assert!(
-                (rows.xddot_ref[r] - want).abs() < 1e-9,
-                "brake {brake}: {} against {want}",
-                rows.xddot_ref[r]
-            );
         }
     }
 
