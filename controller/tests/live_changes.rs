@@ -186,6 +186,68 @@ fn every_change_keeps_the_torque_continuous() {
     }
 }
 
+/// Largest |J q̈ + J̇ q̇ − ẍ_ref| over the rows of the level holding primitive `name`, with
+/// q̈ the plant's last step.
+fn level_residual(sim: &Sim, law: &WholeBody, name: &str) -> f64 {
+    let h = law.hierarchy();
+    let p = h.find(name).unwrap();
+    let l = h.levels.iter().position(|m| m.contains(&p)).unwrap();
+    let task = &h.tasks[l];
+    (0..task.rows)
+        .map(|r| {
+            let a = (0..sim.model.nv)
+                .map(|c| task.jacobian[(r, c)] * sim.data.ddq[c])
+                .sum::<f64>();
+            (a + task.drift[r] - task.xddot_ref[r]).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// A new hand goal reaches the hand as a jump in its reference that fades out, not as a
+/// torque offset: through the whole blend the COG above it (Eq. 31) stays exact in the
+/// plant's own dynamics, while the hand's reference moves on from where it was.
+#[test]
+fn a_goal_change_keeps_the_levels_above_it_exact() {
+    let mut sim = Sim::humanoid();
+    let b = paper_sec5(&sim.model, PaperOrder::CogFirst).unwrap();
+    let mut law = WholeBody::new(&sim.model, b, DT);
+    let mut ctl = Data::new(&sim.model);
+    let hand = law.hierarchy().find("hand").unwrap();
+    let hand_ref = |law: &WholeBody| {
+        let h = law.hierarchy();
+        let l = h.levels.iter().position(|m| m.contains(&hand)).unwrap();
+        DVector::from_column_slice(&h.tasks[l].xddot_ref.as_slice()[..3])
+    };
+    let (mut worst, mut moved) = (0.0f64, 0.0f64);
+    let mut last = None;
+    for k in 0..220 {
+        if k == 150 {
+            let mut c = Change::Goal {
+                primitive: "hand".into(),
+                goal: vec![0.2, -0.3, 1.2],
+            };
+            law.apply(&sim.model, &mut c).unwrap();
+        }
+        sim.step(&mut law, &mut ctl);
+        if k >= 100 {
+            worst = worst.max(level_residual(&sim, &law, "cog"));
+            let r = hand_ref(&law);
+            if k == 150 {
+                let before: &DVector<f64> = last.as_ref().unwrap();
+                assert!((&r - before).norm() < 0.05, "the hand's reference jumped");
+            }
+            if k >= 150 {
+                moved = moved.max((&r - last.as_ref().unwrap()).norm());
+            }
+            last = Some(r);
+        }
+        assert!(law.blending() == (150..199).contains(&k), "cycle {k}");
+    }
+    println!("COG level residual through the change: {worst:e} m/s²");
+    assert!(worst < 1e-9, "the COG level off its reference by {worst}");
+    assert!(moved > 0.01, "the hand's reference did not move ({moved})");
+}
+
 #[test]
 fn refused_changes_leave_the_loop_untouched() {
     let run = |bad: bool| -> Vec<Vec<f64>> {

@@ -1,7 +1,10 @@
 //! The whole-body controller as the RT loop runs it: a behavior, changed live without
-//! stopping. A change takes effect at a cycle boundary; the torque stays continuous because
-//! the jump it would cause is carried as an offset that fades out over the behavior's blend
-//! window (smoothstep), so the first cycle after a change repeats the last torque exactly.
+//! stopping. A change takes effect at a cycle boundary and stays continuous: a new goal or
+//! new gains reach the task as a jump in its reference that fades out over the behavior's
+//! blend window (smoothstep; `Primitive::carry_change`), so every level keeps its priority
+//! through it; a structural change (enable, move, load, the joint limits' gains) carries
+//! the jump in the torque instead, so the first cycle after it repeats the last torque
+//! exactly.
 
 use super::behavior::Behavior;
 use super::hierarchy::Hierarchy;
@@ -140,9 +143,16 @@ impl WholeBody {
         }
     }
 
-    /// A blend is in progress.
+    /// A blend is in progress (of the torque, or a change's jump carried in a reference).
     pub fn blending(&self) -> bool {
-        self.switched || self.blend_left > 0
+        self.switched
+            || self.blend_left > 0
+            || self
+                .behavior
+                .hierarchy
+                .primitives
+                .iter()
+                .any(|p| p.carrying())
     }
 
     fn index(&self, name: &str) -> Result<usize, ChangeError> {
@@ -182,6 +192,14 @@ impl WholeBody {
                 .map(|x| x.to_bits())
                 .eq(b.iter().map(|x| x.to_bits()))
         };
+        // A goal or gains change is carried in the task's reference (`Primitive::
+        // carry_change`); the others blend the torque.
+        let window = if self.cycles > 0 {
+            (self.behavior.blend / self.period).round().max(0.0) as usize
+        } else {
+            0
+        };
+        let mut carried = false;
         let changed = match change {
             Change::Goal { primitive, goal } => {
                 let i = self.index(primitive)?;
@@ -198,8 +216,12 @@ impl WholeBody {
                 }
                 let noop = same(&p.goal, goal)
                     && (p.latched || matches!(p.goal_source, super::GoalSource::Given));
+                if !noop {
+                    p.carry_change(window);
+                }
                 p.goal.copy_from_slice(goal);
                 p.goal_source = super::GoalSource::Given;
+                carried = true;
                 !noop
             }
             Change::Gains {
@@ -219,9 +241,18 @@ impl WholeBody {
                 if let Some(x) = *v_max {
                     g.v_max = check(primitive, "v_max", x, true)?;
                 }
-                let old = self.behavior.hierarchy.primitives[i].gains;
-                self.behavior.hierarchy.primitives[i].gains = g;
-                !same(&[old.kp, old.kv, old.v_max], &[g.kp, g.kv, g.v_max])
+                let p = &mut self.behavior.hierarchy.primitives[i];
+                let changed = !same(
+                    &[p.gains.kp, p.gains.kv, p.gains.v_max],
+                    &[g.kp, g.kv, g.v_max],
+                );
+                // The joint limits' rows come and go: their change blends the torque.
+                carried = !matches!(p.kind, super::PrimitiveKind::JointLimits { .. });
+                if changed && carried {
+                    p.carry_change(window);
+                }
+                p.gains = g;
+                changed
             }
             Change::Enable { primitive, enabled } => {
                 let i = self.index(primitive)?;
@@ -275,7 +306,7 @@ impl WholeBody {
         };
         if changed {
             self.changes += 1;
-            self.switched = true;
+            self.switched |= !carried;
         }
         Ok(())
     }

@@ -109,6 +109,39 @@ pub struct Primitive {
     pub latched: bool,
     /// JLC: which joints have a row this cycle (engaged at least in part).
     pub active: Vec<bool>,
+    /// A live change's jump in the reference, fading out ([`Primitive::carry_change`]).
+    carry: Carry,
+}
+
+/// The jump a live change of a task's goal or gains makes in its ẍ_ref, carried and faded
+/// out (a smoothstep over the blend window) in the reference itself: the hierarchy then
+/// solves every cycle of the blend as usual, so the levels above the task and the joint
+/// limits stay exact through it, which a torque offset (the blend of structural changes,
+/// `live.rs`) does not guarantee.
+#[derive(Clone, Debug)]
+struct Carry {
+    /// Goal and gains before the change, until the next evaluation measures the jump.
+    goal: Vec<f64>,
+    gains: Gains,
+    /// A change waits to be measured, to fade out over `window` evaluations.
+    pending: bool,
+    window: usize,
+    /// ẍ_ref before the change (what was still carried included) minus after, per row.
+    offset: DVector<f64>,
+    cycles: usize,
+    left: usize,
+}
+
+impl Carry {
+    /// How much of the offset this evaluation carries: 1 at the change, then a smoothstep
+    /// down to 0 over the window.
+    fn weight(&self) -> f64 {
+        if self.left == 0 {
+            return 0.0;
+        }
+        let t = 1.0 - self.left as f64 / self.cycles as f64;
+        1.0 - t * t * (3.0 - 2.0 * t)
+    }
 }
 
 /// The rows a primitive contributes this cycle, in joint space.
@@ -236,6 +269,11 @@ impl Primitive {
         } else {
             goal
         };
+        let goal_copy = goal.clone();
+        let rows = match kind {
+            PrimitiveKind::JointLimits { .. } | PrimitiveKind::Posture => model.joint_names.len(),
+            _ => 3,
+        };
         Primitive {
             name: name.to_string(),
             kind,
@@ -247,7 +285,42 @@ impl Primitive {
             goal_source: GoalSource::Given,
             latched: false,
             active: vec![false; model.joint_names.len()],
+            carry: Carry {
+                goal: goal_copy,
+                gains,
+                pending: false,
+                window: 0,
+                offset: DVector::zeros(rows),
+                cycles: 0,
+                left: 0,
+            },
         }
+    }
+
+    /// Before a live change of the goal or the gains (not of the joint-limit constraint,
+    /// whose rows come and go): the jump it makes in ẍ_ref, measured at the next
+    /// evaluation, fades out over the `window` evaluations from it. Several changes before
+    /// that evaluation make one jump; a change during a fade carries what was still carried
+    /// along. No allocation.
+    pub fn carry_change(&mut self, window: usize) {
+        let held = self.latched || self.goal_source == GoalSource::Given;
+        if window == 0 || !held || matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
+            self.carry.pending = false;
+            self.carry.left = 0;
+            return;
+        }
+        if !self.carry.pending {
+            self.carry.goal.clear();
+            self.carry.goal.extend_from_slice(&self.goal);
+            self.carry.gains = self.gains;
+            self.carry.pending = true;
+        }
+        self.carry.window = window;
+    }
+
+    /// A change's jump is still being carried.
+    pub fn carrying(&self) -> bool {
+        self.carry.pending || self.carry.left > 0
     }
 
     /// Length of the goal vector for `kind` on `model`.
@@ -338,8 +411,10 @@ impl Primitive {
             .collect()
     }
 
-    /// Append this cycle's rows to `out` (from its current `out.rows`). Needs the model terms
-    /// of [`compute_all_terms`](crate::model::dynamics::compute_all_terms) in `data`.
+    /// Append this cycle's rows to `out` (from its current `out.rows`), with a live change's
+    /// carried jump ([`Primitive::carry_change`]; the law evaluates each primitive once a
+    /// cycle). Needs the model terms of
+    /// [`compute_all_terms`](crate::model::dynamics::compute_all_terms) in `data`.
     pub fn evaluate(
         &mut self,
         model: &Model,
@@ -349,6 +424,42 @@ impl Primitive {
         out: &mut TaskRows,
     ) {
         self.latch_goal(model, data, q);
+        let r0 = out.rows;
+        if self.carry.pending {
+            // ẍ_ref as it was (the goal and gains before, plus what was still carried) ...
+            std::mem::swap(&mut self.goal, &mut self.carry.goal);
+            std::mem::swap(&mut self.gains, &mut self.carry.gains);
+            self.rows(model, data, q, v, out);
+            std::mem::swap(&mut self.goal, &mut self.carry.goal);
+            std::mem::swap(&mut self.gains, &mut self.carry.gains);
+            let w = self.carry.weight();
+            let n = out.rows - r0;
+            for k in 0..n {
+                self.carry.offset[k] = out.xddot_ref[r0 + k] + w * self.carry.offset[k];
+            }
+            // ... minus as it is now.
+            out.rows = r0;
+            self.rows(model, data, q, v, out);
+            for k in 0..n {
+                self.carry.offset[k] -= out.xddot_ref[r0 + k];
+            }
+            self.carry.pending = false;
+            self.carry.cycles = self.carry.window;
+            self.carry.left = self.carry.window;
+        } else {
+            self.rows(model, data, q, v, out);
+        }
+        if self.carry.left > 0 {
+            let w = self.carry.weight();
+            for k in r0..out.rows {
+                out.xddot_ref[k] += w * self.carry.offset[k - r0];
+            }
+            self.carry.left -= 1;
+        }
+    }
+
+    /// The rows of Eq. 27–28 (the joint limits' own) for the goal and gains as they are.
+    fn rows(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64], out: &mut TaskRows) {
         let r0 = out.rows;
         let base_q = model.nq - model.joint_names.len();
         let base_v = model.base_nv();
