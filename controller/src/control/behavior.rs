@@ -15,7 +15,8 @@ pub struct Behavior {
     pub name: String,
     pub description: String,
     pub hierarchy: Hierarchy,
-    /// Seconds over which a live change blends the torque from the old to the new behavior.
+    /// Seconds over which a live change is blended: a goal or gains change in the task's
+    /// reference (`Primitive::carry_change`), a structural change in the torque.
     pub blend: f64,
     /// Keep the torque inside the URDF efforts by scaling the lowest levels first.
     pub torque_limits: bool,
