@@ -186,6 +186,15 @@ fn every_change_keeps_the_torque_continuous() {
     }
 }
 
+/// The hand's goal moved live to (0.2, −0.3, 1.2).
+fn move_the_hand(law: &mut WholeBody, model: &Model) {
+    let mut c = Change::Goal {
+        primitive: "hand".into(),
+        goal: vec![0.2, -0.3, 1.2],
+    };
+    law.apply(model, &mut c).unwrap();
+}
+
 /// Largest |J q̈ + J̇ q̇ − ẍ_ref| over the rows of the level holding primitive `name`, with
 /// q̈ the plant's last step.
 fn level_residual(sim: &Sim, law: &WholeBody, name: &str) -> f64 {
@@ -222,11 +231,7 @@ fn a_goal_change_keeps_the_levels_above_it_exact() {
     let mut last = None;
     for k in 0..220 {
         if k == 150 {
-            let mut c = Change::Goal {
-                primitive: "hand".into(),
-                goal: vec![0.2, -0.3, 1.2],
-            };
-            law.apply(&sim.model, &mut c).unwrap();
+            move_the_hand(&mut law, &sim.model);
         }
         sim.step(&mut law, &mut ctl);
         if k >= 100 {
@@ -531,11 +536,7 @@ fn the_blend_window_follows_the_drivers_period() {
         let mut out = Vec::new();
         for k in 0..120 {
             if k == 40 {
-                let mut c = Change::Goal {
-                    primitive: "hand".into(),
-                    goal: vec![0.2, -0.3, 1.2],
-                };
-                law.apply(&sim.model, &mut c).unwrap();
+                move_the_hand(&mut law, &sim.model);
             }
             out.push(sim.step(&mut law, &mut ctl));
         }
