@@ -186,6 +186,12 @@ fn every_change_keeps_the_torque_continuous() {
     }
 }
 
+/// Eq. 31's law at DT and its workspace.
+fn cog_first(model: &Model) -> (WholeBody, Data) {
+    let b = paper_sec5(model, PaperOrder::CogFirst).unwrap();
+    (WholeBody::new(model, b, DT), Data::new(model))
+}
+
 /// The hand's goal moved live to (0.2, −0.3, 1.2).
 fn move_the_hand(law: &mut WholeBody, model: &Model) {
     let mut c = Change::Goal {
@@ -218,9 +224,7 @@ fn level_residual(sim: &Sim, law: &WholeBody, name: &str) -> f64 {
 #[test]
 fn a_goal_change_keeps_the_levels_above_it_exact() {
     let mut sim = Sim::humanoid();
-    let b = paper_sec5(&sim.model, PaperOrder::CogFirst).unwrap();
-    let mut law = WholeBody::new(&sim.model, b, DT);
-    let mut ctl = Data::new(&sim.model);
+    let (mut law, mut ctl) = cog_first(&sim.model);
     let hand = law.hierarchy().find("hand").unwrap();
     let hand_ref = |law: &WholeBody| {
         let h = law.hierarchy();
@@ -251,6 +255,36 @@ fn a_goal_change_keeps_the_levels_above_it_exact() {
     println!("COG level residual through the change: {worst:e} m/s²");
     assert!(worst < 1e-9, "the COG level off its reference by {worst}");
     assert!(moved > 0.01, "the hand's reference did not move ({moved})");
+}
+
+/// A disabled task is not evaluated: a goal change then, or a disable during a carried
+/// change, leaves nothing pending (the blend ends with its window).
+#[test]
+fn a_disabled_task_carries_nothing() {
+    let mut sim = Sim::humanoid();
+    let (mut law, mut ctl) = cog_first(&sim.model);
+    let enable = |law: &mut WholeBody, model: &Model, enabled: bool| {
+        let mut c = Change::Enable {
+            primitive: "hand".into(),
+            enabled,
+        };
+        law.apply(model, &mut c).unwrap();
+    };
+    for k in 0..300 {
+        match k {
+            20 => move_the_hand(&mut law, &sim.model),
+            30 => enable(&mut law, &sim.model, false),
+            150 => move_the_hand(&mut law, &sim.model),
+            _ => {}
+        }
+        sim.step(&mut law, &mut ctl);
+        // The disable at 30 blends the torque for 50 cycles; nothing is pending after.
+        if k >= 80 {
+            assert!(!law.blending(), "cycle {k}: still blending");
+        }
+    }
+    let hand = law.hierarchy().find("hand").unwrap();
+    assert!(!law.hierarchy().primitives[hand].carrying());
 }
 
 #[test]

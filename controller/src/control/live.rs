@@ -258,6 +258,10 @@ impl WholeBody {
                 let i = self.index(primitive)?;
                 let p = &mut self.behavior.hierarchy.primitives[i];
                 let was = std::mem::replace(&mut p.enabled, *enabled);
+                if !*enabled {
+                    // Not evaluated while disabled: nothing left to carry.
+                    p.carry_change(0);
+                }
                 was != *enabled
             }
             Change::Move {

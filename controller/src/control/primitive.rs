@@ -270,11 +270,7 @@ impl Primitive {
             goal
         };
         let goal_copy = goal.clone();
-        let rows = match kind {
-            PrimitiveKind::JointLimits { .. } | PrimitiveKind::Posture => model.joint_names.len(),
-            _ => 3,
-        };
-        Primitive {
+        let mut p = Primitive {
             name: name.to_string(),
             kind,
             gains,
@@ -290,21 +286,24 @@ impl Primitive {
                 gains,
                 pending: false,
                 window: 0,
-                offset: DVector::zeros(rows),
+                offset: DVector::zeros(0),
                 cycles: 0,
                 left: 0,
             },
-        }
+        };
+        p.carry.offset = DVector::zeros(p.max_rows(model));
+        p
     }
 
     /// Before a live change of the goal or the gains (not of the joint-limit constraint,
     /// whose rows come and go): the jump it makes in ẍ_ref, measured at the next
     /// evaluation, fades out over the `window` evaluations from it. Several changes before
     /// that evaluation make one jump; a change during a fade carries what was still carried
-    /// along. No allocation.
+    /// along; a window of 0 (or a disabled primitive) drops any carry. No allocation.
     pub fn carry_change(&mut self, window: usize) {
         let held = self.latched || self.goal_source == GoalSource::Given;
-        if window == 0 || !held || matches!(self.kind, PrimitiveKind::JointLimits { .. }) {
+        let limits = matches!(self.kind, PrimitiveKind::JointLimits { .. });
+        if window == 0 || !held || !self.enabled || limits {
             self.carry.pending = false;
             self.carry.left = 0;
             return;
