@@ -18,7 +18,8 @@
 //!    level's motion, ...) may be scaled down, each at a linear price per unit of scale,
 //!    100× dearer per part upwards; an exact price, so a part keeps its scale while the
 //!    internal forces it spares are worth less, and the lowest give way first. The
-//!    torque limits are rows of the same QP ([`super::qp`]); the levels above stay
+//!    torque either lever adds is priced too (½ρ|Δτ|²): of the answers near in price, the
+//!    smaller torque change. The torque limits are rows of the same QP ([`super::qp`]); the levels above stay
 //!    exact. A level gives way by its motion only: the torque that holds its task still
 //!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
 //!
@@ -169,6 +170,15 @@ const PRICE: f64 = 1e3;
 /// How much dearer each part is than the one below (10 let the hand give way so early that
 /// a reach fell).
 const PRICE_STEP: f64 = 100.0;
+/// What the torque the step adds costs, against the internal forces' ½|x|² (N² per
+/// (N·m)², as ½ρ|Δτ|²): through the parts' scales, and through the internal forces. With
+/// it the QP takes, of the answers its prices leave near one another, the one that changes
+/// the torque least: without it the cheapest part was swung whole when its motion barely
+/// moved the wrenches (a weak lever: a small change in what the cones ask became a large
+/// torque change, docs/continuity.md, "Weak levers"). A scale still moves only once the
+/// cones' price passes its linear price: lowest first as before.
+const SCALE_TORQUE_PRICE: f64 = 3e4;
+const INTERNAL_TORQUE_PRICE: f64 = 300.0;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
 const TOL: f64 = 1e-9;
 
@@ -208,6 +218,10 @@ pub struct Contact {
     x: Vec<f64>,
     /// The prices' shift of the QP's unknowns ([`Contact::feasible_with`]).
     y0: Vec<f64>,
+    /// The torque per unknown (na × unknowns, each times the root of its torque price), and
+    /// the QP's metric I + GᵀG (factored in place).
+    g_torque: DMatrix<f64>,
+    metric: DMatrix<f64>,
     /// Supports the driver reports out of contact: their wrench is held at zero.
     lost: Vec<bool>,
     /// The cone rows get one more unknown, their common relaxation (the least violation).
@@ -262,6 +276,8 @@ impl Contact {
             w_part: DMatrix::zeros(m, parts),
             x: vec![0.0; ni],
             y0: vec![0.0; ni + parts + 1],
+            g_torque: DMatrix::zeros(na, ni + parts + 1),
+            metric: DMatrix::zeros(ni + parts + 1, ni + parts + 1),
             relax_var: false,
             lost: vec![false; m / 6],
             scratch: vec![0.0; nv],
@@ -299,6 +315,8 @@ impl Contact {
         self.world_part = DMatrix::zeros(self.world.nrows(), parts);
         self.qp = Qp::new(ni + parts + 1);
         self.y0 = vec![0.0; ni + parts + 1];
+        self.g_torque = DMatrix::zeros(na, ni + parts + 1);
+        self.metric = DMatrix::zeros(ni + parts + 1, ni + parts + 1);
     }
 
     /// The supports' dynamics this cycle and the wrenches of `torque`, with `untwist` first
@@ -406,7 +424,8 @@ impl Contact {
     /// Both levers in one QP, after [`Contact::begin`] found a row violated: internal
     /// forces x (½|x|², N²) and a scale change Δs_j ∈ [−s_j, 0] of every part j ≥ 1 of
     /// `torque` (= Σ report.scale_j · parts column j), each priced p_j |Δs_j| + ½ p_j Δs_j²
-    /// with p_j growing PRICE_STEP-fold per part upwards from the lowest (PRICE). A linear
+    /// with p_j growing PRICE_STEP-fold per part upwards from the lowest (PRICE), and the
+    /// torque they add priced ½ρ|Δτ|² ([`SCALE_TORQUE_PRICE`], [`INTERNAL_TORQUE_PRICE`]). A linear
     /// price is exact: a part keeps its scale while the internal forces it would spare are
     /// worth less than p_j, so where the internal forces needed stay moderate the answer is
     /// lever 1's (q̈ untouched), and each part gives way only after the ones below could not
@@ -633,8 +652,10 @@ impl Contact {
     /// The QP of [`Contact::give_way`]: whether internal forces and scale changes of the
     /// parts 1.. (each in [−its scale, 0]) satisfy every cone row and torque limit at
     /// (torque, self.w). Unknowns y = (x, ỹ, [δ̃]) with ỹ_j = W_j Δs_j, W_j = √p_j: the
-    /// price ½ỹ² + W_j |ỹ| is ½|y − y₀|² (y₀_j = W_j) up to a constant, so the QP is solved
-    /// in z = y − y₀ (A z ≥ b − A y₀). On success `self.x` holds x and `self.qp.y` holds y.
+    /// price ½ỹ² + W_j |ỹ| is ½|y − y₀|² (y₀_j = W_j) up to a constant; the torque prices
+    /// add ½|G y|² (G: the torque per unknown, times the root of its price), so the QP is
+    /// solved in the metric I + GᵀG (u = Lᵀy) and in z = u − L⁻¹y₀. On success `self.x`
+    /// holds x and `self.qp.y` holds y.
     fn feasible_with(&mut self, torque: &[f64], effort: &[f64], parts: &DMatrix<f64>) -> bool {
         let (ni, m) = (self.ni, self.m);
         let np = self.w_part.ncols();
@@ -750,8 +771,44 @@ impl Contact {
                 self.y0[ni + v] = weight(k + v, np);
             }
         }
+        // The torque prices: the objective is ½yᵀHy − y₀ᵀy with H = I + GᵀG, solved in
+        // u = Lᵀy (H = LLᵀ): ½|u − L⁻¹y₀|², rows L⁻¹a (renormalised), y = L⁻ᵀu.
+        let na = effort.len();
+        let (rx, rs) = (INTERNAL_TORQUE_PRICE.sqrt(), SCALE_TORQUE_PRICE.sqrt());
+        for c in 0..n {
+            for j in 0..na {
+                self.g_torque[(j, c)] = if c < ni {
+                    rx * self.t_int[(j, c)]
+                } else if Some(c) == relax || fixed(c) {
+                    0.0
+                } else {
+                    rs * parts[(j, k + c - ni)] / weight(k + c - ni, np)
+                };
+            }
+        }
+        let g = &self.g_torque;
+        for a in 0..n {
+            for b in 0..=a {
+                let h = dot(col(g, a, na), col(g, b, na)) + if a == b { 1.0 } else { 0.0 };
+                self.metric[(a, b)] = h;
+                self.metric[(b, a)] = h;
+            }
+        }
+        if !crate::linalg::dense_decompose(&mut self.metric, n) {
+            self.x.fill(0.0);
+            return false;
+        }
+        let ld = self.a.nrows();
         for r in 0..rows {
-            let a = &self.a.as_slice()[r * self.a.nrows()..][..n];
+            let a = &mut self.a.as_mut_slice()[r * ld..r * ld + n];
+            crate::linalg::dense_solve_lower(&self.metric, n, a);
+            let norm = dot(a, a).sqrt();
+            a.iter_mut().for_each(|x| *x /= norm);
+            self.b[r] /= norm;
+        }
+        crate::linalg::dense_solve_lower(&self.metric, n, &mut self.y0[..n]);
+        for r in 0..rows {
+            let a = &self.a.as_slice()[r * ld..][..n];
             self.b[r] -= dot(a, &self.y0[..n]);
         }
         self.qp.set_unknowns(n);
@@ -760,6 +817,7 @@ impl Contact {
             for (y, y0) in self.qp.y[..n].iter_mut().zip(&self.y0) {
                 *y += y0;
             }
+            crate::linalg::dense_solve_upper(&self.metric, n, &mut self.qp.y[..n]);
             self.x.copy_from_slice(&self.qp.y[..ni]);
         } else {
             self.x.fill(0.0);

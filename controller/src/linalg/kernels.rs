@@ -526,6 +526,11 @@ fn inverse_lower_all<const FMA: bool>(a: &[f64], ld: usize, n: usize, x: &mut [f
 /// x ← M⁻¹ x with the factor of [`dense_decompose`].
 pub fn dense_solve(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     dense_solve_lower(l, n, x);
+    dense_solve_upper(l, n, x);
+}
+
+/// x ← L⁻ᵀ x with the factor of [`dense_decompose`] (the second half of [`dense_solve`]).
+pub fn dense_solve_upper(l: &DMatrix<f64>, n: usize, x: &mut [f64]) {
     // Lᵀ z = y: z_i = (y_i − L[i+1.., i] · z[i+1..]) / L_ii.
     let ld = l.nrows();
     let a = l.as_slice();

@@ -14,5 +14,6 @@ pub(crate) use kernels::{
 };
 pub use kernels::{
     dense_decompose, dense_decompose_pair, dense_inverse_lower, dense_solve, dense_solve_lower,
+    dense_solve_upper,
 };
 pub use rng::SplitMix64;
