@@ -272,54 +272,65 @@ fn levels_above_and_engaged_rows_stay_exact_while_rows_fade() {
 /// velocity terms and the joint-limit rows engaging by their lead (`lead`) push the wrenches
 /// out of their cones: inside them, then internal forces, then the lowest parts scaled. The
 /// internal forces and the scales are one QP (each scale at its price): no switch between
-/// problems for the torque to jump at. (Faster, from 2.46 rad/s, the limit rows' braking
-/// leaves no feasible wrench: reported infeasible, outside what this test covers.)
+/// problems for the torque to jump at. Three directions: seed 22's, and seeds 2 and 12,
+/// where before the step priced the torque it adds the cheapest part, its motion a weak
+/// lever on the binding rows, was swung whole (5.5 and 12.9 N·m steps that did not shrink;
+/// docs/continuity.md, "Weak levers"). (Faster, from about 2.46 rad/s, the limit rows'
+/// braking leaves no feasible wrench: reported infeasible, outside what this test covers.)
 #[test]
 fn the_contact_step_is_continuous_through_its_levers() {
     let model = builtin::humanoid(BaseKind::Floating);
     let base = model.base_nv();
-    let mut rng = common::Rng::new(22);
-    let mut dir: Vec<f64> = (0..model.nv)
-        .map(|i| if i < base { 0.0 } else { rng.normal() })
-        .collect();
-    let big = common::max_abs(&dir);
-    dir.iter_mut().for_each(|x| *x *= 2.4 / big);
     let stance = builtin::humanoid_stance(&model);
-    let path = |s: f64| {
-        (
-            stance.clone(),
-            dir.iter().map(|d| d * s).collect::<Vec<f64>>(),
-        )
-    };
-    for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
-        let mut behavior = paper_sec5(&model, order).unwrap();
-        let hier = &mut behavior.hierarchy;
-        hier.limit_to_efforts(&model);
-        // Which regimes the path passes through.
-        let (mut inside, mut internal, mut scaled) = (false, false, false);
-        let mut data = Data::new(&model);
-        for k in 0..=400 {
-            let (q, v) = path(k as f64 / 400.0);
-            dynamics::compute_all_terms(&model, &mut data, &q, &v);
-            hier.update(&model, &data, &q, &v);
-            let r = &hier.contact.as_ref().unwrap().report;
+    for seed in [22, 2, 12] {
+        let mut rng = common::Rng::new(seed);
+        let mut dir: Vec<f64> = (0..model.nv)
+            .map(|i| if i < base { 0.0 } else { rng.normal() })
+            .collect();
+        let big = common::max_abs(&dir);
+        dir.iter_mut().for_each(|x| *x *= 2.4 / big);
+        let path = |s: f64| {
+            (
+                stance.clone(),
+                dir.iter().map(|d| d * s).collect::<Vec<f64>>(),
+            )
+        };
+        for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+            let mut behavior = paper_sec5(&model, order).unwrap();
+            let hier = &mut behavior.hierarchy;
+            hier.limit_to_efforts(&model);
+            // Which regimes the path passes through.
+            let (mut inside, mut internal, mut scaled) = (false, false, false);
+            let mut data = Data::new(&model);
+            for k in 0..=400 {
+                let (q, v) = path(k as f64 / 400.0);
+                dynamics::compute_all_terms(&model, &mut data, &q, &v);
+                hier.update(&model, &data, &q, &v);
+                let r = &hier.contact.as_ref().unwrap().report;
+                assert!(
+                    !r.infeasible,
+                    "seed {seed} {order:?}: infeasible at s = {}",
+                    k as f64 / 400.0
+                );
+                inside |= !r.internal && !r.scaled;
+                internal |= r.internal && !r.scaled;
+                scaled |= r.scaled;
+            }
             assert!(
-                !r.infeasible,
-                "{order:?}: infeasible at s = {}",
-                k as f64 / 400.0
+                inside && internal && scaled,
+                "seed {seed} {order:?}: regimes inside {inside}, internal {internal}, scaled {scaled}"
             );
-            inside |= !r.internal && !r.scaled;
-            internal |= r.internal && !r.scaled;
-            scaled |= r.scaled;
+            let (coarse, at) = worst_step(&model, hier, &path, 1.0 / 2000.0);
+            let (fine, _) = worst_step(&model, hier, &path, 1.0 / 8000.0);
+            println!(
+                "contact step, seed {seed} {order:?}: {coarse:.4} -> {fine:.4} N·m at s = {at:.4}"
+            );
+            assert_lipschitz(
+                &format!("contact step, seed {seed} {order:?}"),
+                coarse,
+                fine,
+            );
         }
-        assert!(
-            inside && internal && scaled,
-            "{order:?}: regimes inside {inside}, internal {internal}, scaled {scaled}"
-        );
-        let (coarse, at) = worst_step(&model, hier, &path, 1.0 / 2000.0);
-        let (fine, _) = worst_step(&model, hier, &path, 1.0 / 8000.0);
-        println!("contact step {order:?}: {coarse:.4} -> {fine:.4} N·m at s = {at:.4}");
-        assert_lipschitz(&format!("contact step {order:?}"), coarse, fine);
     }
 }
 
