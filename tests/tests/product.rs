@@ -230,9 +230,11 @@ fn ctl_changes_the_running_hierarchy_with_a_bounded_torque_step() {
          over 50 ms, {abrupt:.3} N·m switched at once"
     );
     // The blend spreads the jump J over 50 cycles (steepest step 1.5 J / 50 = 0.03 J) on top
-    // of the loop's own steps: far below the jump itself, however the commands fall.
+    // of the loop's own steps: far below the jump itself, however the commands fall. (The
+    // jump at once is about 1 N·m since the references are bounded by `a_max`, 1.0 to 1.15
+    // on this machine; it was 6–7 N·m before: a change is seen above 0.5.)
     assert!(
-        blended > 0.0 && abrupt > 1.0,
+        blended > 0.0 && abrupt > 0.5,
         "{blended} / {abrupt} N·m: no change seen"
     );
     assert!(
