@@ -19,9 +19,10 @@
 //!    100× dearer per part upwards; an exact price, so a part keeps its scale while the
 //!    internal forces it spares are worth less, and the lowest give way first. The
 //!    torque either lever adds is priced too (½ρ|Δτ|²): of the answers near in price, the
-//!    smaller torque change. The torque limits are rows of the same QP ([`super::qp`]); the levels above stay
-//!    exact. A level gives way by its motion only: the torque that holds its task still
-//!    against gravity stays ([`Hierarchy::split_motion`](super::Hierarchy)).
+//!    smaller torque change. The torque limits are rows of the same QP ([`super::qp`]);
+//!    the levels above stay exact. A level gives way by its motion only: the torque that
+//!    holds its task still against gravity stays
+//!    ([`Hierarchy::split_motion`](super::Hierarchy)).
 //!
 //! Before either, every cycle, the untwist ([`Contact::untwist`]): the hierarchy leaves the
 //! internal wrench to chance, and a twist between the feet that a rigid floor holds for
@@ -178,6 +179,8 @@ const PRICE_STEP: f64 = 100.0;
 /// torque change, docs/continuity.md, "Weak levers"). A scale still moves only once the
 /// cones' price passes its linear price: lowest first as before.
 const SCALE_TORQUE_PRICE: f64 = 3e4;
+/// The same for the internal forces' torque: lower, so that lever 1 stays the cheaper one
+/// (at 10⁵ the internal-forces-only regime was priced out).
 const INTERNAL_TORQUE_PRICE: f64 = 300.0;
 /// Constraint tolerance (N, N·m; the rows are unit vectors).
 const TOL: f64 = 1e-9;
@@ -425,11 +428,11 @@ impl Contact {
     /// forces x (½|x|², N²) and a scale change Δs_j ∈ [−s_j, 0] of every part j ≥ 1 of
     /// `torque` (= Σ report.scale_j · parts column j), each priced p_j |Δs_j| + ½ p_j Δs_j²
     /// with p_j growing PRICE_STEP-fold per part upwards from the lowest (PRICE), and the
-    /// torque they add priced ½ρ|Δτ|² ([`SCALE_TORQUE_PRICE`], [`INTERNAL_TORQUE_PRICE`]). A linear
-    /// price is exact: a part keeps its scale while the internal forces it would spare are
-    /// worth less than p_j, so where the internal forces needed stay moderate the answer is
-    /// lever 1's (q̈ untouched), and each part gives way only after the ones below could not
-    /// help at their price: lowest first. One strictly convex QP with no switch between
+    /// torque they add priced ½ρ|Δτ|² ([`SCALE_TORQUE_PRICE`], [`INTERNAL_TORQUE_PRICE`]).
+    /// A linear price is exact: a part keeps its scale while the internal forces it would
+    /// spare are worth less than p_j, so where the internal forces needed stay moderate the
+    /// answer is lever 1's (q̈ untouched), and each part gives way only after the ones below
+    /// could not help at their price: lowest first. One strictly convex QP with no switch between
     /// problems: the torque is continuous in the state where the feasible set has an
     /// interior. When not even every part at scale 0 will do, the cone rows are relaxed
     /// (the least violation, reported infeasible).
@@ -852,8 +855,6 @@ impl Contact {
     }
 }
 
-/// W_j = √p_j for part j of `parts`: p = PRICE for the lowest part, PRICE_STEP times more
-/// per part upwards.
 /// Internal amounts `x` (one per direction) into `torque` (+ T_int x) and the wrenches
 /// `w` (+ N x).
 fn add_internal(
@@ -879,6 +880,8 @@ fn add_internal(
     }
 }
 
+/// W_j = √p_j for part j of `parts`: p = PRICE for the lowest part, PRICE_STEP times more
+/// per part upwards.
 fn weight(j: usize, parts: usize) -> f64 {
     (PRICE * PRICE_STEP.powi((parts - 1 - j) as i32)).sqrt()
 }
