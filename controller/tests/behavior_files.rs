@@ -193,7 +193,7 @@ fn mistakes_name_line_and_key() {
         &["activation"],
     );
     // The joint-limit keys: each line as shipped, a mistake on it, what the error says.
-    let limit_keys: [(&str, &str, &[&str]); 6] = [
+    let limit_keys: [(&str, &str, &[&str]); 7] = [
         ("buffer = 0.2", "buffer = 0.0", &["buffer", "positive"]),
         (
             "buffer = 0.2",
@@ -217,6 +217,7 @@ fn mistakes_name_line_and_key() {
                 "at least 69.4",
             ],
         ),
+        ("release = 0.1", "release = -0.1", &["release", "≥ 0"]),
     ];
     for (line, mistake, says) in limit_keys {
         expect(line, mistake, line_of(line), says);
@@ -225,6 +226,12 @@ fn mistakes_name_line_and_key() {
     let e = error_of(&humanoid(), &misplaced).to_string();
     assert!(
         e.contains("`brake` does not apply") && e.contains("cog"),
+        "{e}"
+    );
+    let misplaced = PAPER_EQ31.replacen("horizontal = true", "release = 0.1", 1);
+    let e = error_of(&humanoid(), &misplaced).to_string();
+    assert!(
+        e.contains("`release` does not apply") && e.contains("cog"),
         "{e}"
     );
     let misplaced = PAPER_EQ31.replacen("horizontal = true", "lead = 0.05", 1);

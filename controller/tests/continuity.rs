@@ -449,3 +449,60 @@ fn a_shoulder_at_gimbal_lock_keeps_both_limit_rows() {
         assert_eq!(jlc.rank, jlc.rows, "{order:?}: a limit row faded");
     }
 }
+
+/// `release` (the paper files: 0.1 s): a limit row engaged by its joint's speed hands the
+/// motion back to the levels below over that time when the joint brakes, not in the cycles
+/// the braking takes. The torso's yaw from 0.8 of its velocity limit (its row fully engaged)
+/// down to 0.6 in 10 cycles of 1 ms (the state's engagement 1 → 0 with it): the largest
+/// torque change a cycle, the law as a function of the state against the law with its
+/// period, both hierarchies (3.41 → 0.29 N·m: the row released 0.01 a cycle, ≈ 0.23 N·m).
+#[test]
+fn a_braking_joint_releases_its_limit_row_gently() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let base_v = model.base_nv();
+    let joint = model.joint_index("torso_yaw").unwrap();
+    let vmax = model.limits[joint].velocity;
+    let q = builtin::humanoid_stance(&model);
+    let mut data = Data::new(&model);
+    for order in [PaperOrder::CogFirst, PaperOrder::Shared] {
+        let mut worst = [0.0f64; 2];
+        for (with_period, worst) in [false, true].into_iter().zip(worst.iter_mut()) {
+            let mut behavior = paper_sec5(&model, order).unwrap();
+            let hier = &mut behavior.hierarchy;
+            hier.limit_to_efforts(&model);
+            if with_period {
+                hier.set_period(1e-3);
+            }
+            let mut prev: Option<Vec<f64>> = None;
+            for k in 0..150 {
+                let mut v = vec![0.0; model.nv];
+                v[base_v + joint] = (0.8 - 0.02 * k as f64).max(0.6) * vmax;
+                dynamics::compute_all_terms(&model, &mut data, &q, &v);
+                let tau = hier.update(&model, &data, &q, &v).as_slice().to_vec();
+                if let Some(p) = &prev {
+                    *worst = worst.max(common::max_diff(&tau, p));
+                }
+                prev = Some(tau);
+            }
+            let jlc = hier
+                .primitives
+                .iter()
+                .find(|p| matches!(p.kind, PrimitiveKind::JointLimits { .. }))
+                .unwrap();
+            assert!(
+                !jlc.active[joint],
+                "{order:?}: still engaged after 150 cycles"
+            );
+        }
+        println!(
+            "{order:?}: largest step {:.3} -> {:.3} N·m",
+            worst[0], worst[1]
+        );
+        assert!(
+            worst[1] < 0.3 * worst[0],
+            "{order:?}: {} with its release, {} without",
+            worst[1],
+            worst[0]
+        );
+    }
+}

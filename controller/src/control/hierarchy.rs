@@ -283,6 +283,15 @@ impl Hierarchy {
         self.primitives.iter_mut().find(|p| p.name == name)
     }
 
+    /// Evaluated once every `period` seconds (the joint limits' `release` is counted in
+    /// cycles of it: [`Primitive::set_period`]); until this is called the law is a function
+    /// of the state alone.
+    pub fn set_period(&mut self, period: f64) {
+        for p in &mut self.primitives {
+            p.set_period(period);
+        }
+    }
+
     /// One control cycle: Γ into `self.torque` and every level's report. `data` must hold
     /// [`compute_all_terms`](crate::model::dynamics::compute_all_terms) at (q, v).
     pub fn update(&mut self, model: &Model, data: &Data, q: &[f64], v: &[f64]) -> &DVector<f64> {

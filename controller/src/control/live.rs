@@ -94,6 +94,7 @@ impl WholeBody {
         if behavior.torque_limits {
             behavior.hierarchy.limit_to_efforts(model);
         }
+        behavior.hierarchy.set_period(period);
         let n = behavior.hierarchy.torque.len();
         WholeBody {
             behavior,
@@ -261,6 +262,9 @@ impl WholeBody {
                 if !*enabled {
                     // Not evaluated while disabled: nothing left to carry.
                     p.carry_change(0);
+                } else if !was {
+                    // Nor engaged: its joint limits start released.
+                    p.set_period(self.period);
                 }
                 was != *enabled
             }
@@ -305,6 +309,7 @@ impl WholeBody {
                     behavior.hierarchy.limit_to_efforts(model);
                 }
                 std::mem::swap(&mut self.behavior, behavior.as_mut());
+                self.behavior.hierarchy.set_period(self.period);
                 true
             }
         };
@@ -385,13 +390,14 @@ impl Law for WholeBody {
         Ok(())
     }
 
-    /// The blend window is counted in cycles of the driver's period.
-    /// The period, and goals taken from the state (`current`, `feet_center`) taken again
+    /// The blend window and the joint limits' release are counted in cycles of the driver's
+    /// period. The period, and goals taken from the state (`current`, `feet_center`) taken again
     /// from the new session's first state.
     fn activate(&mut self, period: f64) {
         if period.is_finite() && period > 0.0 {
             self.period = period;
         }
+        self.behavior.hierarchy.set_period(self.period);
         for p in &mut self.behavior.hierarchy.primitives {
             p.latched = false;
         }

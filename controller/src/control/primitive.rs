@@ -36,6 +36,13 @@ pub enum PrimitiveKind {
         /// joint's brake, kv·v, ramps in no steeper than this allows. The behavior file checks
         /// that it still stops every joint from its velocity limit within the zone.
         brake: f64,
+        /// Seconds a row's engagement takes at least to fall from 1 to 0 (0: it follows the
+        /// state). It rises as the state says; it falls no faster than this, so that a joint
+        /// whose speed engaged it (the lead, the speed zone) and that brakes hard — a
+        /// self-motion stopping in a few cycles — hands its motion back to the levels below
+        /// over this time, not in those cycles (docs/continuity.md, "A bounded release").
+        /// Counted in evaluations of [`Primitive::set_period`]'s period.
+        release: f64,
     },
     /// Centre of gravity (Eq. 24): x-y only when `horizontal`, else 3-D.
     Cog { horizontal: bool },
@@ -109,6 +116,11 @@ pub struct Primitive {
     pub latched: bool,
     /// JLC: which joints have a row this cycle (engaged at least in part).
     pub active: Vec<bool>,
+    /// JLC: each joint's engagement at the last evaluation, and how far it may fall from it
+    /// per evaluation (`release` in evaluations of the period; ∞ until
+    /// [`Primitive::set_period`], and with no `release`: the engagement follows the state).
+    engaged: Vec<f64>,
+    release_step: f64,
     /// A live change's jump in the reference, fading out ([`Primitive::carry_change`]).
     carry: Carry,
 }
@@ -281,6 +293,8 @@ impl Primitive {
             goal_source: GoalSource::Given,
             latched: false,
             active: vec![false; model.joint_names.len()],
+            engaged: vec![0.0; model.joint_names.len()],
+            release_step: f64::INFINITY,
             carry: Carry {
                 goal: goal_copy,
                 gains,
@@ -315,6 +329,19 @@ impl Primitive {
             self.carry.pending = true;
         }
         self.carry.window = window;
+    }
+
+    /// Evaluated once every `period` seconds from now on: the joint limits' `release` is
+    /// counted in those evaluations, from every row released (a new session, a new or
+    /// re-enabled primitive).
+    pub fn set_period(&mut self, period: f64) {
+        self.release_step = match self.kind {
+            PrimitiveKind::JointLimits { release, .. } if release > 0.0 && period > 0.0 => {
+                period / release
+            }
+            _ => f64::INFINITY,
+        };
+        self.engaged.fill(0.0);
     }
 
     /// A change's jump is still being carried.
@@ -494,9 +521,13 @@ impl Primitive {
                     // The distance left after `lead` seconds, when moving towards the limit.
                     let closing = (towards * v[base_v + j]).max(0.0);
                     let left = d - closing * lead;
-                    let key = engagement(left, activation, buffer).max(speed);
+                    // Falling no faster than `release` allows.
+                    let key = engagement(left, activation, buffer)
+                        .max(speed)
+                        .max(self.engaged[j] - self.release_step);
                     let u = key.min(1.0);
                     self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
+                    self.engaged[j] = if self.active[j] { u } else { 0.0 };
                     if !self.active[j] {
                         continue;
                     }
@@ -729,6 +760,7 @@ mod tests {
             buffer: 0.2,
             lead,
             brake,
+            release: 0.0,
         };
         let mut jlc = Primitive::new(model, "jlc", kind, gains, vec![]);
         let mut v = vec![0.0; model.nv];
@@ -795,6 +827,70 @@ mod tests {
                 "brake {brake}: {got}, not {want}"
             );
         }
+    }
+
+    /// `release`: a row engaged by speed rises with it at once and falls no faster than 1 per
+    /// `release` seconds of evaluations: a joint braking from 0.8 of its velocity limit to 0.4
+    /// in 5 ms (the state's own engagement 1 → 0 in 3 cycles) keeps its row for 0.1 s, losing
+    /// 0.01 a cycle; the same primitive without a period follows the state.
+    #[test]
+    fn a_row_is_released_no_faster_than_its_release() {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let mut data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
+        let vmax = model.limits[j].velocity;
+        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
+        let gains = Gains {
+            kp: 400.0,
+            kv: 40.0,
+            v_max: 1.0,
+        };
+        let kind = PrimitiveKind::JointLimits {
+            activation: 0.12,
+            buffer: 0.2,
+            lead: 0.0,
+            brake: f64::INFINITY,
+            release: 0.1,
+        };
+        let mut free = Primitive::new(&model, "jlc", kind.clone(), gains, vec![]);
+        let mut held = Primitive::new(&model, "jlc", kind, gains, vec![]);
+        held.set_period(1e-3);
+        let mut v = vec![0.0; model.nv];
+        let mut engaged = |p: &mut Primitive, speed: f64| {
+            v[model.base_nv() + j] = speed;
+            dynamics::compute_all_terms(&model, &mut data, &q, &v);
+            rows.rows = 0;
+            p.evaluate(&model, &data, &q, &v, &mut rows);
+            (0..rows.rows)
+                .find(|&r| rows.unit[r] == Some(j))
+                .map_or(0.0, |r| rows.activation[r])
+        };
+        // Rising: the same as the state's.
+        for fraction in [0.5, 0.65, 0.7, 0.75, 0.9] {
+            let (a, b) = (
+                engaged(&mut free, fraction * vmax),
+                engaged(&mut held, fraction * vmax),
+            );
+            assert_eq!(a.to_bits(), b.to_bits(), "at {fraction}: {a} and {b}");
+        }
+        // Falling: 0.8 → 0.4 of the limit over 5 cycles, then to rest.
+        let mut last = 1.0;
+        for k in 1..=120 {
+            let fraction = (0.8 - 0.08 * k as f64).max(0.0);
+            let state = engaged(&mut free, fraction * vmax);
+            let u = engaged(&mut held, fraction * vmax);
+            let want = (1.0 - 0.01 * k as f64).max(0.0);
+            assert!((u - want).abs() < 1e-9, "cycle {k}: {u}, not {want}");
+            assert!(state <= u, "cycle {k}: below the state's {state}");
+            assert!(last - u <= 0.01 + 1e-12, "cycle {k}: fell {}", last - u);
+            last = u;
+        }
+        assert_eq!(last, 0.0);
+        // A new period starts released.
+        engaged(&mut held, 0.9 * vmax);
+        held.set_period(1e-3);
+        assert_eq!(engaged(&mut held, 0.0), 0.0);
     }
 
     /// `lead`: a joint moving towards its limit is engaged by the distance it has left after

@@ -118,6 +118,7 @@ struct PrimitiveSpec {
     buffer: Option<Spanned<f64>>,
     lead: Option<Spanned<f64>>,
     brake: Option<Spanned<f64>>,
+    release: Option<Spanned<f64>>,
     /// Replaced by `lead`; kept to say so.
     a_stop: Option<Spanned<f64>>,
     /// Replaced by `buffer`; kept to say so.
@@ -282,6 +283,10 @@ impl Reader<'_> {
                     },
                     lead,
                     brake,
+                    release: match &p.release {
+                        Some(t) => self.non_negative(t, "release")?,
+                        None => 0.0,
+                    },
                 }
             }
             "cog" => {
@@ -320,6 +325,7 @@ impl Reader<'_> {
             unexpected("buffer", p.buffer.is_some())?;
             unexpected("lead", p.lead.is_some())?;
             unexpected("brake", p.brake.is_some())?;
+            unexpected("release", p.release.is_some())?;
             unexpected("a_stop", p.a_stop.is_some())?;
             unexpected("hysteresis", p.hysteresis.is_some())?;
         }
