@@ -334,6 +334,48 @@ fn the_contact_step_is_continuous_through_its_levers() {
     }
 }
 
+/// The contact step's steepest sampled case (docs/continuity.md, "Weak levers"): seed 6's
+/// direction, COG first, near s = 0.924, where 11 rows are active on the QP's 11 unknowns
+/// (two joints at their effort, seven cone rows, a scale bound) 2–3 % short of where no
+/// wrench is feasible. At the other test's steps (1/2000 → 1/8000 of the path) it does not
+/// shrink (6.60 → 6.12 N·m): the vertex moves within less than those steps. Resolved
+/// (1/32000 → 1/128000, on s ∈ [0.90, 0.95]: 1.68 → 0.42 N·m) it does, as a Lipschitz
+/// map's: continuous, and steep (≈ 2·10⁴ N·m per rad/s of joint speed there).
+#[test]
+fn the_contact_step_is_lipschitz_at_a_vertex_near_infeasibility() {
+    let model = builtin::humanoid(BaseKind::Floating);
+    let base = model.base_nv();
+    let stance = builtin::humanoid_stance(&model);
+    let mut rng = common::Rng::new(6);
+    let mut dir: Vec<f64> = (0..model.nv)
+        .map(|i| if i < base { 0.0 } else { rng.normal() })
+        .collect();
+    let big = common::max_abs(&dir);
+    dir.iter_mut().for_each(|x| *x *= 2.4 / big);
+    let (from, span) = (0.90, 0.05);
+    let path = |t: f64| {
+        let s = from + span * t;
+        (
+            stance.clone(),
+            dir.iter().map(|d| d * s).collect::<Vec<f64>>(),
+        )
+    };
+    let mut behavior = paper_sec5(&model, PaperOrder::CogFirst).unwrap();
+    let hier = &mut behavior.hierarchy;
+    hier.limit_to_efforts(&model);
+    // Steps of 1/32000 and 1/128000 of the whole path.
+    let (coarse, at) = worst_step(&model, hier, &path, 1.0 / 1600.0);
+    let (fine, _) = worst_step(&model, hier, &path, 1.0 / 6400.0);
+    let dv = 2.4 * span / 6400.0;
+    println!(
+        "contact step at the vertex: {coarse:.4} -> {fine:.4} N·m at s = {:.4} \
+         ({:.1e} N·m per rad/s)",
+        from + span * at,
+        fine / dv
+    );
+    assert_lipschitz("contact step at the vertex", coarse, fine);
+}
+
 /// Two states one cycle apart of a MuJoCo tour (seed 23's goals every 1 s, Eq. 31, at
 /// 25.103 s, the hand's goal (0.98, 0.20, 0.69); docs/continuity.md, "Which pairs are
 /// dependent"): sixteen rows fade, the two hip rolls (dependent through the feet's closed
