@@ -739,17 +739,9 @@ mod tests {
         }
     }
 
-    /// The paper files' joint-limit primitive (activation 0.12, buffer 0.2) with `lead`,
-    /// evaluated at q with joint j moving at `speed`: its row for j, if any.
-    fn limit_row(
-        model: &Model,
-        data: &mut Data,
-        q: &[f64],
-        j: usize,
-        speed: f64,
-        (lead, brake): (f64, f64),
-        rows: &mut TaskRows,
-    ) -> Option<usize> {
+    /// The paper files' joint-limit primitive (activation 0.12, buffer 0.2, kp 400, kv 40)
+    /// with `lead`, `brake` and `release`.
+    fn paper_limits(model: &Model, lead: f64, brake: f64, release: f64) -> Primitive {
         let gains = Gains {
             kp: 400.0,
             kv: 40.0,
@@ -760,9 +752,35 @@ mod tests {
             buffer: 0.2,
             lead,
             brake,
-            release: 0.0,
+            release,
         };
-        let mut jlc = Primitive::new(model, "jlc", kind, gains, vec![]);
+        Primitive::new(model, "jlc", kind, gains, vec![])
+    }
+
+    /// The humanoid at its neutral pose (every joint out of its position zone), a workspace,
+    /// the right shoulder's yaw, its velocity limit and rows to fill.
+    fn neutral_shoulder_yaw() -> (Model, Data, Vec<f64>, usize, f64, TaskRows) {
+        let model = builtin::humanoid(BaseKind::Floating);
+        let data = Data::new(&model);
+        let q = configuration::neutral(&model);
+        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
+        let vmax = model.limits[j].velocity;
+        let rows = TaskRows::new(model.joint_names.len(), model.nv);
+        (model, data, q, j, vmax, rows)
+    }
+
+    /// [`paper_limits`] with `lead` and `brake`, evaluated at q with joint j moving at
+    /// `speed`: its row for j, if any.
+    fn limit_row(
+        model: &Model,
+        data: &mut Data,
+        q: &[f64],
+        j: usize,
+        speed: f64,
+        (lead, brake): (f64, f64),
+        rows: &mut TaskRows,
+    ) -> Option<usize> {
+        let mut jlc = paper_limits(model, lead, brake, 0.0);
         let mut v = vec![0.0; model.nv];
         v[model.base_nv() + j] = speed;
         dynamics::compute_all_terms(model, data, q, &v);
@@ -777,12 +795,7 @@ mod tests {
     /// position zones here.
     #[test]
     fn a_fast_joint_engages_its_limit_row() {
-        let model = builtin::humanoid(BaseKind::Floating);
-        let mut data = Data::new(&model);
-        let q = configuration::neutral(&model);
-        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
-        let vmax = model.limits[j].velocity;
-        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
+        let (model, mut data, q, j, vmax, mut rows) = neutral_shoulder_yaw();
         for (fraction, expect) in [
             (0.0, None),
             (0.55, None),
@@ -835,26 +848,9 @@ mod tests {
     /// 0.01 a cycle; the same primitive without a period follows the state.
     #[test]
     fn a_row_is_released_no_faster_than_its_release() {
-        let model = builtin::humanoid(BaseKind::Floating);
-        let mut data = Data::new(&model);
-        let q = configuration::neutral(&model);
-        let j = model.joint_index("r_shoulder_yaw").expect("built-in joint");
-        let vmax = model.limits[j].velocity;
-        let mut rows = TaskRows::new(model.joint_names.len(), model.nv);
-        let gains = Gains {
-            kp: 400.0,
-            kv: 40.0,
-            v_max: 1.0,
-        };
-        let kind = PrimitiveKind::JointLimits {
-            activation: 0.12,
-            buffer: 0.2,
-            lead: 0.0,
-            brake: f64::INFINITY,
-            release: 0.1,
-        };
-        let mut free = Primitive::new(&model, "jlc", kind.clone(), gains, vec![]);
-        let mut held = Primitive::new(&model, "jlc", kind, gains, vec![]);
+        let (model, mut data, q, j, vmax, mut rows) = neutral_shoulder_yaw();
+        let mut free = paper_limits(&model, 0.0, f64::INFINITY, 0.1);
+        let mut held = paper_limits(&model, 0.0, f64::INFINITY, 0.1);
         held.set_period(1e-3);
         let mut v = vec![0.0; model.nv];
         let mut engaged = |p: &mut Primitive, speed: f64| {
