@@ -36,7 +36,7 @@ pub enum PrimitiveKind {
         /// joint's brake, kv·v, ramps in no steeper than this allows. The behavior file checks
         /// that it still stops every joint from its velocity limit within the zone.
         brake: f64,
-        /// Seconds a row's engagement takes at least to fall from 1 to 0 (0: it follows the
+        /// Seconds a row's engagement takes at least to fall from 1 to 0 (0 or ∞: it follows the
         /// state). It rises as the state says; it falls no faster than this, so that a joint
         /// whose speed engaged it (the lead, the speed zone) and that brakes hard — a
         /// self-motion stopping in a few cycles — hands its motion back to the levels below
@@ -336,7 +336,9 @@ impl Primitive {
     /// re-enabled primitive).
     pub fn set_period(&mut self, period: f64) {
         self.release_step = match self.kind {
-            PrimitiveKind::JointLimits { release, .. } if release > 0.0 && period > 0.0 => {
+            PrimitiveKind::JointLimits { release, .. }
+                if release > 0.0 && release.is_finite() && period > 0.0 =>
+            {
                 period / release
             }
             _ => f64::INFINITY,
