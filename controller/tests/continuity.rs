@@ -532,7 +532,7 @@ fn a_braking_joint_releases_its_limit_row_gently() {
                 .find(|p| matches!(p.kind, PrimitiveKind::JointLimits { .. }))
                 .unwrap();
             assert!(
-                !jlc.active[joint],
+                !jlc.active(joint),
                 "{order:?}: still engaged after 150 cycles"
             );
         }

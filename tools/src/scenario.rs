@@ -632,7 +632,7 @@ impl Tally {
         let jlc = &h.primitives[run.jlc];
         let base_q = model.nq - model.joint_names.len();
         for j in 0..model.joint_names.len() {
-            if jlc.active[j] && self.first_engaged[j].is_nan() {
+            if jlc.active(j) && self.first_engaged[j].is_nan() {
                 self.first_engaged[j] = t;
             }
             let l = model.limits[j];

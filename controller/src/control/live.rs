@@ -128,9 +128,7 @@ impl WholeBody {
                     continue;
                 }
                 let rows = match prim.kind {
-                    super::PrimitiveKind::JointLimits { .. } => {
-                        prim.active.iter().filter(|&&a| a).count()
-                    }
+                    super::PrimitiveKind::JointLimits { .. } => prim.active_rows(),
                     super::PrimitiveKind::Posture => prim.goal.len(),
                     _ => prim.goal.len().min(3),
                 };

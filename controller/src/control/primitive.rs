@@ -114,11 +114,10 @@ pub struct Primitive {
     pub goal_source: GoalSource,
     /// The goal has been taken from the state (for a source other than `Given`).
     pub latched: bool,
-    /// JLC: which joints have a row this cycle (engaged at least in part).
-    pub active: Vec<bool>,
-    /// JLC: each joint's engagement at the last evaluation, and how far it may fall from it
-    /// per evaluation (`release` in evaluations of the period; ∞ until
-    /// [`Primitive::set_period`], and with no `release`: the engagement follows the state).
+    /// JLC: each joint's engagement at the last evaluation, in (0, 1] for a joint with a row
+    /// ([`Primitive::active`]), 0 without one; and how far it may fall per evaluation
+    /// (`release` in evaluations of the period; ∞ until [`Primitive::set_period`], and with
+    /// no `release`: the engagement follows the state).
     engaged: Vec<f64>,
     release_step: f64,
     /// A live change's jump in the reference, fading out ([`Primitive::carry_change`]).
@@ -292,7 +291,6 @@ impl Primitive {
             goal,
             goal_source: GoalSource::Given,
             latched: false,
-            active: vec![false; model.joint_names.len()],
             engaged: vec![0.0; model.joint_names.len()],
             release_step: f64::INFINITY,
             carry: Carry {
@@ -344,6 +342,16 @@ impl Primitive {
             _ => f64::INFINITY,
         };
         self.engaged.fill(0.0);
+    }
+
+    /// JLC: joint j had a row at the last evaluation (engaged at least in part).
+    pub fn active(&self, j: usize) -> bool {
+        self.engaged.get(j).is_some_and(|&u| u > 0.0)
+    }
+
+    /// JLC: how many joints had a row at the last evaluation.
+    pub fn active_rows(&self) -> usize {
+        self.engaged.iter().filter(|&&u| u > 0.0).count()
     }
 
     /// A change's jump is still being carried.
@@ -528,9 +536,9 @@ impl Primitive {
                         .max(speed)
                         .max(self.engaged[j] - self.release_step);
                     let u = key.min(1.0);
-                    self.active[j] = u > 0.0 && l.lower.is_finite() && l.upper.is_finite();
-                    self.engaged[j] = if self.active[j] { u } else { 0.0 };
-                    if !self.active[j] {
+                    let bounded = l.lower.is_finite() && l.upper.is_finite();
+                    self.engaged[j] = if bounded { u } else { 0.0 };
+                    if !self.active(j) {
                         continue;
                     }
                     let r = out.rows;
